@@ -1,0 +1,163 @@
+//! Depth profiles and SSD metrics (§3.2, Fig. 9–10; MODEL.md "Analysis").
+//!
+//! Heights h are measured above the lowest attached silica centre, in bins of `bin` R.
+//! - Curve 1: attached silica particles per unit volume (bulk ≈ 0.15).
+//! - Curve 2: broken joints per unit volume, each at the current midpoint of its two spheres
+//!   (joints with a removed sphere left out); *cracks* are broken joints whose two spheres
+//!   are both still attached.
+//! - Roughness part: 0 ≤ h < h_r, where curve 1 is below `bulk_fraction` of the bulk.
+//! - SSD thickness: from h_r to the highest crack.
+//! - Decay length: exponential fit ρ_b(h) = A·exp(−h/λ) of the nonzero broken-joint bins.
+
+use crate::math::separation;
+use crate::model::{joints, Species, Status, System};
+use serde::Serialize;
+
+/// The profiles and metrics of one state.
+#[derive(Clone, Debug, Serialize)]
+pub struct Profiles {
+    /// Bin centres.
+    pub h: Vec<f64>,
+    /// Attached silica particles per unit volume.
+    pub particle_density: Vec<f64>,
+    /// Broken joints per unit volume.
+    pub broken_density: Vec<f64>,
+    /// Cracks per unit volume.
+    pub crack_density: Vec<f64>,
+    /// Bulk particle density (mean of the upper half of the body, top layer excluded).
+    pub bulk_density: f64,
+    /// Roughness thickness h_r.
+    pub roughness_thickness: f64,
+    /// SSD thickness.
+    pub ssd_thickness: f64,
+    /// Height of the highest crack (−1 if none).
+    pub highest_crack: f64,
+    /// Number of cracks.
+    pub n_cracks: usize,
+    /// Decay length λ of the broken-joint density (NaN when the fit is impossible).
+    pub decay_length: f64,
+    /// R² of the fit of ln ρ_b against h.
+    pub decay_fit_r2: f64,
+}
+
+/// Computes the profiles of `sys` given the attached flags.
+pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -> Profiles {
+    let p = &sys.particles;
+    let silica_attached = |i: usize| p.species[i] == Species::Silica as u8 && attached[i] && p.status[i] != Status::Removed as u8;
+    let mut h0 = f64::INFINITY;
+    let mut h1 = f64::NEG_INFINITY;
+    for i in 0..p.len() {
+        if silica_attached(i) {
+            h0 = h0.min(p.pos[i][2]);
+            h1 = h1.max(p.pos[i][2]);
+        }
+    }
+    if !h0.is_finite() {
+        h0 = 0.0;
+        h1 = 0.0;
+    }
+    let nbins = (((h1 - h0) / bin).floor() as usize + 1).max(1);
+    let vol = sys.lx * sys.ly * bin;
+    let bin_of = |h: f64| -> Option<usize> {
+        if h < 0.0 {
+            return None;
+        }
+        Some(((h / bin) as usize).min(nbins - 1))
+    };
+    let mut pd = vec![0.0; nbins];
+    for i in 0..p.len() {
+        if silica_attached(i) {
+            if let Some(b) = bin_of(p.pos[i][2] - h0) {
+                pd[b] += 1.0 / vol;
+            }
+        }
+    }
+    let mut bd = vec![0.0; nbins];
+    let mut cd = vec![0.0; nbins];
+    let mut crack_heights = Vec::new();
+    let j = &sys.joints;
+    for b in 0..j.len() {
+        if j.broken[b] == 0 || j.kind[b] != joints::SILICA {
+            continue;
+        }
+        let [i, m] = j.pairs[b];
+        let (i, m) = (i as usize, m as usize);
+        if p.status[i] == Status::Removed as u8 || p.status[m] == Status::Removed as u8 {
+            continue;
+        }
+        let d = separation(&p.pos[i], &p.pos[m], sys.lx, sys.ly);
+        let h = p.pos[i][2] + 0.5 * d.z - h0;
+        let crack = attached[i] && attached[m];
+        // broken joints below the lowest attached centre count in the first bin
+        let k = bin_of(h.max(0.0)).expect("clamped");
+        bd[k] += 1.0 / vol;
+        if crack {
+            cd[k] += 1.0 / vol;
+            crack_heights.push(h);
+        }
+    }
+    let h: Vec<f64> = (0..nbins).map(|k| (k as f64 + 0.5) * bin).collect();
+    // bulk: the upper half of the body, without the top two bins (the wall layer's surface)
+    let top = (h1 - h0).max(0.0);
+    let in_bulk: Vec<usize> = (0..nbins).filter(|&k| h[k] >= 0.5 * top && h[k] <= top - 2.0 * bin).collect();
+    let bulk = if in_bulk.is_empty() {
+        pd.iter().cloned().fold(0.0, f64::max)
+    } else {
+        in_bulk.iter().map(|&k| pd[k]).sum::<f64>() / in_bulk.len() as f64
+    };
+    let first_dense = (0..nbins).find(|&k| pd[k] >= bulk_fraction * bulk).unwrap_or(0);
+    let h_r = first_dense as f64 * bin;
+    let highest = crack_heights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let ssd = if highest.is_finite() { (highest - h_r).max(0.0) } else { 0.0 };
+    let (decay_length, r2) = exp_fit(&h, &bd);
+    Profiles {
+        h,
+        particle_density: pd,
+        broken_density: bd,
+        crack_density: cd,
+        bulk_density: bulk,
+        roughness_thickness: h_r,
+        ssd_thickness: ssd,
+        highest_crack: if highest.is_finite() { highest } else { -1.0 },
+        n_cracks: crack_heights.len(),
+        decay_length,
+        decay_fit_r2: r2,
+    }
+}
+
+/// Least-squares fit of ln y = a − x/λ over the points with y > 0; returns (λ, R²), NaN when
+/// fewer than three points or no decay.
+pub fn exp_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let pts: Vec<(f64, f64)> = x.iter().zip(y).filter(|(_, &y)| y > 0.0).map(|(&x, &y)| (x, y.ln())).collect();
+    if pts.len() < 3 {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let syy: f64 = pts.iter().map(|p| (p.1 - my) * (p.1 - my)).sum();
+    if sxx == 0.0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let slope = sxy / sxx;
+    let r2 = if syy == 0.0 { 1.0 } else { sxy * sxy / (sxx * syy) };
+    if slope >= 0.0 {
+        return (f64::NAN, r2);
+    }
+    (-1.0 / slope, r2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exponential_fit_recovers_decay() {
+        let x: Vec<f64> = (0..20).map(|k| k as f64 + 0.5).collect();
+        let y: Vec<f64> = x.iter().map(|x| 0.3 * (-x / 4.0f64).exp()).collect();
+        let (l, r2) = exp_fit(&x, &y);
+        assert!((l - 4.0).abs() < 1e-9 && (r2 - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,225 @@
+//! The force evaluation, designed for bit-identical results with any thread count:
+//!
+//! 1. every joint and every candidate contact pair is evaluated independently (in parallel)
+//!    into its own slot of a per-pair buffer;
+//! 2. each particle then sums the slots it takes part in, in a fixed order (its joints in
+//!    joint-table order, then its contacts in ascending partner order), so no sum depends on
+//!    how the work was split, on the skin, or on when the list was rebuilt.
+//!
+//! A contact pair out of reach contributes nothing (an exact +0), so a longer list changes
+//! no bit.
+
+use crate::math::{a, separation, v, Vector3, V3};
+use crate::model::{joints, Particles, Status};
+use crate::physics::{contact, joint, walls, Laws};
+use rayon::prelude::*;
+
+/// Chunk length of the parallel loops (fixed, so chunking never depends on threads).
+pub const CHUNK: usize = 512;
+
+/// Per-joint result slot.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct JointSlot {
+    /// Force on i (contact part included when the pair overlaps).
+    pub f: V3,
+    /// Torque on i.
+    pub ti: V3,
+    /// Torque on j.
+    pub tj: V3,
+}
+
+/// Plane walls of the sintering stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Planes {
+    /// Height of the floor.
+    pub lo: f64,
+    /// Height of the ceiling.
+    pub hi: f64,
+    /// Velocity of the ceiling.
+    pub v_hi: f64,
+}
+
+/// Whether the pair (i, j) takes part in nothing: a removed sphere, or two of one rigid part.
+#[inline(always)]
+fn inert(p: &Particles, i: usize, j: usize) -> bool {
+    let (si, sj) = (p.status[i], p.status[j]);
+    si == Status::Removed as u8 || sj == Status::Removed as u8 || (si == Status::Layer as u8 && sj == Status::Layer as u8)
+}
+
+/// Evaluates every joint into `slots`; intact silica joints that reach the yield force are
+/// marked broken at `step` and flagged in `newly`. Returns the number of new breaks.
+#[allow(clippy::too_many_arguments)]
+pub fn joints_kernel(
+    laws: &Laws,
+    p: &Particles,
+    j: &mut joints::Joints,
+    step: i64,
+    lx: f64,
+    ly: f64,
+    slots: &mut [JointSlot],
+    newly: &mut [u8],
+) -> usize {
+    let pairs = &j.pairs;
+    let kind = &j.kind;
+    let ai = &j.anchor_i;
+    let aj = &j.anchor_j;
+    let rest = &j.rest_length;
+    slots
+        .par_chunks_mut(CHUNK)
+        .zip(newly.par_chunks_mut(CHUNK))
+        .zip(j.broken.par_chunks_mut(CHUNK))
+        .zip(j.broken_step.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(c, (((slot, new), broken), bstep))| {
+            let mut breaks = 0;
+            for k in 0..slot.len() {
+                let b = c * CHUNK + k;
+                let [i, m] = pairs[b];
+                let (i, m) = (i as usize, m as usize);
+                if inert(p, i, m) {
+                    slot[k] = JointSlot::default();
+                    continue;
+                }
+                let d = separation(&p.pos[i], &p.pos[m], lx, ly);
+                let mut f = Vector3::zeros();
+                let mut out = JointSlot::default();
+                if broken[k] == 0 {
+                    let g = joint::JointGeometry {
+                        d,
+                        qi: &p.quat[i],
+                        qj: &p.quat[m],
+                        anchor_i: &ai[b],
+                        anchor_j: &aj[b],
+                        rest: rest[b],
+                    };
+                    let r = joint::evaluate(laws, &g, kind[b] == joints::SILICA);
+                    if r.broke {
+                        broken[k] = 1;
+                        bstep[k] = step;
+                        new[k] = 1;
+                        breaks += 1;
+                    } else {
+                        f = r.f_i;
+                        out.ti = a(&r.t_i);
+                        out.tj = a(&r.t_j);
+                    }
+                }
+                let vrel = v(&p.vel[m]) - v(&p.vel[i]);
+                if let Some(fc) = contact::force_on_i(laws, &d, p.radius[i], p.radius[m], &vrel, p.mass[i], p.mass[m]) {
+                    f += fc;
+                }
+                out.f = a(&f);
+                slot[k] = out;
+            }
+            breaks
+        })
+        .sum()
+}
+
+/// Evaluates every candidate contact pair into `slots` (force on i; zero out of reach).
+pub fn contacts_kernel(laws: &Laws, p: &Particles, pairs: &[[u32; 2]], lx: f64, ly: f64, slots: &mut [V3]) {
+    slots.par_chunks_mut(CHUNK).enumerate().for_each(|(c, slot)| {
+        for k in 0..slot.len() {
+            let [i, m] = pairs[c * CHUNK + k];
+            let (i, m) = (i as usize, m as usize);
+            slot[k] = [0.0; 3];
+            if inert(p, i, m) {
+                continue;
+            }
+            let d = separation(&p.pos[i], &p.pos[m], lx, ly);
+            let vrel = v(&p.vel[m]) - v(&p.vel[i]);
+            if let Some(f) = contact::force_on_i(laws, &d, p.radius[i], p.radius[m], &vrel, p.mass[i], p.mass[m]) {
+                slot[k] = a(&f);
+            }
+        }
+    });
+}
+
+/// External terms of the sintering stage: plane walls and background drag.
+#[derive(Clone, Copy, Debug)]
+pub struct External {
+    /// Plane walls, if any.
+    pub planes: Option<Planes>,
+    /// Drag rate on free spheres (force −drag·m·v).
+    pub drag: f64,
+}
+
+/// Gathers the per-pair slots into each particle's force and torque, in the fixed order.
+#[allow(clippy::too_many_arguments)]
+pub fn gather(
+    laws: &Laws,
+    p: &mut Particles,
+    jstart: &[u32],
+    jentries: &[u32],
+    jslots: &[JointSlot],
+    cstart: &[u32],
+    centries: &[u32],
+    cslots: &[V3],
+    ext: &External,
+) {
+    let Particles {
+        force,
+        torque,
+        pos,
+        vel,
+        radius,
+        mass,
+        status,
+        species,
+        ..
+    } = p;
+    let (pos, vel, radius, mass, status, species) = (&*pos, &*vel, &*radius, &*mass, &*status, &*species);
+    force
+        .par_chunks_mut(CHUNK)
+        .zip(torque.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, (fch, tch))| {
+            for k in 0..fch.len() {
+                let i = c * CHUNK + k;
+                let mut f = [0.0f64; 3];
+                let mut t = [0.0f64; 3];
+                if status[i] != Status::Removed as u8 {
+                    for &e in &jentries[jstart[i] as usize..jstart[i + 1] as usize] {
+                        let s = &jslots[(e >> 1) as usize];
+                        if e & 1 == 0 {
+                            for d in 0..3 {
+                                f[d] += s.f[d];
+                                t[d] += s.ti[d];
+                            }
+                        } else {
+                            for d in 0..3 {
+                                f[d] -= s.f[d];
+                                t[d] += s.tj[d];
+                            }
+                        }
+                    }
+                    for &e in &centries[cstart[i] as usize..cstart[i + 1] as usize] {
+                        let s = &cslots[(e >> 1) as usize];
+                        if e & 1 == 0 {
+                            for d in 0..3 {
+                                f[d] += s[d];
+                            }
+                        } else {
+                            for d in 0..3 {
+                                f[d] -= s[d];
+                            }
+                        }
+                    }
+                    let free = status[i] == Status::Free as u8 && species[i] != crate::model::Species::Tool as u8;
+                    if free {
+                        if let Some(pl) = ext.planes {
+                            f[2] += walls::plane_force(laws, pos[i][2], radius[i], mass[i], vel[i][2], pl.lo, 0.0, true);
+                            f[2] += walls::plane_force(laws, pos[i][2], radius[i], mass[i], vel[i][2], pl.hi, pl.v_hi, false);
+                        }
+                        if ext.drag != 0.0 {
+                            for d in 0..3 {
+                                f[d] -= ext.drag * mass[i] * vel[i][d];
+                            }
+                        }
+                    }
+                }
+                fch[k] = f;
+                tch[k] = t;
+            }
+        });
+}

@@ -1,0 +1,366 @@
+//! The step loop: one kick–drift–kick step of [`crate::integrate`] around the force
+//! evaluation of [`forces`], plus the bookkeeping a step implies (neighbour rebuilds, joint
+//! breaks and their events, detachment, removal, the time series).
+//!
+//! The engine holds only derived data besides the [`System`]: neighbour lists, buffers and the
+//! attached flags are all recomputed from the system, so a continuation from a snapshot is
+//! exact.
+
+pub mod forces;
+
+use crate::analysis::detach;
+use crate::integrate;
+use crate::math::{separation, wrap};
+use crate::model::{joints, Species, Status, System};
+use crate::neighbors::{Exclusions, VerletList};
+use crate::physics::{joint, Laws};
+pub use forces::{External, Planes};
+
+/// How a stage drives the system.
+#[derive(Clone, Copy, Debug)]
+pub struct Drive {
+    /// Pressure P̄ on the upper wall (when attached).
+    pub pressure: f64,
+    /// Tool velocity along x.
+    pub tool_velocity: f64,
+    /// Remove detached silica crossing an x boundary (§3.1.5).
+    pub recirculate: bool,
+    /// Sintering's plane walls and drag.
+    pub external: External,
+    /// Cap on the upper wall's speed (compaction's approach; 0: none).
+    pub max_wall_speed: f64,
+    /// Viscous drag rate on the upper wall (compaction only; 0: none).
+    pub wall_drag: f64,
+}
+
+impl Default for Drive {
+    fn default() -> Self {
+        Drive {
+            pressure: 0.0,
+            tool_velocity: 0.0,
+            recirculate: false,
+            external: External { planes: None, drag: 0.0 },
+            max_wall_speed: 0.0,
+            wall_drag: 0.0,
+        }
+    }
+}
+
+/// The simulation engine over a [`System`].
+pub struct Engine {
+    /// The state being stepped.
+    pub sys: System,
+    /// Force laws.
+    pub laws: Laws,
+    /// Time step.
+    pub dt: f64,
+    /// What drives the system.
+    pub drive: Drive,
+    /// Series cadence.
+    pub series_every: u64,
+    /// Verlet list of candidate contacts.
+    pub nl: VerletList,
+    excl: Exclusions,
+    jstart: Vec<u32>,
+    jentries: Vec<u32>,
+    jslots: Vec<forces::JointSlot>,
+    jnew: Vec<u8>,
+    cslots: Vec<[f64; 3]>,
+    active: Vec<bool>,
+    removable: Vec<bool>,
+    layer: Vec<u32>,
+    tool: Vec<u32>,
+    /// Attached flags (see [`detach`]).
+    pub attached: Vec<bool>,
+    /// Detached silica particles N_d.
+    pub n_detached: usize,
+    /// Broken joints N_bj.
+    pub n_broken: usize,
+    /// Σ F_z on the upper-wall layer at the last evaluation.
+    pub layer_force_z: f64,
+    /// Σ F on the tool at the last evaluation.
+    pub tool_force: [f64; 3],
+    /// Σ F_z on the sintering ceiling (its reaction, positive when pushed up).
+    pub ceiling_force: f64,
+}
+
+impl Engine {
+    /// Prepares an engine over `sys`; nothing is evaluated until [`Engine::prime`] or
+    /// [`Engine::step`].
+    pub fn new(sys: System, laws: Laws, dt: f64, skin: f64, drive: Drive, series_every: u64) -> Engine {
+        let n = sys.particles.len();
+        let mut e = Engine {
+            laws,
+            dt,
+            drive,
+            series_every,
+            nl: VerletList::new(skin),
+            excl: Exclusions::default(),
+            jstart: Vec::new(),
+            jentries: Vec::new(),
+            jslots: vec![Default::default(); sys.joints.len()],
+            jnew: vec![0; sys.joints.len()],
+            cslots: Vec::new(),
+            active: vec![true; n],
+            removable: vec![false; n],
+            layer: Vec::new(),
+            tool: Vec::new(),
+            attached: Vec::new(),
+            n_detached: 0,
+            n_broken: sys.joints.n_broken(),
+            layer_force_z: 0.0,
+            tool_force: [0.0; 3],
+            ceiling_force: 0.0,
+            sys,
+        };
+        e.topology_changed();
+        e.sums();
+        e
+    }
+
+    /// Recomputes everything derived from the particle and joint sets (after a stage adds or
+    /// changes spheres or joints).
+    pub fn topology_changed(&mut self) {
+        let p = &self.sys.particles;
+        let n = p.len();
+        let rigid: Vec<u8> = (0..n)
+            .map(|i| {
+                if p.species[i] == Species::Tool as u8 {
+                    1
+                } else if p.status[i] == Status::Layer as u8 {
+                    2
+                } else {
+                    0
+                }
+            })
+            .collect();
+        self.excl = Exclusions::new(rigid, &self.sys.joints.pairs);
+        let (s, e) = self.sys.joints.adjacency(n);
+        self.jstart = s;
+        self.jentries = e;
+        self.jslots = vec![Default::default(); self.sys.joints.len()];
+        self.jnew = vec![0; self.sys.joints.len()];
+        self.layer = (0..n as u32).filter(|&i| p.status[i as usize] == Status::Layer as u8).collect();
+        self.tool = (0..n as u32).filter(|&i| p.species[i as usize] == Species::Tool as u8).collect();
+        self.nl.ref_pos.clear();
+        self.n_broken = self.sys.joints.n_broken();
+        self.update_attached();
+    }
+
+    fn update_attached(&mut self) {
+        let j = &self.sys.joints;
+        detach::attached(
+            &self.sys.particles,
+            &j.pairs,
+            &j.kind,
+            &j.broken,
+            &self.jstart,
+            &self.jentries,
+            &mut self.attached,
+        );
+        self.n_detached = detach::count_detached(&self.sys.particles, &self.attached);
+        let p = &self.sys.particles;
+        for i in 0..p.len() {
+            self.removable[i] = self.drive.recirculate && p.species[i] == Species::Silica as u8 && !self.attached[i];
+            self.active[i] = p.status[i] != Status::Removed as u8;
+        }
+    }
+
+    /// Sums of the last evaluation's forces over the layer and the tool (fixed order), and
+    /// the ceiling's reaction.
+    fn sums(&mut self) {
+        let p = &self.sys.particles;
+        self.layer_force_z = self.layer.iter().map(|&i| p.force[i as usize][2]).sum();
+        let mut t = [0.0; 3];
+        for &i in &self.tool {
+            for d in 0..3 {
+                t[d] += p.force[i as usize][d];
+            }
+        }
+        self.tool_force = t;
+        self.ceiling_force = 0.0;
+        if let Some(pl) = self.drive.external.planes {
+            let mut s = 0.0;
+            for i in 0..p.len() {
+                if p.is_free(i) {
+                    s -= crate::physics::walls::plane_force(
+                        &self.laws,
+                        p.pos[i][2],
+                        p.radius[i],
+                        p.mass[i],
+                        p.vel[i][2],
+                        pl.hi,
+                        pl.v_hi,
+                        false,
+                    );
+                }
+            }
+            self.ceiling_force = s;
+        }
+    }
+
+    /// Evaluates the forces of the current state (joints may break, as in any evaluation).
+    pub fn compute_forces(&mut self) {
+        let (lx, ly) = (self.sys.lx, self.sys.ly);
+        for i in 0..self.active.len() {
+            self.active[i] = self.sys.particles.status[i] != Status::Removed as u8;
+        }
+        if self.nl.needs_rebuild(&self.sys.particles.pos, &self.active, lx, ly) {
+            let p = &self.sys.particles;
+            self.nl.build(&p.pos, &p.radius, &self.active, &self.excl, lx, ly);
+            self.cslots.resize(self.nl.pairs.len(), [0.0; 3]);
+        }
+        let step = self.sys.step;
+        let breaks = forces::joints_kernel(
+            &self.laws,
+            &self.sys.particles,
+            &mut self.sys.joints,
+            step,
+            lx,
+            ly,
+            &mut self.jslots,
+            &mut self.jnew,
+        );
+        forces::contacts_kernel(&self.laws, &self.sys.particles, &self.nl.pairs, lx, ly, &mut self.cslots);
+        forces::gather(
+            &self.laws,
+            &mut self.sys.particles,
+            &self.jstart,
+            &self.jentries,
+            &self.jslots,
+            &self.nl.start,
+            &self.nl.entries,
+            &self.cslots,
+            &self.drive.external,
+        );
+        if breaks > 0 {
+            self.record_breaks();
+        }
+        self.sums();
+    }
+
+    /// Appends the events of the joints that broke in this evaluation (in joint order) and
+    /// updates detachment.
+    fn record_breaks(&mut self) {
+        let (lx, ly) = (self.sys.lx, self.sys.ly);
+        let sys = &mut self.sys;
+        for b in 0..self.jnew.len() {
+            if self.jnew[b] == 0 {
+                continue;
+            }
+            self.jnew[b] = 0;
+            let [i, m] = sys.joints.pairs[b];
+            let (i, m) = (i as usize, m as usize);
+            let p = &sys.particles;
+            let d = separation(&p.pos[i], &p.pos[m], lx, ly);
+            let g = joint::JointGeometry {
+                d,
+                qi: &p.quat[i],
+                qj: &p.quat[m],
+                anchor_i: &sys.joints.anchor_i[b],
+                anchor_j: &sys.joints.anchor_j[b],
+                rest: sys.joints.rest_length[b],
+            };
+            let r = joint::evaluate(&self.laws, &g, true);
+            let mut mid = [p.pos[i][0] + 0.5 * d.x, p.pos[i][1] + 0.5 * d.y, p.pos[i][2] + 0.5 * d.z];
+            wrap(&mut mid[0], lx);
+            wrap(&mut mid[1], ly);
+            let ev = &mut sys.events;
+            ev.step.push(sys.step);
+            ev.time.push(sys.time);
+            ev.joint.push(b as u64);
+            ev.i.push(i as u64);
+            ev.j.push(m as u64);
+            ev.x.push(mid[0]);
+            ev.y.push(mid[1]);
+            ev.z.push(mid[2]);
+            ev.normal_force.push(r.normal);
+            ev.shear_force.push(r.shear);
+            self.n_broken += 1;
+        }
+        self.update_attached();
+    }
+
+    /// Evaluates forces without moving anything (after a stage changed the system).
+    pub fn prime(&mut self) {
+        self.topology_changed();
+        self.compute_forces();
+    }
+
+    /// One velocity-Verlet step.
+    pub fn step(&mut self) {
+        let dt = self.dt;
+        let area = self.sys.lx * self.sys.ly;
+        let pressure = self.drive.pressure;
+        self.sys.walls.tool_vx = self.drive.tool_velocity;
+        self.wall_kick(pressure, area);
+        self.cap_wall_speed();
+        integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt);
+        let removed = integrate::drift(
+            &mut self.sys.particles,
+            &mut self.sys.walls,
+            dt,
+            self.sys.lx,
+            self.sys.ly,
+            &self.removable,
+        );
+        if let Some(pl) = self.drive.external.planes.as_mut() {
+            pl.hi += dt * pl.v_hi;
+        }
+        if removed > 0 {
+            self.update_attached();
+        }
+        self.sys.step += 1;
+        self.sys.time += dt;
+        self.compute_forces();
+        self.wall_kick(pressure, area);
+        self.cap_wall_speed();
+        integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt);
+        if self.sys.step as u64 % self.series_every == 0 {
+            self.record_series();
+        }
+    }
+
+    /// Half kick of the upper wall under its layer's force, −P̄·A and (compaction) drag.
+    fn wall_kick(&mut self, pressure: f64, area: f64) {
+        let w = &self.sys.walls;
+        let f = self.layer_force_z - self.drive.wall_drag * w.upper_mass * w.upper_vz;
+        integrate::wall_half_kick(&mut self.sys.walls, self.dt, f, pressure, area);
+    }
+
+    fn cap_wall_speed(&mut self) {
+        let m = self.drive.max_wall_speed;
+        if m > 0.0 {
+            self.sys.walls.upper_vz = self.sys.walls.upper_vz.clamp(-m, m);
+        }
+    }
+
+    /// Kinetic energy of the free spheres.
+    pub fn kinetic(&self) -> f64 {
+        integrate::kinetic_energy(&self.sys.particles)
+    }
+
+    /// Appends a series row for the current state (once per step).
+    pub fn record_series(&mut self) {
+        if self.sys.series.last().map(|r| r.step) == Some(self.sys.step) {
+            return;
+        }
+        let row = crate::model::SeriesRow {
+            step: self.sys.step,
+            time: self.sys.time,
+            detached: self.n_detached as i64,
+            broken: self.n_broken as i64,
+            upper_z: self.sys.walls.upper_z,
+            force_x: self.tool_force[0],
+            force_z: self.tool_force[2],
+            kinetic: self.kinetic(),
+        };
+        self.sys.series.push(row);
+    }
+
+    /// Silica joints intact.
+    pub fn intact_silica_joints(&self) -> usize {
+        let j = &self.sys.joints;
+        (0..j.len()).filter(|&b| j.kind[b] == joints::SILICA && j.broken[b] == 0).count()
+    }
+}

@@ -1,0 +1,176 @@
+//! Thin helpers over hdf5-metno: datasets with `unit` attributes, string attributes, and
+//! checked reads whose errors name the file, the dataset and the expected shape.
+
+use crate::error::{anyhow, bail, Result};
+use hdf5::types::VarLenUnicode;
+use hdf5::{Group, H5Type, Location};
+use ndarray::{Array1, Array2};
+
+/// A string as an HDF5 variable-length UTF-8 value.
+pub fn vstr(s: &str) -> VarLenUnicode {
+    s.parse().unwrap_or_else(|_| "".parse().expect("empty string"))
+}
+
+/// Writes a scalar string attribute.
+pub fn attr_str(loc: &Location, name: &str, value: &str) -> hdf5::Result<()> {
+    loc.new_attr::<VarLenUnicode>().create(name)?.write_scalar(&vstr(value))
+}
+
+/// Writes a scalar attribute.
+pub fn attr<T: H5Type>(loc: &Location, name: &str, value: T) -> hdf5::Result<()> {
+    loc.new_attr::<T>().create(name)?.write_scalar(&value)
+}
+
+/// Writes a 1-D dataset with an optional unit.
+pub fn ds1<T: H5Type + Clone>(g: &Group, name: &str, data: &[T], unit: Option<&str>) -> hdf5::Result<()> {
+    let arr = Array1::from(data.to_vec());
+    let ds = g.new_dataset_builder().with_data(&arr).create(name)?;
+    if let Some(u) = unit {
+        attr_str(&ds, "unit", u)?;
+    }
+    Ok(())
+}
+
+/// Writes an [N][K] dataset from rows, with an optional unit.
+pub fn ds2<T: H5Type + Clone + Default, const K: usize>(g: &Group, name: &str, rows: &[[T; K]], unit: Option<&str>) -> hdf5::Result<()> {
+    let flat: Vec<T> = rows.iter().flat_map(|r| r.iter().cloned()).collect();
+    let arr = Array2::from_shape_vec((rows.len(), K), flat).expect("shape");
+    let ds = g.new_dataset_builder().with_data(&arr).create(name)?;
+    if let Some(u) = unit {
+        attr_str(&ds, "unit", u)?;
+    }
+    Ok(())
+}
+
+/// A checked reader of one HDF5 file.
+pub struct Reader {
+    /// The open file.
+    pub file: hdf5::File,
+    /// Its path, for messages.
+    pub path: String,
+}
+
+impl Reader {
+    /// Opens a file, with an error that says when it is not HDF5.
+    pub fn open(path: &std::path::Path) -> Result<Reader> {
+        let p = path.display().to_string();
+        if !path.exists() {
+            bail!("{p}: no such file");
+        }
+        let file = hdf5::File::open(path).map_err(|e| anyhow!("{p}: not a readable HDF5 file ({e})"))?;
+        Ok(Reader { file, path: p })
+    }
+
+    /// Opens a group.
+    pub fn group(&self, name: &str) -> Result<Group> {
+        self.file.group(name).map_err(|_| anyhow!("{}: missing group {name}", self.path))
+    }
+
+    /// Whether a link exists.
+    pub fn has(&self, name: &str) -> bool {
+        // check each path component so that a missing parent is not an error
+        let mut cur = String::new();
+        for part in name.trim_start_matches('/').split('/') {
+            cur.push('/');
+            cur.push_str(part);
+            if !self.file.link_exists(&cur) {
+                return false;
+            }
+        }
+        true
+    }
+
+    fn dataset(&self, name: &str) -> Result<hdf5::Dataset> {
+        if !self.has(name) {
+            bail!("{}: missing dataset {name}", self.path);
+        }
+        self.file
+            .dataset(name)
+            .map_err(|e| anyhow!("{}: cannot open dataset {name}: {e}", self.path))
+    }
+
+    /// Reads a 1-D dataset of length `n` (any length when `None`).
+    pub fn vec<T: H5Type>(&self, name: &str, n: Option<usize>) -> Result<Vec<T>> {
+        let ds = self.dataset(name)?;
+        let shape = ds.shape();
+        if shape.len() != 1 || n.is_some_and(|n| shape[0] != n) {
+            bail!(
+                "{}: dataset {name}: expected shape [{}], found {shape:?}",
+                self.path,
+                n.map(|n| n.to_string()).unwrap_or("N".into())
+            );
+        }
+        ds.read_raw::<T>().map_err(|e| {
+            anyhow!(
+                "{}: dataset {name}: expected {} values ({e})",
+                self.path,
+                std::any::type_name::<T>()
+            )
+        })
+    }
+
+    /// Reads an [n][K] dataset.
+    pub fn rows<T: H5Type + Copy + Default, const K: usize>(&self, name: &str, n: Option<usize>) -> Result<Vec<[T; K]>> {
+        let ds = self.dataset(name)?;
+        let shape = ds.shape();
+        let ok = shape.len() == 2 && shape[1] == K && n.is_none_or(|n| shape[0] == n);
+        if !ok {
+            bail!(
+                "{}: dataset {name}: expected shape [{}, {K}], found {shape:?}",
+                self.path,
+                n.map(|n| n.to_string()).unwrap_or("N".into())
+            );
+        }
+        let flat = ds.read_raw::<T>().map_err(|e| {
+            anyhow!(
+                "{}: dataset {name}: expected {} values ({e})",
+                self.path,
+                std::any::type_name::<T>()
+            )
+        })?;
+        Ok(flat
+            .chunks_exact(K)
+            .map(|c| {
+                let mut r = [T::default(); K];
+                r.copy_from_slice(c);
+                r
+            })
+            .collect())
+    }
+
+    /// Reads a scalar string dataset.
+    pub fn string(&self, name: &str) -> Result<String> {
+        let ds = self.dataset(name)?;
+        let s: VarLenUnicode = ds
+            .read_scalar()
+            .map_err(|e| anyhow!("{}: dataset {name}: expected a scalar string ({e})", self.path))?;
+        Ok(s.as_str().to_string())
+    }
+
+    /// Reads a scalar attribute of an object.
+    pub fn attr<T: H5Type>(&self, object: &str, name: &str) -> Result<T> {
+        let loc: Location = if self.has(object) || object == "/" {
+            let g = self.file.group(object);
+            match g {
+                Ok(g) => (*g).clone(),
+                Err(_) => {
+                    let ds = self.dataset(object)?;
+                    let l: &Location = &ds;
+                    l.clone()
+                }
+            }
+        } else {
+            bail!("{}: missing {object}", self.path);
+        };
+        let a = loc
+            .attr(name)
+            .map_err(|_| anyhow!("{}: {object}: missing attribute {name}", self.path))?;
+        a.read_scalar::<T>()
+            .map_err(|e| anyhow!("{}: {object}: attribute {name} has the wrong type ({e})", self.path))
+    }
+
+    /// Reads a scalar string attribute.
+    pub fn attr_str(&self, object: &str, name: &str) -> Result<String> {
+        Ok(self.attr::<VarLenUnicode>(object, name)?.as_str().to_string())
+    }
+}

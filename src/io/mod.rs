@@ -1,0 +1,7 @@
+//! File I/O: HDF5 snapshots (H5MD 1.1 where it fits; FORMAT.md), written atomically.
+
+pub mod atomic;
+pub mod h5util;
+pub mod snapshot;
+
+pub use snapshot::{read, write, Provenance, Snapshot};

@@ -1,0 +1,355 @@
+//! The snapshot file (FORMAT.md): a self-describing HDF5 file holding the complete state, the
+//! joints with their anchors, the break events, the series, the resolved scene and the
+//! provenance. Every float is stored in full f64 precision, so that a continuation reads the
+//! state back and recomputes nothing.
+
+use super::atomic::{sha256_file, write_atomically};
+use super::h5util::{attr, attr_str, ds1, ds2, vstr, Reader};
+use crate::error::{anyhow, bail, Context, Result};
+use crate::model::{BreakEvents, Joints, Particles, SeriesRow, System, Walls};
+use crate::scene::Scene;
+use std::path::Path;
+
+/// Version of this layout, stored as `/ssdem` attribute `format_version`.
+pub const FORMAT_VERSION: i64 = 1;
+
+/// Where a snapshot came from (`/ssdem/provenance`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Provenance {
+    /// Stage that wrote the file.
+    pub stage: String,
+    /// Path of the input snapshot ("" for none).
+    pub parent: String,
+    /// SHA-256 of the input snapshot ("" for none).
+    pub parent_sha256: String,
+    /// The command line.
+    pub command: String,
+    /// ssdem version.
+    pub version: String,
+    /// Key of the pipeline step that made the file (for `run`'s up-to-date check).
+    pub pipeline_key: String,
+    /// Whether the stage changed the scene of its parent (a branch).
+    pub branched: bool,
+}
+
+/// Analysis results stored by `analyze` (`/ssdem/analysis`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AnalysisData {
+    /// Bin centres (height above the lowest attached silica centre).
+    pub h: Vec<f64>,
+    /// Attached silica particles per unit volume.
+    pub particle_density: Vec<f64>,
+    /// Broken joints per unit volume.
+    pub broken_density: Vec<f64>,
+    /// Cracks (broken joints with both spheres attached) per unit volume.
+    pub crack_density: Vec<f64>,
+    /// The summary JSON.
+    pub summary: String,
+}
+
+/// The contents of a snapshot.
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    /// The state.
+    pub sys: System,
+    /// The resolved scene document.
+    pub scene: Scene,
+    /// Provenance.
+    pub provenance: Provenance,
+    /// Analysis results, for `analyze` outputs.
+    pub analysis: Option<AnalysisData>,
+}
+
+/// Writes a snapshot atomically to `path`.
+pub fn write(path: &Path, snap: &Snapshot) -> Result<()> {
+    write_atomically(path, |tmp| {
+        write_h5(tmp, snap).map_err(|e| anyhow!("{}: cannot write snapshot: {e}", path.display()))
+    })
+}
+
+fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
+    let f = hdf5::File::create(path)?;
+    let sys = &snap.sys;
+    let p = &sys.particles;
+    let n = p.len();
+
+    // H5MD metadata
+    let h5md = f.create_group("h5md")?;
+    h5md.new_attr_builder().with_data(&ndarray::arr1(&[1i32, 1])).create("version")?;
+    let creator = h5md.create_group("creator")?;
+    attr_str(&creator, "name", "ssdem")?;
+    attr_str(&creator, "version", crate::VERSION)?;
+    let author = h5md.create_group("author")?;
+    attr_str(&author, "name", "ssdem")?;
+
+    // /particles/all: H5MD particle group, one frame (the final state)
+    let all = f.create_group("particles")?.create_group("all")?;
+    let bx = all.create_group("box")?;
+    attr(&bx, "dimension", 3i32)?;
+    let bnd = ndarray::arr1(&[vstr("periodic"), vstr("periodic"), vstr("none")]);
+    bx.new_attr_builder().with_data(&bnd).create("boundary")?;
+    let edges = bx.create_group("edges")?;
+    let (_, zhi) = sys.z_extent();
+    ds1(&edges, "step", &[sys.step], None)?;
+    ds1(&edges, "time", &[sys.time], Some("T"))?;
+    ds2(&edges, "value", &[[sys.lx, sys.ly, zhi.max(1.0)]], Some("R"))?;
+    let pg = all.create_group("position")?;
+    ds1(&pg, "step", &[sys.step], None)?;
+    ds1(&pg, "time", &[sys.time], Some("T"))?;
+    let flat: Vec<f64> = p.pos.iter().flat_map(|r| r.iter().cloned()).collect();
+    let arr = ndarray::Array3::from_shape_vec((1, n, 3), flat).expect("shape");
+    let ds = pg.new_dataset_builder().with_data(&arr).create("value")?;
+    attr_str(&ds, "unit", "R")?;
+    let species: Vec<i32> = p.species.iter().map(|&s| s as i32).collect();
+    ds1(&all, "species", &species, None)?;
+    ds1(&all, "radius", &p.radius, Some("R"))?;
+    ds1(&all, "mass", &p.mass, Some("M"))?;
+
+    // /ssdem
+    let root = f.create_group("ssdem")?;
+    attr(&root, "format_version", FORMAT_VERSION)?;
+    attr_str(&root, "stage", &snap.provenance.stage)?;
+    let st = root.create_group("state")?;
+    attr(&st, "step", sys.step)?;
+    attr(&st, "time", sys.time)?;
+    attr(&st, "abrade_start_step", sys.abrade_start.0)?;
+    attr(&st, "abrade_start_time", sys.abrade_start.1)?;
+    ds2(&st, "position", &p.pos, Some("R"))?;
+    ds2(&st, "velocity", &p.vel, Some("R/T"))?;
+    ds2(&st, "orientation", &p.quat, None)?;
+    ds2(&st, "angular_velocity", &p.omega, Some("1/T"))?;
+    ds2(&st, "force", &p.force, Some("K*R"))?;
+    ds2(&st, "torque", &p.torque, Some("K*R*R"))?;
+    ds1(&st, "status", &p.status, None)?;
+    ds1(&st, "grain", &p.grain, None)?;
+
+    let jg = root.create_group("joints")?;
+    let j = &sys.joints;
+    let pairs: Vec<[u64; 2]> = j.pairs.iter().map(|p| [p[0] as u64, p[1] as u64]).collect();
+    ds2(&jg, "pairs", &pairs, None)?;
+    ds1(&jg, "kind", &j.kind, None)?;
+    ds1(&jg, "broken", &j.broken, None)?;
+    ds1(&jg, "broken_step", &j.broken_step, None)?;
+    ds2(&jg, "anchor_i", &j.anchor_i, Some("R"))?;
+    ds2(&jg, "anchor_j", &j.anchor_j, Some("R"))?;
+    ds1(&jg, "rest_length", &j.rest_length, Some("R"))?;
+
+    let w = root.create_group("walls")?;
+    attr(&w, "upper_z", sys.walls.upper_z)?;
+    attr(&w, "upper_vz", sys.walls.upper_vz)?;
+    attr(&w, "upper_mass", sys.walls.upper_mass)?;
+    attr(&w, "tool_x", sys.walls.tool_x)?;
+    attr(&w, "tool_vx", sys.walls.tool_vx)?;
+
+    let ev = root.create_group("events")?.create_group("joint_breaks")?;
+    let e = &sys.events;
+    ds1(&ev, "step", &e.step, None)?;
+    ds1(&ev, "time", &e.time, Some("T"))?;
+    ds1(&ev, "joint", &e.joint, None)?;
+    ds1(&ev, "i", &e.i, None)?;
+    ds1(&ev, "j", &e.j, None)?;
+    ds1(&ev, "x", &e.x, Some("R"))?;
+    ds1(&ev, "y", &e.y, Some("R"))?;
+    ds1(&ev, "z", &e.z, Some("R"))?;
+    ds1(&ev, "normal_force", &e.normal_force, Some("K*R"))?;
+    ds1(&ev, "shear_force", &e.shear_force, Some("K*R"))?;
+
+    let sg = root.create_group("series")?;
+    let s = &sys.series;
+    ds1(&sg, "step", &s.iter().map(|r| r.step).collect::<Vec<_>>(), None)?;
+    ds1(&sg, "time", &s.iter().map(|r| r.time).collect::<Vec<_>>(), Some("T"))?;
+    ds1(&sg, "detached", &s.iter().map(|r| r.detached).collect::<Vec<_>>(), None)?;
+    ds1(&sg, "broken", &s.iter().map(|r| r.broken).collect::<Vec<_>>(), None)?;
+    ds1(&sg, "upper_z", &s.iter().map(|r| r.upper_z).collect::<Vec<_>>(), Some("R"))?;
+    ds1(&sg, "force_x", &s.iter().map(|r| r.force_x).collect::<Vec<_>>(), Some("K*R"))?;
+    ds1(&sg, "force_z", &s.iter().map(|r| r.force_z).collect::<Vec<_>>(), Some("K*R"))?;
+    ds1(&sg, "kinetic", &s.iter().map(|r| r.kinetic).collect::<Vec<_>>(), Some("K*R*R"))?;
+
+    let cfg = serde_json::to_string_pretty(&snap.scene).expect("scene serialises");
+    root.new_dataset_builder().with_data(&ndarray::arr0(vstr(&cfg))).create("config")?;
+
+    let pv = root.create_group("provenance")?;
+    let pr = &snap.provenance;
+    attr_str(&pv, "stage", &pr.stage)?;
+    attr_str(&pv, "parent", &pr.parent)?;
+    attr_str(&pv, "parent_sha256", &pr.parent_sha256)?;
+    attr_str(&pv, "command", &pr.command)?;
+    attr_str(&pv, "version", &pr.version)?;
+    attr_str(&pv, "pipeline_key", &pr.pipeline_key)?;
+    attr(&pv, "branched", pr.branched as u8)?;
+
+    if let Some(a) = &snap.analysis {
+        let ag = root.create_group("analysis")?;
+        ds1(&ag, "h", &a.h, Some("R"))?;
+        ds1(&ag, "particle_density", &a.particle_density, Some("1/R^3"))?;
+        ds1(&ag, "broken_density", &a.broken_density, Some("1/R^3"))?;
+        ds1(&ag, "crack_density", &a.crack_density, Some("1/R^3"))?;
+        ag.new_dataset_builder()
+            .with_data(&ndarray::arr0(vstr(&a.summary)))
+            .create("summary")?;
+    }
+    f.flush()?;
+    Ok(())
+}
+
+/// Reads and checks a snapshot; errors name the file and the dataset.
+pub fn read(path: &Path) -> Result<Snapshot> {
+    let r = Reader::open(path)?;
+    let fp = &r.path;
+    if !r.has("/ssdem") {
+        bail!("{fp}: not an ssdem snapshot (no /ssdem group)");
+    }
+    let version: i64 = r
+        .attr("/ssdem", "format_version")
+        .with_context(|| format!("{fp}: not an ssdem snapshot of a known format"))?;
+    if version != FORMAT_VERSION {
+        bail!("{fp}: /ssdem format_version {version} is not supported (this ssdem reads {FORMAT_VERSION})");
+    }
+    let step: i64 = r.attr("/ssdem/state", "step")?;
+    let time: f64 = r.attr("/ssdem/state", "time")?;
+    let pos = r.rows::<f64, 3>("/ssdem/state/position", None)?;
+    let n = Some(pos.len());
+    let particles = Particles {
+        vel: r.rows("/ssdem/state/velocity", n)?,
+        quat: r.rows("/ssdem/state/orientation", n)?,
+        omega: r.rows("/ssdem/state/angular_velocity", n)?,
+        force: r.rows("/ssdem/state/force", n)?,
+        torque: r.rows("/ssdem/state/torque", n)?,
+        radius: r.vec("/particles/all/radius", n)?,
+        mass: r.vec("/particles/all/mass", n)?,
+        species: r.vec::<i32>("/particles/all/species", n)?.into_iter().map(|s| s as u8).collect(),
+        status: r.vec("/ssdem/state/status", n)?,
+        grain: r.vec("/ssdem/state/grain", n)?,
+        pos,
+    };
+    for (name, rows) in [
+        ("position", &particles.pos),
+        ("velocity", &particles.vel),
+        ("angular_velocity", &particles.omega),
+        ("force", &particles.force),
+        ("torque", &particles.torque),
+    ] {
+        if let Some(k) = rows.iter().position(|r| r.iter().any(|x| !x.is_finite())) {
+            bail!("{fp}: dataset /ssdem/state/{name}: non-finite value at particle {k}");
+        }
+    }
+    if particles.species.iter().any(|&s| s > 2) || particles.status.iter().any(|&s| s > 2) {
+        bail!("{fp}: /particles/all/species and /ssdem/state/status: expected codes 0, 1 or 2");
+    }
+    if particles.radius.iter().any(|&x| !(x > 0.0 && x.is_finite())) || particles.mass.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
+        bail!("{fp}: /particles/all/radius and mass: expected finite values > 0");
+    }
+    let pairs = r.rows::<u64, 2>("/ssdem/joints/pairs", None)?;
+    let nb = Some(pairs.len());
+    let np = particles.len() as u64;
+    if let Some(k) = pairs.iter().position(|p| p[0] >= np || p[1] >= np || p[0] >= p[1]) {
+        bail!("{fp}: dataset /ssdem/joints/pairs: row {k} is not a pair i < j of particle indices below {np}");
+    }
+    let joints = Joints {
+        pairs: pairs.iter().map(|p| [p[0] as u32, p[1] as u32]).collect(),
+        kind: r.vec("/ssdem/joints/kind", nb)?,
+        broken: r.vec("/ssdem/joints/broken", nb)?,
+        broken_step: r.vec("/ssdem/joints/broken_step", nb)?,
+        anchor_i: r.rows("/ssdem/joints/anchor_i", nb)?,
+        anchor_j: r.rows("/ssdem/joints/anchor_j", nb)?,
+        rest_length: r.vec("/ssdem/joints/rest_length", nb)?,
+    };
+    let walls = Walls {
+        upper_z: r.attr("/ssdem/walls", "upper_z")?,
+        upper_vz: r.attr("/ssdem/walls", "upper_vz")?,
+        upper_mass: r.attr("/ssdem/walls", "upper_mass")?,
+        tool_x: r.attr("/ssdem/walls", "tool_x")?,
+        tool_vx: r.attr("/ssdem/walls", "tool_vx")?,
+    };
+    let eg = "/ssdem/events/joint_breaks";
+    let estep: Vec<i64> = r.vec(&format!("{eg}/step"), None)?;
+    let ne = Some(estep.len());
+    let events = BreakEvents {
+        time: r.vec(&format!("{eg}/time"), ne)?,
+        joint: r.vec(&format!("{eg}/joint"), ne)?,
+        i: r.vec(&format!("{eg}/i"), ne)?,
+        j: r.vec(&format!("{eg}/j"), ne)?,
+        x: r.vec(&format!("{eg}/x"), ne)?,
+        y: r.vec(&format!("{eg}/y"), ne)?,
+        z: r.vec(&format!("{eg}/z"), ne)?,
+        normal_force: r.vec(&format!("{eg}/normal_force"), ne)?,
+        shear_force: r.vec(&format!("{eg}/shear_force"), ne)?,
+        step: estep,
+    };
+    let sstep: Vec<i64> = r.vec("/ssdem/series/step", None)?;
+    let ns = Some(sstep.len());
+    let stime: Vec<f64> = r.vec("/ssdem/series/time", ns)?;
+    let sdet: Vec<i64> = r.vec("/ssdem/series/detached", ns)?;
+    let sbro: Vec<i64> = r.vec("/ssdem/series/broken", ns)?;
+    let sz: Vec<f64> = r.vec("/ssdem/series/upper_z", ns)?;
+    let sfx: Vec<f64> = r.vec("/ssdem/series/force_x", ns)?;
+    let sfz: Vec<f64> = r.vec("/ssdem/series/force_z", ns)?;
+    let ske: Vec<f64> = r.vec("/ssdem/series/kinetic", ns)?;
+    let series = (0..sstep.len())
+        .map(|k| SeriesRow {
+            step: sstep[k],
+            time: stime[k],
+            detached: sdet[k],
+            broken: sbro[k],
+            upper_z: sz[k],
+            force_x: sfx[k],
+            force_z: sfz[k],
+            kinetic: ske[k],
+        })
+        .collect();
+    let edges = r.rows::<f64, 3>("/particles/all/box/edges/value", None)?;
+    let last = edges
+        .last()
+        .ok_or_else(|| anyhow!("{fp}: dataset /particles/all/box/edges/value: expected at least one frame"))?;
+    let cfg = r.string("/ssdem/config")?;
+    let doc: serde_json::Value = serde_json::from_str(&cfg).map_err(|e| anyhow!("{fp}: dataset /ssdem/config: malformed JSON: {e}"))?;
+    let scene = crate::scene::merge::from_value(doc, &format!("{fp}: /ssdem/config"))?;
+    let pv = "/ssdem/provenance";
+    let provenance = Provenance {
+        stage: r.attr_str(pv, "stage")?,
+        parent: r.attr_str(pv, "parent")?,
+        parent_sha256: r.attr_str(pv, "parent_sha256")?,
+        command: r.attr_str(pv, "command")?,
+        version: r.attr_str(pv, "version")?,
+        pipeline_key: r.attr_str(pv, "pipeline_key").unwrap_or_default(),
+        branched: r.attr::<u8>(pv, "branched").unwrap_or(0) != 0,
+    };
+    let analysis = if r.has("/ssdem/analysis") {
+        Some(AnalysisData {
+            h: r.vec("/ssdem/analysis/h", None)?,
+            particle_density: r.vec("/ssdem/analysis/particle_density", None)?,
+            broken_density: r.vec("/ssdem/analysis/broken_density", None)?,
+            crack_density: r.vec("/ssdem/analysis/crack_density", None)?,
+            summary: r.string("/ssdem/analysis/summary")?,
+        })
+    } else {
+        None
+    };
+    let abrade_start = (
+        r.attr::<i64>("/ssdem/state", "abrade_start_step")?,
+        r.attr::<f64>("/ssdem/state", "abrade_start_time")?,
+    );
+    let sys = System {
+        step,
+        time,
+        abrade_start,
+        lx: last[0],
+        ly: last[1],
+        particles,
+        joints,
+        walls,
+        events,
+        series,
+    };
+    Ok(Snapshot {
+        sys,
+        scene,
+        provenance,
+        analysis,
+    })
+}
+
+/// SHA-256 of a snapshot file (for provenance).
+pub fn sha256(path: &Path) -> Result<String> {
+    sha256_file(path)
+}

@@ -1,0 +1,175 @@
+//! The `ssdem` command line: parses and dispatches to [`ssdem::stages`].
+
+use clap::{Args, Parser, Subcommand};
+use ssdem::stages::{self, abrade::Stop, Common};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "ssdem",
+    version,
+    about = "Sub-surface damage of polished fused silica by bonded-sphere DEM (Iordanoff et al. 2008)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Args, Clone, Default)]
+struct CommonArgs {
+    /// Partial scene document(s) merged into the input's scene (in order)
+    #[arg(long)]
+    config: Vec<PathBuf>,
+    /// KEY=VALUE (dotted key, JSON value), applied after --config
+    #[arg(long)]
+    set: Vec<String>,
+    /// Worker threads (default: all cores); results do not depend on it
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// No progress bars
+    #[arg(long)]
+    quiet: bool,
+    /// Overwrite an existing output
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Random loose spheres in the periodic box (§2.5, Fig. 4a)
+    Generate {
+        /// Output snapshot
+        #[arg(short = 'o')]
+        out: PathBuf,
+        #[command(flatten)]
+        c: CommonArgs,
+    },
+    /// Compress to the target packing and bond every contact (Fig. 4b)
+    Sinter {
+        /// Input snapshot
+        input: PathBuf,
+        /// Output snapshot
+        #[arg(short = 'o')]
+        out: PathBuf,
+        #[command(flatten)]
+        c: CommonArgs,
+    },
+    /// Insert tool and grains, compact under the pressure until at rest (Fig. 4c-d)
+    Compact {
+        /// Input snapshot
+        input: PathBuf,
+        /// Output snapshot
+        #[arg(short = 'o')]
+        out: PathBuf,
+        #[command(flatten)]
+        c: CommonArgs,
+    },
+    /// Move the tool under the pressure: joints break, particles detach (§3)
+    Abrade {
+        /// Input snapshot
+        input: PathBuf,
+        /// Output snapshot
+        #[arg(short = 'o')]
+        out: PathBuf,
+        /// Number of steps
+        #[arg(long, conflicts_with_all = ["until_time", "until_detached"])]
+        steps: Option<u64>,
+        /// Stop at this simulation time
+        #[arg(long, conflicts_with = "until_detached")]
+        until_time: Option<f64>,
+        /// Stop when this many particles are detached
+        #[arg(long)]
+        until_detached: Option<usize>,
+        #[command(flatten)]
+        c: CommonArgs,
+    },
+    /// Depth profiles, roughness, SSD thickness, decay length (§3.2)
+    Analyze {
+        /// Input snapshot
+        input: PathBuf,
+        /// Output snapshot (the input plus /ssdem/analysis)
+        #[arg(short = 'o')]
+        out: PathBuf,
+        /// Also write the summary JSON here
+        #[arg(long)]
+        json: Option<PathBuf>,
+        #[command(flatten)]
+        c: CommonArgs,
+    },
+    /// Run a pipeline document through its stages, skipping those up to date
+    Run {
+        /// Pipeline JSON
+        pipeline: PathBuf,
+        /// Work directory (default: the pipeline's, or work/NAME)
+        #[arg(long)]
+        workdir: Option<PathBuf>,
+        /// Worker threads for every stage (default: the pipeline's, else all cores)
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// No progress bars
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Print a readable summary of a snapshot
+    Inspect {
+        /// Snapshot
+        file: PathBuf,
+    },
+}
+
+fn common(c: CommonArgs) -> Common {
+    Common {
+        config: c.config,
+        set: c.set,
+        threads: c.threads,
+        quiet: c.quiet,
+        force: c.force,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        pipeline_key: String::new(),
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.cmd {
+        Cmd::Generate { out, c } => stages::generate::run(&out, &common(c)),
+        Cmd::Sinter { input, out, c } => stages::sinter::run(&input, &out, &common(c)),
+        Cmd::Compact { input, out, c } => stages::compact::run(&input, &out, &common(c)),
+        Cmd::Abrade {
+            input,
+            out,
+            steps,
+            until_time,
+            until_detached,
+            c,
+        } => stages::abrade::run(
+            &input,
+            &out,
+            Stop {
+                steps,
+                until_time,
+                until_detached,
+            },
+            &common(c),
+        ),
+        Cmd::Analyze { input, out, json, c } => stages::analyze::run(&input, &out, json.as_deref(), &common(c)),
+        Cmd::Run {
+            pipeline,
+            workdir,
+            threads,
+            quiet,
+        } => {
+            let c = Common {
+                threads,
+                quiet,
+                ..Default::default()
+            };
+            stages::run::run(&pipeline, workdir.as_deref(), &c)
+        }
+        Cmd::Inspect { file } => stages::inspect::run(&file),
+    };
+    if let Err(e) = result {
+        eprintln!("ssdem: error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,100 @@
+//! The data: particle and joint sets as structure-of-arrays, the walls, the grains, the
+//! break events and the time series. No physics here.
+
+pub mod events;
+pub mod grains;
+pub mod joints;
+pub mod particles;
+pub mod walls;
+
+pub use events::{BreakEvents, Series, SeriesRow};
+pub use joints::Joints;
+pub use particles::{Particles, Species, Status};
+pub use walls::Walls;
+
+/// Everything a snapshot holds: the complete, restartable state of a simulation.
+#[derive(Clone, Debug)]
+pub struct System {
+    /// Step counter (global across stages).
+    pub step: i64,
+    /// Simulation time.
+    pub time: f64,
+    /// Step and time at which abrasion started (step −1 before).
+    pub abrade_start: (i64, f64),
+    /// Box lengths (x, y periodic).
+    pub lx: f64,
+    /// Box length along y.
+    pub ly: f64,
+    /// Spheres.
+    pub particles: Particles,
+    /// Solid joints.
+    pub joints: Joints,
+    /// Upper wall and tool.
+    pub walls: Walls,
+    /// Broken-joint events, in break order.
+    pub events: BreakEvents,
+    /// Time series rows.
+    pub series: Series,
+}
+
+impl Default for System {
+    fn default() -> Self {
+        System {
+            step: 0,
+            time: 0.0,
+            abrade_start: (-1, 0.0),
+            lx: 0.0,
+            ly: 0.0,
+            particles: Default::default(),
+            joints: Default::default(),
+            walls: Default::default(),
+            events: Default::default(),
+            series: Default::default(),
+        }
+    }
+}
+
+impl System {
+    /// Time since abrasion started (0 before).
+    pub fn abrasion_time(&self) -> f64 {
+        if self.abrade_start.0 < 0 {
+            0.0
+        } else {
+            self.time - self.abrade_start.1
+        }
+    }
+
+    /// Number of silica particles (species 0).
+    pub fn n_silica(&self) -> usize {
+        self.particles.species.iter().filter(|&&s| s == Species::Silica as u8).count()
+    }
+
+    /// Mean joints per silica particle: 2 × silica joints / silica particles.
+    pub fn joints_per_particle(&self) -> f64 {
+        let n = self.n_silica();
+        if n == 0 {
+            return 0.0;
+        }
+        let nj = self.joints.kind.iter().filter(|&&k| k == 0).count();
+        2.0 * nj as f64 / n as f64
+    }
+
+    /// Height extent of the non-tool spheres (min and max of centre z ± radius).
+    pub fn z_extent(&self) -> (f64, f64) {
+        let p = &self.particles;
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for i in 0..p.len() {
+            if p.status[i] == Status::Removed as u8 {
+                continue;
+            }
+            lo = lo.min(p.pos[i][2] - p.radius[i]);
+            hi = hi.max(p.pos[i][2] + p.radius[i]);
+        }
+        if lo > hi {
+            (0.0, 0.0)
+        } else {
+            (lo, hi)
+        }
+    }
+}

@@ -1,0 +1,165 @@
+//! The Verlet list: candidate contact pairs within R_i + R_j + skin, with the positions at the
+//! last build; rebuilt when the largest displacement since exceeds skin/2 (then no pair can
+//! have come into contact unseen).
+
+use super::cells::CellGrid;
+use crate::math::{min_image, separation, V3};
+use rayon::prelude::*;
+
+/// Pairs that never enter the contact list: two spheres of one rigid part, and bonded pairs
+/// (whose contact the joint kernel evaluates).
+#[derive(Clone, Debug, Default)]
+pub struct Exclusions {
+    /// Rigid part of each particle: 0 none, otherwise pairs with equal ids are skipped.
+    pub rigid: Vec<u8>,
+    /// CSR start into `partners`.
+    pub start: Vec<u32>,
+    /// Joint partners of each particle, ascending.
+    pub partners: Vec<u32>,
+}
+
+impl Exclusions {
+    /// Exclusions from rigid-part ids and the joint pairs.
+    pub fn new(rigid: Vec<u8>, pairs: &[[u32; 2]]) -> Exclusions {
+        let n = rigid.len();
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for p in pairs {
+            lists[p[0] as usize].push(p[1]);
+            lists[p[1] as usize].push(p[0]);
+        }
+        let mut start = Vec::with_capacity(n + 1);
+        let mut partners = Vec::new();
+        start.push(0);
+        for mut l in lists {
+            l.sort_unstable();
+            l.dedup();
+            partners.extend_from_slice(&l);
+            start.push(partners.len() as u32);
+        }
+        Exclusions { rigid, start, partners }
+    }
+
+    /// Whether pair (i, j) is excluded from contacts.
+    #[inline]
+    pub fn excluded(&self, i: usize, j: usize) -> bool {
+        let (ri, rj) = (self.rigid[i], self.rigid[j]);
+        if ri != 0 && ri == rj {
+            return true;
+        }
+        let list = &self.partners[self.start[i] as usize..self.start[i + 1] as usize];
+        list.binary_search(&(j as u32)).is_ok()
+    }
+}
+
+/// The list and the CSR adjacency used to gather pair forces per particle.
+#[derive(Clone, Debug, Default)]
+pub struct VerletList {
+    /// Candidate pairs (i < j), sorted.
+    pub pairs: Vec<[u32; 2]>,
+    /// Per particle, CSR start into `entries` (length N + 1).
+    pub start: Vec<u32>,
+    /// `(pair << 1) | side`, side 0 when the particle is i; partners ascending.
+    pub entries: Vec<u32>,
+    /// Positions at the last build.
+    pub ref_pos: Vec<V3>,
+    /// Skin.
+    pub skin: f64,
+    /// Number of builds so far.
+    pub builds: u64,
+}
+
+impl VerletList {
+    /// An empty list with the given skin (built on first use).
+    pub fn new(skin: f64) -> VerletList {
+        VerletList {
+            skin,
+            ..Default::default()
+        }
+    }
+
+    /// Whether a rebuild is due: never built, size changed, or some active particle moved
+    /// more than skin/2 (minimum image) since the last build.
+    pub fn needs_rebuild(&self, pos: &[V3], active: &[bool], lx: f64, ly: f64) -> bool {
+        if self.ref_pos.len() != pos.len() {
+            return true;
+        }
+        let lim2 = 0.25 * self.skin * self.skin;
+        pos.par_iter()
+            .zip(self.ref_pos.par_iter())
+            .zip(active.par_iter())
+            .any(|((x, r), &a)| {
+                a && {
+                    let dx = min_image(x[0] - r[0], lx);
+                    let dy = min_image(x[1] - r[1], ly);
+                    let dz = x[2] - r[2];
+                    dx * dx + dy * dy + dz * dz > lim2
+                }
+            })
+    }
+
+    /// Rebuilds the list from the cell grid.
+    pub fn build(&mut self, pos: &[V3], radius: &[f64], active: &[bool], excl: &Exclusions, lx: f64, ly: f64) {
+        let n = pos.len();
+        let act: Vec<u32> = (0..n as u32).filter(|&i| active[i as usize]).collect();
+        let rmax = act.iter().map(|&i| radius[i as usize]).fold(0.0, f64::max);
+        let grid = CellGrid::build(pos, &act, lx, ly, 2.0 * rmax + self.skin);
+        let ncell = grid.n[0] * grid.n[1] * grid.n[2];
+        let neigh: Vec<Vec<usize>> = (0..ncell).into_par_iter().map(|c| grid.neighbours(c)).collect();
+        let skin = self.skin;
+        let chunks: Vec<Vec<[u32; 2]>> = act
+            .par_chunks(512)
+            .map(|chunk| {
+                let mut out = Vec::new();
+                let mut mine: Vec<u32> = Vec::new();
+                for &i in chunk {
+                    let iu = i as usize;
+                    let c = grid.cell_of(&pos[iu]);
+                    mine.clear();
+                    for &nc in &neigh[c] {
+                        for &j in grid.members(nc) {
+                            if j <= i {
+                                continue;
+                            }
+                            let ju = j as usize;
+                            let cut = radius[iu] + radius[ju] + skin;
+                            if separation(&pos[iu], &pos[ju], lx, ly).norm_squared() < cut * cut && !excl.excluded(iu, ju) {
+                                mine.push(j);
+                            }
+                        }
+                    }
+                    mine.sort_unstable();
+                    out.extend(mine.iter().map(|&j| [i, j]));
+                }
+                out
+            })
+            .collect();
+        self.pairs.clear();
+        for c in chunks {
+            self.pairs.extend_from_slice(&c);
+        }
+        // CSR adjacency; iterating pairs in (i, j) order leaves each particle's partners
+        // ascending: first those below it (as j), then those above it (as i).
+        self.start.clear();
+        self.start.resize(n + 1, 0);
+        for p in &self.pairs {
+            self.start[p[0] as usize + 1] += 1;
+            self.start[p[1] as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.start[k + 1] += self.start[k];
+        }
+        let mut fill: Vec<u32> = self.start[..n].to_vec();
+        self.entries.clear();
+        self.entries.resize(2 * self.pairs.len(), 0);
+        for (k, p) in self.pairs.iter().enumerate() {
+            for side in 0..2 {
+                let q = p[side] as usize;
+                self.entries[fill[q] as usize] = ((k as u32) << 1) | side as u32;
+                fill[q] += 1;
+            }
+        }
+        self.ref_pos.clear();
+        self.ref_pos.extend_from_slice(pos);
+        self.builds += 1;
+    }
+}

@@ -1,0 +1,40 @@
+//! The interaction laws, one per file: the contact law (§2.3.1), the solid joint law
+//! (§2.3.2–2.3.3) and plane walls. Each law is a pure function of the pair's state.
+
+pub mod contact;
+pub mod joint;
+pub mod walls;
+
+/// Parameters of the laws, in dimensionless units, gathered from the scene once per stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Laws {
+    /// Contact repulsion stiffness K (eq. 1).
+    pub k: f64,
+    /// Viscous damping coefficient α (eq. 3).
+    pub alpha: f64,
+    /// Constant adhesion γ (eq. 2).
+    pub gamma: f64,
+    /// Joint traction stiffness (eq. 6).
+    pub kn: f64,
+    /// Joint shear stiffness.
+    pub ks: f64,
+    /// Brittle yield force F̄_y of silica joints.
+    pub fy: f64,
+    /// Whether joint shear is evaluated.
+    pub shear: bool,
+}
+
+impl Laws {
+    /// The laws of a scene.
+    pub fn from_scene(s: &crate::scene::Scene) -> Laws {
+        Laws {
+            k: s.contact.stiffness,
+            alpha: s.contact.damping,
+            gamma: s.contact.adhesion,
+            kn: s.joint.normal_stiffness,
+            ks: s.joint.shear_stiffness,
+            fy: s.joint.yield_force,
+            shear: s.joint.shear,
+        }
+    }
+}

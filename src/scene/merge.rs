@@ -1,0 +1,131 @@
+//! Building the resolved scene: defaults ← input document ← `--config` (a partial document,
+//! merged as an RFC 7386 JSON merge patch) ← `--set KEY=VALUE` (dotted key, JSON value), in
+//! that order (FORMAT.md). Unknown keys are errors that name the key.
+
+use super::Scene;
+use crate::error::{bail, Context, Result};
+use serde_json::Value;
+use std::path::Path;
+
+/// Merges `patch` into `base` (objects recursively; any other value replaces).
+pub fn merge_patch(base: &mut Value, patch: &Value) {
+    match (base, patch) {
+        (Value::Object(b), Value::Object(p)) => {
+            for (k, v) in p {
+                match b.get_mut(k) {
+                    Some(slot) if slot.is_object() && v.is_object() => merge_patch(slot, v),
+                    _ => {
+                        b.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        (b, p) => *b = p.clone(),
+    }
+}
+
+/// Applies one `KEY=VALUE` assignment. The key must exist in the default document; the value
+/// is parsed as JSON, falling back to a plain string.
+pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
+    let Some((key, raw)) = assignment.split_once('=') else {
+        bail!("--set {assignment:?}: expected KEY=VALUE, for example abrade.pressure=7e-6");
+    };
+    let key = key.trim();
+    let defaults = Scene::default().to_value();
+    let mut known = &defaults;
+    let mut slot = doc;
+    let parts: Vec<&str> = key.split('.').collect();
+    for (n, part) in parts.iter().enumerate() {
+        let Some(next_known) = known.get(part) else {
+            let choices: Vec<String> = known.as_object().map(|o| o.keys().cloned().collect()).unwrap_or_default();
+            bail!("--set {key}: unknown key {part:?}; expected one of: {}", choices.join(", "));
+        };
+        known = next_known;
+        if !slot.is_object() {
+            bail!("--set {key}: {} is not a section", parts[..n].join("."));
+        }
+        let obj = slot.as_object_mut().expect("checked");
+        slot = obj.entry(part.to_string()).or_insert_with(|| next_known.clone());
+    }
+    let value: Value = serde_json::from_str(raw).unwrap_or_else(|_| Value::String(raw.to_string()));
+    *slot = value;
+    Ok(())
+}
+
+/// Deserialises a document into a [`Scene`], naming the offending key on error. `origin`
+/// names where the document came from (a file path, or "the resolved scene").
+pub fn from_value(doc: Value, origin: &str) -> Result<Scene> {
+    let scene: Scene = serde_path_to_error::deserialize(doc).map_err(|e| {
+        let path = e.path().to_string();
+        anyhow::anyhow!("{origin}: key {path:?}: {}", e.into_inner())
+    })?;
+    Ok(scene)
+}
+
+/// Reads a JSON document from a file, with an error that names the file.
+pub fn read_doc(path: &Path) -> Result<Value> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: malformed JSON: {e}", path.display()))?;
+    if !v.is_object() {
+        bail!("{}: expected a JSON object (a scene document)", path.display());
+    }
+    Ok(v)
+}
+
+/// Resolves a scene: `base` (an input snapshot's document, or the defaults), then each
+/// config file, then each `--set`; converts SI inputs; validates.
+pub fn resolve(base: Option<Value>, configs: &[&Path], sets: &[String]) -> Result<Scene> {
+    let mut doc = base.unwrap_or_else(|| Scene::default().to_value());
+    for path in configs {
+        let patch = read_doc(path)?;
+        // Check the patch's keys on their own, so that the error names the config file.
+        let mut probe = Scene::default().to_value();
+        merge_patch(&mut probe, &patch);
+        from_value(probe, &path.display().to_string())?;
+        merge_patch(&mut doc, &patch);
+    }
+    for s in sets {
+        apply_set(&mut doc, s)?;
+    }
+    let mut scene = from_value(doc, "scene")?;
+    super::validate::apply_si(&mut scene);
+    super::validate(&scene)?;
+    Ok(scene)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_and_merge() {
+        let mut doc = Scene::default().to_value();
+        apply_set(&mut doc, "abrade.pressure=1e-5").unwrap();
+        apply_set(&mut doc, "abrade.recirculate=false").unwrap();
+        merge_patch(&mut doc, &serde_json::json!({"domain": {"lx": 20.0}}));
+        let s = from_value(doc, "t").unwrap();
+        assert_eq!(s.abrade.pressure, 1e-5);
+        assert!(!s.abrade.recirculate);
+        assert_eq!(s.domain.lx, 20.0);
+        assert_eq!(s.domain.ly, 32.0);
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let mut doc = Scene::default().to_value();
+        let e = apply_set(&mut doc, "abrade.presure=1").unwrap_err().to_string();
+        assert!(e.contains("presure"), "{e}");
+        let mut doc = Scene::default().to_value();
+        merge_patch(&mut doc, &serde_json::json!({"contact": {"dampin": 0.1}}));
+        let e = from_value(doc, "x.json").unwrap_err().to_string();
+        assert!(e.contains("contact") && e.contains("dampin"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let mut doc = Scene::default().to_value();
+        apply_set(&mut doc, "integration.dt=fast").unwrap();
+        let e = from_value(doc, "scene").unwrap_err().to_string();
+        assert!(e.contains("integration.dt"), "{e}");
+    }
+}

@@ -1,0 +1,276 @@
+//! Validation of a resolved scene: non-physical values are refused with the key and what
+//! was expected; the paper's regime conditions (eq. 15–17) are reported as warnings.
+
+use super::Scene;
+use crate::error::{bail, Result};
+
+/// Converts the SI inputs of [`super::units::Units`] into the dimensionless keys, then clears
+/// them so that a later `--set` on the dimensionless key is not overridden.
+pub fn apply_si(s: &mut Scene) {
+    if let Some(p) = s.units.pressure_pa.take() {
+        s.abrade.pressure = s.units.pressure_to_dimless(p);
+    }
+    if let Some(v) = s.units.velocity_m_s.take() {
+        s.abrade.velocity = s.units.velocity_to_dimless(v);
+    }
+    if s.units.yield_from_stress {
+        s.joint.yield_force = s.units.yield_force();
+        s.units.yield_from_stress = false;
+    }
+}
+
+/// Refuses non-physical scenes, listing every problem found.
+pub fn validate(s: &Scene) -> Result<()> {
+    let mut errs: Vec<String> = Vec::new();
+    let mut need = |ok: bool, key: &str, expected: &str, got: String| {
+        if !ok {
+            errs.push(format!("{key} = {got}: expected {expected}"));
+        }
+    };
+    let pos = |x: f64| x.is_finite() && x > 0.0;
+    need(pos(s.domain.lx), "domain.lx", "a length > 0", s.domain.lx.to_string());
+    need(pos(s.domain.ly), "domain.ly", "a length > 0", s.domain.ly.to_string());
+    need(
+        pos(s.silica.thickness),
+        "silica.thickness",
+        "a length > 0",
+        s.silica.thickness.to_string(),
+    );
+    need(
+        s.silica.radius_std.is_finite() && (0.0..0.3).contains(&s.silica.radius_std),
+        "silica.radius_std",
+        "a spread in [0, 0.3)",
+        s.silica.radius_std.to_string(),
+    );
+    need(
+        s.silica.radius_clip.is_finite() && s.silica.radius_clip >= 0.0,
+        "silica.radius_clip",
+        "a number of standard deviations >= 0",
+        s.silica.radius_clip.to_string(),
+    );
+    need(
+        s.silica.packing > 0.0 && s.silica.packing <= 0.74,
+        "silica.packing",
+        "a solid fraction in (0, 0.74]",
+        s.silica.packing.to_string(),
+    );
+    need(
+        s.silica.loose_packing > 0.0 && s.silica.loose_packing <= 0.4 && s.silica.loose_packing < s.silica.packing,
+        "silica.loose_packing",
+        "a solid fraction in (0, 0.4] below silica.packing",
+        s.silica.loose_packing.to_string(),
+    );
+    need(
+        pos(s.silica.top_layer),
+        "silica.top_layer",
+        "a length > 0",
+        s.silica.top_layer.to_string(),
+    );
+    need(
+        pos(s.contact.stiffness),
+        "contact.stiffness",
+        "a stiffness > 0",
+        s.contact.stiffness.to_string(),
+    );
+    need(
+        (0.0..1.0).contains(&s.contact.damping),
+        "contact.damping",
+        "a damping coefficient in [0, 1)",
+        s.contact.damping.to_string(),
+    );
+    need(
+        s.contact.adhesion.is_finite() && s.contact.adhesion >= 0.0,
+        "contact.adhesion",
+        "a force >= 0",
+        s.contact.adhesion.to_string(),
+    );
+    need(
+        pos(s.joint.normal_stiffness),
+        "joint.normal_stiffness",
+        "a stiffness > 0",
+        s.joint.normal_stiffness.to_string(),
+    );
+    need(
+        s.joint.shear_stiffness.is_finite() && s.joint.shear_stiffness >= 0.0,
+        "joint.shear_stiffness",
+        "a stiffness >= 0",
+        s.joint.shear_stiffness.to_string(),
+    );
+    need(
+        pos(s.joint.yield_force),
+        "joint.yield_force",
+        "a force > 0",
+        s.joint.yield_force.to_string(),
+    );
+    need(
+        s.joint.bond_gap.is_finite() && s.joint.bond_gap >= 0.0,
+        "joint.bond_gap",
+        "a gap >= 0",
+        s.joint.bond_gap.to_string(),
+    );
+    need(
+        pos(s.integration.dt),
+        "integration.dt",
+        "a time step > 0",
+        s.integration.dt.to_string(),
+    );
+    need(
+        pos(s.integration.skin),
+        "integration.skin",
+        "a length > 0",
+        s.integration.skin.to_string(),
+    );
+    need(
+        (1..=4).contains(&s.abrasive.spheres_per_grain),
+        "abrasive.spheres_per_grain",
+        "1, 2, 3 or 4",
+        s.abrasive.spheres_per_grain.to_string(),
+    );
+    need(
+        pos(s.abrasive.sphere_diameter),
+        "abrasive.sphere_diameter",
+        "a diameter > 0",
+        s.abrasive.sphere_diameter.to_string(),
+    );
+    need(
+        s.abrasive.orientation == "flat" || s.abrasive.orientation == "random",
+        "abrasive.orientation",
+        "\"flat\" or \"random\"",
+        format!("{:?}", s.abrasive.orientation),
+    );
+    need(
+        pos(s.tool.sphere_diameter),
+        "tool.sphere_diameter",
+        "a diameter > 0",
+        s.tool.sphere_diameter.to_string(),
+    );
+    if let Some(m) = s.upper.mass {
+        need(pos(m), "upper.mass", "a mass > 0 or null", m.to_string());
+    }
+    need(
+        s.abrade.pressure.is_finite() && s.abrade.pressure >= 0.0,
+        "abrade.pressure",
+        "a pressure >= 0",
+        s.abrade.pressure.to_string(),
+    );
+    if let Some(p) = s.compact.pressure {
+        need(
+            p.is_finite() && p >= 0.0,
+            "compact.pressure",
+            "a pressure >= 0 or null",
+            p.to_string(),
+        );
+    }
+    need(
+        s.abrade.velocity.is_finite(),
+        "abrade.velocity",
+        "a finite velocity",
+        s.abrade.velocity.to_string(),
+    );
+    need(
+        pos(s.sinter.wall_speed),
+        "sinter.wall_speed",
+        "a speed > 0",
+        s.sinter.wall_speed.to_string(),
+    );
+    need(
+        s.sinter.drag.is_finite() && s.sinter.drag >= 0.0,
+        "sinter.drag",
+        "a rate >= 0",
+        s.sinter.drag.to_string(),
+    );
+    need(
+        pos(s.sinter.max_pressure),
+        "sinter.max_pressure",
+        "a pressure > 0",
+        s.sinter.max_pressure.to_string(),
+    );
+    need(
+        s.output.series_every > 0,
+        "output.series_every",
+        "a number of steps > 0",
+        s.output.series_every.to_string(),
+    );
+    need(
+        s.compact.check_every > 0,
+        "compact.check_every",
+        "a number of steps > 0",
+        s.compact.check_every.to_string(),
+    );
+    need(pos(s.analyze.bin), "analyze.bin", "a bin width > 0", s.analyze.bin.to_string());
+    need(
+        s.analyze.bulk_fraction > 0.0 && s.analyze.bulk_fraction <= 1.0,
+        "analyze.bulk_fraction",
+        "a fraction in (0, 1]",
+        s.analyze.bulk_fraction.to_string(),
+    );
+    let rmax = 1.0 + s.silica.radius_std * s.silica.radius_clip;
+    let biggest = (2.0 * rmax).max(s.abrasive.sphere_diameter).max(s.tool.sphere_diameter);
+    need(
+        s.domain.lx >= 3.0 * biggest && s.domain.ly >= 3.0 * biggest,
+        "domain.lx/domain.ly",
+        &format!("at least 3 of the largest sphere diameters ({biggest})"),
+        format!("{} × {}", s.domain.lx, s.domain.ly),
+    );
+    // Grains must fit in one layer over the tool: their projected area at most twice the box.
+    let d = s.abrasive.sphere_diameter;
+    let grain_area = s.abrasive.spheres_per_grain as f64 * d * d;
+    need(
+        s.abrasive.grains as f64 * grain_area <= 2.0 * s.domain.lx * s.domain.ly,
+        "abrasive.grains",
+        &format!(
+            "grains that fit between tool and silica (at most {} of these)",
+            (2.0 * s.domain.lx * s.domain.ly / grain_area).floor()
+        ),
+        s.abrasive.grains.to_string(),
+    );
+    if errs.is_empty() {
+        Ok(())
+    } else {
+        bail!("invalid scene: {}", errs.join("; "))
+    }
+}
+
+/// The paper's regime conditions (eq. 15–17) as human-readable warnings (empty when met).
+pub fn regime_warnings(s: &Scene) -> Vec<String> {
+    let mut w = Vec::new();
+    if s.abrade.velocity.abs() > 0.05 {
+        w.push(format!(
+            "V̄ = {:e} is not ≪ 1 (eq. 16): contact vibrations are not negligible",
+            s.abrade.velocity
+        ));
+    }
+    if s.abrade.pressure > 1e-3 {
+        w.push(format!(
+            "P̄ = {:e} is not ≪ 1 (eq. 17): static overlaps are not negligible",
+            s.abrade.pressure
+        ));
+    }
+    if s.contact.adhesion > 1e-3 {
+        w.push(format!("γ̄ = {:e} is not ≪ 1 (eq. 17)", s.contact.adhesion));
+    }
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        validate(&Scene::default()).unwrap();
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let mut s = Scene::default();
+        s.contact.damping = 1.0;
+        s.integration.dt = 0.0;
+        s.silica.packing = 0.8;
+        let e = validate(&s).unwrap_err().to_string();
+        assert!(
+            e.contains("contact.damping") && e.contains("integration.dt") && e.contains("silica.packing"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,98 @@
+//! `abrade` (§3): the tool moves along +x at V̄, the upper wall is pushed by P̄·A; joints
+//! break and particles detach. Stops on `--steps`, `--until-time` or `--until-detached`
+//! (default: `abrade.steps`). A continuation (`abrade` on an `abrade` output) carries on
+//! exactly where its input stopped.
+
+use super::{check_output, engine_for, load, require_stage, save, Common};
+use crate::engine::Drive;
+use crate::error::{bail, Result};
+use crate::progress::Progress;
+use std::path::Path;
+
+/// When `abrade` stops.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stop {
+    /// Number of steps of this command.
+    pub steps: Option<u64>,
+    /// Abrasion time (since the first `abrade` of this lineage started) to reach.
+    pub until_time: Option<f64>,
+    /// Number of detached particles to reach.
+    pub until_detached: Option<usize>,
+}
+
+/// `ssdem abrade IN.h5 -o OUT.h5 [--steps N | --until-time T | --until-detached N]`.
+pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
+    check_output(out, Some(input), c)?;
+    let inp = load(input, "abrade", c)?;
+    require_stage(input, &inp.parent_stage, "abrade", &["compact", "abrade"])?;
+    let s = inp.snap.scene.clone();
+    for w in crate::scene::validate::regime_warnings(&s) {
+        eprintln!("warning: {w}");
+    }
+    let drive = Drive {
+        pressure: s.abrade.pressure,
+        tool_velocity: s.abrade.velocity,
+        recirculate: s.abrade.recirculate,
+        ..Default::default()
+    };
+    let stop = if stop == Stop::default() {
+        Stop {
+            steps: Some(s.abrade.steps),
+            ..stop
+        }
+    } else {
+        stop
+    };
+    c.in_pool(|| {
+        let (mut e, s, prov) = engine_for(inp.snap, drive);
+        if e.sys.abrade_start.0 < 0 {
+            e.sys.abrade_start = (e.sys.step, e.sys.time);
+        }
+        let t_start = e.sys.abrade_start.1;
+        // The tool velocity of the drive applies from the first step; nothing is recomputed.
+        let total = match (stop.steps, stop.until_time) {
+            (Some(n), _) => Some(n),
+            (None, Some(t)) => Some(((t + t_start - e.sys.time) / s.integration.dt).ceil().max(0.0) as u64),
+            _ => None,
+        };
+        let bar = Progress::new("abrade", total, c.quiet);
+        let (d0, b0, t0) = (e.n_detached, e.n_broken, e.sys.time);
+        let n = e.sys.particles.len();
+        let mut steps = 0u64;
+        let half_dt = 0.5 * s.integration.dt;
+        loop {
+            if stop.steps.is_some_and(|m| steps >= m)
+                || stop.until_time.is_some_and(|t| e.sys.time - t_start + half_dt >= t)
+                || stop.until_detached.is_some_and(|m| e.n_detached >= m)
+            {
+                break;
+            }
+            e.step();
+            steps += 1;
+            if steps % 500 == 0 {
+                let ke = e.sys.series.last().map(|r| r.kinetic).unwrap_or(0.0);
+                if !ke.is_finite() {
+                    bail!(
+                        "abrade: numerical blow-up at step {} (kinetic energy {ke}); lower integration.dt",
+                        e.sys.step
+                    );
+                }
+                bar.update(steps, format!("N_d {}  N_bj {}", e.n_detached, e.n_broken));
+            }
+        }
+        let wall = bar.finish();
+        e.record_series();
+        eprintln!(
+            "abrade: {steps} steps to abrasion time {:.1} (tool travel {:.2}); detached {} (+{}), broken joints {} (+{}); {} -> {}",
+            e.sys.abrasion_time(),
+            (e.sys.time - t0) * s.abrade.velocity,
+            e.n_detached,
+            e.n_detached - d0,
+            e.n_broken,
+            e.n_broken - b0,
+            super::rate(steps as f64 * n as f64, wall),
+            out.display()
+        );
+        save(out, &e, &s, prov)
+    })
+}

@@ -1,0 +1,247 @@
+//! `compact` (§2.5, Fig. 4c–d): insert the tool and the abrasive grains under the first body,
+//! attach the top layer to the upper wall, then bring the wall down under P̄ until at rest.
+//!
+//! - Tool: a square lattice of adjacent spheres of `tool.sphere_diameter` (MODEL.md choice),
+//!   centres at z = its radius.
+//! - Grains: `abrasive.grains` clumps of `abrasive.spheres_per_grain` spheres (the paper's
+//!   2×2 plate), placed without overlap above the tool, lying flat with a random in-plane
+//!   angle (`abrasive.orientation = "flat"`, the state they reach under pressure) or with a
+//!   uniformly random 3-D orientation (`"random"`, which takes far longer to compact); joints
+//!   between their touching spheres are abrasive (unbreakable).
+//! - Grains are dropped one by one onto the tool (and onto each other where crowded), and
+//!   the first body is lowered onto them, `compact.gap_margin` above contact; spheres whose
+//!   centres lie within
+//!   `silica.top_layer` of its top become the wall layer (status 1).
+//! - "At rest": mean kinetic energy per mobile sphere < `compact.rest_kinetic`, wall speed <
+//!   `compact.rest_speed` and |F_layer − P̄·A| < `compact.rest_force`·P̄·A, at three checks
+//!   `compact.check_every` steps apart. The wall's approach speed is capped at
+//!   `compact.approach_speed` so that the first body does not hit the grains.
+
+use super::{check_output, engine_for, load, require_stage, save, Common};
+use crate::engine::Drive;
+use crate::error::{bail, Result};
+use crate::math::{a, q_store, Quaternion, UnitQuaternion, Vector3};
+use crate::model::{grains, joints, Species, Status, System};
+use crate::physics::joint;
+use crate::progress::Progress;
+use crate::scene::Scene;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+/// A uniformly random rotation (Shoemake's method).
+fn random_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
+    let (u1, u2, u3): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
+    let tau = 2.0 * std::f64::consts::PI;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    UnitQuaternion::new_normalize(Quaternion::new(
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+        b * (tau * u3).cos(),
+    ))
+}
+
+/// Adds the tool lattice (centres at z = its radius).
+pub fn add_tool(sys: &mut System, diameter: f64) {
+    let r = 0.5 * diameter;
+    let nx = (sys.lx / diameter).round().max(1.0) as usize;
+    let ny = (sys.ly / diameter).round().max(1.0) as usize;
+    let (sx, sy) = (sys.lx / nx as f64, sys.ly / ny as f64);
+    for iy in 0..ny {
+        for ix in 0..nx {
+            sys.particles
+                .push([(ix as f64 + 0.5) * sx, (iy as f64 + 0.5) * sy, r], r, Species::Tool, -1);
+        }
+    }
+}
+
+/// The lowest height shift at which the `moving` spheres (positions, radii) clear every
+/// sphere of `fixed` from above: for each pair within horizontal reach, the vertical
+/// separation must be at least sqrt((r_a + r_b)² − h²).
+pub fn clearance(moving: &[([f64; 3], f64)], fixed: &[([f64; 3], f64)], lx: f64, ly: f64) -> f64 {
+    let mut lift = f64::NEG_INFINITY;
+    for (xm, rm) in moving {
+        for (xf, rf) in fixed {
+            let d = crate::math::separation(xf, xm, lx, ly);
+            let reach = rm + rf;
+            let h2 = d.x * d.x + d.y * d.y;
+            if h2 < reach * reach {
+                lift = lift.max(xf[2] + (reach * reach - h2).sqrt() - xm[2]);
+            }
+        }
+    }
+    lift
+}
+
+/// Drops the grains one by one onto the tool and the grains already there (no overlap by
+/// construction), `margin` above the contact, each at the lowest landing found among random
+/// places and angles.
+pub fn add_grains(sys: &mut System, s: &Scene, margin: f64, rng: &mut ChaCha8Rng) -> Result<()> {
+    let (n, d) = (s.abrasive.spheres_per_grain, s.abrasive.sphere_diameter);
+    let r = 0.5 * d;
+    let shape = grains::shape(n, d);
+    let bonds = grains::bonds(n, d);
+    let p = &sys.particles;
+    let mut fixed: Vec<([f64; 3], f64)> = (0..p.len())
+        .filter(|&i| p.species[i] == Species::Tool as u8)
+        .map(|i| (p.pos[i], p.radius[i]))
+        .collect();
+    let tool_only = fixed.len();
+    for g in 0..s.abrasive.grains {
+        // lowest landing: among random places and angles, the first that rests on the tool
+        // alone, else the lowest found (grains stack only where they must)
+        let mut best: Option<(f64, UnitQuaternion<f64>, Vec<Vector3<f64>>)> = None;
+        for _ in 0..2000 {
+            let rot = if s.abrasive.orientation == "random" {
+                random_rotation(rng)
+            } else {
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.gen::<f64>() * std::f64::consts::TAU)
+            };
+            let c = Vector3::new(rng.gen::<f64>() * sys.lx, rng.gen::<f64>() * sys.ly, 0.0);
+            let world: Vec<Vector3<f64>> = shape.iter().map(|o| rot * o + c).collect();
+            let moving: Vec<([f64; 3], f64)> = world.iter().map(|w| (a(w), r)).collect();
+            let floor = world.iter().map(|w| r - w.z).fold(f64::NEG_INFINITY, f64::max);
+            let on_tool = clearance(&moving, &fixed[..tool_only], sys.lx, sys.ly).max(floor);
+            let lift = clearance(&moving, &fixed, sys.lx, sys.ly).max(floor);
+            let better = best.as_ref().is_none_or(|b| lift < b.0);
+            if better {
+                best = Some((lift, rot, world));
+            }
+            if lift <= on_tool {
+                break;
+            }
+        }
+        let Some((lift, rot, mut world)) = best else {
+            bail!("compact: cannot place abrasive grain {g}");
+        };
+        let lift = lift + margin;
+        for w in world.iter_mut() {
+            w.z += lift;
+        }
+        let qs = q_store(&rot);
+        let first = sys.particles.len();
+        for w in &world {
+            let mut x = a(w);
+            crate::math::wrap(&mut x[0], sys.lx);
+            crate::math::wrap(&mut x[1], sys.ly);
+            let k = sys.particles.push(x, r, Species::Abrasive, g as i64);
+            sys.particles.quat[k] = qs;
+            fixed.push((x, r));
+        }
+        for &(u, v) in &bonds {
+            let n0 = (world[v] - world[u]).normalize();
+            let (ai, aj) = joint::anchors(&n0, r, r, &qs, &qs);
+            sys.joints.push(first + u, first + v, joints::ABRASIVE, ai, aj, d);
+        }
+    }
+    Ok(())
+}
+
+/// Inserts tool and grains under the first body, lowers it onto them, and attaches its top
+/// layer to the upper wall.
+pub fn insert(sys: &mut System, s: &Scene) -> Result<()> {
+    let mut rng = ChaCha8Rng::seed_from_u64(s.seed ^ 0x9e37_79b9_7f4a_7c15);
+    let margin = s.compact.gap_margin;
+    let n_silica = sys.particles.len();
+    // move the first body far up, out of the way
+    let (bottom, _) = sys.z_extent();
+    let p = &mut sys.particles;
+    for i in 0..n_silica {
+        p.pos[i][2] += 1e3 - bottom;
+    }
+    add_tool(sys, s.tool.sphere_diameter);
+    add_grains(sys, s, margin, &mut rng)?;
+    // lower it onto the grains and the tool
+    let p = &sys.particles;
+    let moving: Vec<([f64; 3], f64)> = (0..n_silica).map(|i| (p.pos[i], p.radius[i])).collect();
+    let fixed: Vec<([f64; 3], f64)> = (n_silica..p.len()).map(|i| (p.pos[i], p.radius[i])).collect();
+    let shift = clearance(&moving, &fixed, sys.lx, sys.ly) + margin;
+    let p = &mut sys.particles;
+    let mut top = f64::NEG_INFINITY;
+    for i in 0..n_silica {
+        p.pos[i][2] += shift;
+        top = top.max(p.pos[i][2] + p.radius[i]);
+    }
+    let mut mass = 0.0;
+    for i in 0..n_silica {
+        mass += p.mass[i];
+        if p.pos[i][2] > top - s.silica.top_layer {
+            p.status[i] = Status::Layer as u8;
+        }
+        p.vel[i] = [0.0; 3];
+        p.omega[i] = [0.0; 3];
+    }
+    sys.walls.upper_z = top;
+    sys.walls.upper_vz = 0.0;
+    sys.walls.upper_mass = s.upper.mass.unwrap_or(mass);
+    sys.walls.tool_x = 0.0;
+    sys.walls.tool_vx = 0.0;
+    Ok(())
+}
+
+/// `ssdem compact IN.h5 -o OUT.h5`.
+pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
+    check_output(out, Some(input), c)?;
+    let mut inp = load(input, "compact", c)?;
+    require_stage(input, &inp.parent_stage, "compact", &["sinter", "compact"])?;
+    let s = inp.snap.scene.clone();
+    let fresh = inp.parent_stage == "sinter";
+    if fresh {
+        insert(&mut inp.snap.sys, &s)?;
+    }
+    let pressure = s.compact_pressure();
+    let drive = Drive {
+        pressure,
+        max_wall_speed: s.compact.approach_speed,
+        wall_drag: s.compact.wall_drag,
+        ..Default::default()
+    };
+    c.in_pool(|| {
+        let (mut e, s, prov) = engine_for(inp.snap, drive);
+        if fresh {
+            e.prime();
+        }
+        let area = e.sys.lx * e.sys.ly;
+        let load = pressure * area;
+        let n_mobile = (0..e.sys.particles.len()).filter(|&i| e.sys.particles.is_free(i)).count().max(1);
+        let bar = Progress::new("compact", Some(s.compact.max_steps), c.quiet);
+        let broken0 = e.n_broken;
+        let (mut steps, mut calm) = (0u64, 0);
+        let mut at_rest = false;
+        while steps < s.compact.max_steps {
+            e.step();
+            steps += 1;
+            if steps % s.compact.check_every != 0 {
+                continue;
+            }
+            let ke = e.kinetic() / n_mobile as f64;
+            let vz = e.sys.walls.upper_vz.abs();
+            let imbalance = if load > 0.0 { (e.layer_force_z - load).abs() / load } else { 0.0 };
+            let quiet = ke < s.compact.rest_kinetic && vz < s.compact.rest_speed && imbalance < s.compact.rest_force;
+            calm = if quiet { calm + 1 } else { 0 };
+            bar.update(steps, format!("ke/N {ke:.1e}  |v_wall| {vz:.1e}  imbalance {imbalance:.2}"));
+            if calm >= 3 {
+                at_rest = true;
+                break;
+            }
+        }
+        let wall = bar.finish();
+        e.record_series();
+        let n = e.sys.particles.len();
+        let status = if at_rest { "at rest" } else { "NOT at rest (compact.max_steps reached)" };
+        eprintln!(
+            "compact: {steps} steps, {status}: ke/N < {:.0e}, |v_wall| < {:.0e}, |F_wall − P̄·A| < {:.0}% of P̄·A = {:.3e}, at 3 checks {} steps apart; upper wall at z = {:.3}; {} joints broke; {} -> {}",
+            s.compact.rest_kinetic,
+            s.compact.rest_speed,
+            100.0 * s.compact.rest_force,
+            load,
+            s.compact.check_every,
+            e.sys.walls.upper_z,
+            e.n_broken - broken0,
+            super::rate(steps as f64 * n as f64, wall),
+            out.display()
+        );
+        save(out, &e, &s, prov)
+    })
+}

@@ -1,0 +1,152 @@
+//! The subcommands, one file each, around shared plumbing: resolve the scene, read the
+//! input, run inside a thread pool of the requested size, write the output atomically with
+//! its provenance.
+
+pub mod abrade;
+pub mod analyze;
+pub mod compact;
+pub mod generate;
+pub mod inspect;
+pub mod run;
+pub mod sinter;
+
+use crate::engine::{Drive, Engine};
+use crate::error::{bail, Context, Result};
+use crate::io::{self, Provenance, Snapshot};
+use crate::physics::Laws;
+use crate::scene::{self, Scene};
+use std::path::{Path, PathBuf};
+
+/// Options common to every stage.
+#[derive(Clone, Debug, Default)]
+pub struct Common {
+    /// Partial scene documents merged in order.
+    pub config: Vec<PathBuf>,
+    /// `KEY=VALUE` assignments applied after the configs.
+    pub set: Vec<String>,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// No progress bars.
+    pub quiet: bool,
+    /// Overwrite an existing output.
+    pub force: bool,
+    /// The command line, for provenance.
+    pub command: String,
+    /// Pipeline key stored in the output (set by `run`).
+    pub pipeline_key: String,
+}
+
+impl Common {
+    /// Runs `f` inside a rayon pool with the requested number of threads.
+    pub fn in_pool<T: Send>(&self, f: impl FnOnce() -> Result<T> + Send) -> Result<T> {
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if self.threads > 0 {
+            b = b.num_threads(self.threads);
+        }
+        let pool = b.build().context("cannot start the worker threads")?;
+        pool.install(f)
+    }
+
+    /// Prints a line unless quiet.
+    pub fn say(&self, msg: impl AsRef<str>) {
+        if !self.quiet {
+            eprintln!("{}", msg.as_ref());
+        }
+    }
+}
+
+/// A loaded input: its snapshot, the resolved scene and the provenance of the output.
+pub struct Input {
+    /// The input snapshot (its scene replaced by the resolved one).
+    pub snap: Snapshot,
+    /// The stage that wrote the input.
+    pub parent_stage: String,
+}
+
+/// Reads `path`, resolves the scene from its document plus the configs and sets, and
+/// prepares the provenance of the output of `stage`.
+pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
+    let mut snap = io::read(path)?;
+    let parent_stage = snap.provenance.stage.clone();
+    let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
+    let scene = scene::resolve(Some(snap.scene.to_value()), &configs, &c.set)?;
+    let branched = scene != snap.scene;
+    snap.provenance = Provenance {
+        stage: stage.to_string(),
+        parent: path.display().to_string(),
+        parent_sha256: io::snapshot::sha256(path)?,
+        command: c.command.clone(),
+        version: crate::VERSION.to_string(),
+        pipeline_key: c.pipeline_key.clone(),
+        branched,
+    };
+    snap.scene = scene;
+    Ok(Input { snap, parent_stage })
+}
+
+/// Refuses to overwrite an existing output without `--force`, and an output equal to the
+/// input.
+pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<()> {
+    if let Some(i) = input {
+        if i == out || (out.exists() && std::fs::canonicalize(i).ok() == std::fs::canonicalize(out).ok()) {
+            bail!("{}: the output would replace the input; choose another -o", out.display());
+        }
+    }
+    if out.exists() && !c.force {
+        bail!("{}: exists; pass --force to overwrite it", out.display());
+    }
+    if let Some(dir) = out.parent() {
+        if !dir.as_os_str().is_empty() && !dir.is_dir() {
+            bail!("{}: directory {} does not exist", out.display(), dir.display());
+        }
+    }
+    Ok(())
+}
+
+/// An engine for a scene, with the scene's laws and time step.
+pub fn engine_for(snap: Snapshot, drive: Drive) -> (Engine, Scene, Provenance) {
+    let s = snap.scene.clone();
+    let e = Engine::new(
+        snap.sys,
+        Laws::from_scene(&s),
+        s.integration.dt,
+        s.integration.skin,
+        drive,
+        s.output.series_every,
+    );
+    (e, s, snap.provenance)
+}
+
+/// Writes the engine's system as a snapshot.
+pub fn save(out: &Path, e: &Engine, scene: &Scene, provenance: Provenance) -> Result<()> {
+    io::write(
+        out,
+        &Snapshot {
+            sys: e.sys.clone(),
+            scene: scene.clone(),
+            provenance,
+            analysis: None,
+        },
+    )
+}
+
+/// Requires the input to come from one of `allowed` stages.
+pub fn require_stage(path: &Path, got: &str, stage: &str, allowed: &[&str]) -> Result<()> {
+    if !allowed.contains(&got) {
+        bail!(
+            "{}: {stage} needs the output of {} (this file is a {got} output)",
+            path.display(),
+            allowed.join(" or ")
+        );
+    }
+    Ok(())
+}
+
+/// Formats a rate.
+pub fn rate(particle_steps: f64, seconds: f64) -> String {
+    if seconds > 0.0 {
+        format!("{:.3e} particle-steps/s", particle_steps / seconds)
+    } else {
+        "n/a particle-steps/s".into()
+    }
+}

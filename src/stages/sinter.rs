@@ -1,0 +1,178 @@
+//! `sinter` (§2.5, Fig. 4b): compress the loose sample between two plane walls to the target
+//! packing, let it come to rest, then create a solid joint at every contact (surface gap
+//! below `joint.bond_gap`; MODEL.md's choice 1e-3 R). No joint with any wall.
+//!
+//! The slab is compressed homogeneously along z (every free sphere's height and the ceiling
+//! are scaled towards the floor each step, the ceiling descending at `sinter.wall_speed`, so
+//! that no snow-plough forms under it) until the bulk packing (measured exactly, with
+//! spherical segments, in the slab that leaves 2 R next to each wall) reaches
+//! `silica.packing`. Whenever the ceiling's pressure exceeds `sinter.max_pressure` the
+//! compression pauses until the sample is at rest; it resumes if the pressure has relaxed
+//! below half the limit, otherwise the sample is jammed at that packing. A jammed sample is
+//! then unloaded (the ceiling rises slowly) until its pressure falls to
+//! `sinter.bond_pressure`, so that the joints are made nearly stress-free: residual contact
+//! forces far above F̄_y would otherwise break joints as soon as the sample is released.
+//! A background drag `sinter.drag` (this stage only) brings the sample to rest, so residual
+//! contact forces stay of order max_pressure·(2R)², well under the yield force.
+
+use super::{check_output, engine_for, load, require_stage, save, Common};
+use crate::engine::{Drive, External, Planes};
+use crate::error::Result;
+use crate::math::separation;
+use crate::model::{joints, Species, System};
+use crate::neighbors::{Exclusions, VerletList};
+use crate::physics::{joint, walls::sphere_volume_between};
+use crate::progress::Progress;
+use std::path::Path;
+
+/// Solid fraction of the slab `[lo, hi]`.
+pub fn slab_packing(sys: &System, lo: f64, hi: f64) -> f64 {
+    if hi <= lo {
+        return 0.0;
+    }
+    let p = &sys.particles;
+    let v: f64 = (0..p.len()).map(|i| sphere_volume_between(p.pos[i][2], p.radius[i], lo, hi)).sum();
+    v / (sys.lx * sys.ly * (hi - lo))
+}
+
+/// Creates a silica joint between every two silica spheres closer than `gap` (surface to
+/// surface); returns the number made.
+pub fn bond(sys: &mut System, gap: f64) -> usize {
+    let p = &sys.particles;
+    let n = p.len();
+    let active: Vec<bool> = (0..n).map(|i| p.species[i] == Species::Silica as u8).collect();
+    let excl = Exclusions::new(vec![0; n], &[]);
+    let mut nl = VerletList::new(gap);
+    nl.build(&p.pos, &p.radius, &active, &excl, sys.lx, sys.ly);
+    let mut made = 0;
+    for &[i, j] in &nl.pairs {
+        let (i, j) = (i as usize, j as usize);
+        let d = separation(&p.pos[i], &p.pos[j], sys.lx, sys.ly);
+        let dist = d.norm();
+        if dist - p.radius[i] - p.radius[j] < gap {
+            let n0 = d / dist;
+            let (ai, aj) = joint::anchors(&n0, p.radius[i], p.radius[j], &p.quat[i], &p.quat[j]);
+            let rest = p.radius[i] + p.radius[j];
+            sys.joints.push(i, j, joints::SILICA, ai, aj, rest);
+            made += 1;
+        }
+    }
+    made
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Compress,
+    Relax,
+    Unload,
+    Settle,
+}
+
+/// Homogeneous compression along z: the ceiling comes down by `dz` and every free sphere's
+/// height above the floor shrinks in the same ratio.
+fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
+    let pl = e.drive.external.planes.as_mut().expect("sintering planes");
+    let ratio = 1.0 - dz / (pl.hi - pl.lo);
+    pl.hi = pl.lo + (pl.hi - pl.lo) * ratio;
+    let lo = pl.lo;
+    let p = &mut e.sys.particles;
+    for i in 0..p.len() {
+        if p.is_free(i) {
+            p.pos[i][2] = lo + (p.pos[i][2] - lo) * ratio;
+        }
+    }
+}
+
+/// `ssdem sinter IN.h5 -o OUT.h5`.
+pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
+    check_output(out, Some(input), c)?;
+    let inp = load(input, "sinter", c)?;
+    require_stage(input, &inp.parent_stage, "sinter", &["generate"])?;
+    let s = inp.snap.scene.clone();
+    let (_, top) = inp.snap.sys.z_extent();
+    let planes = Planes {
+        lo: 0.0,
+        hi: top + 0.01,
+        v_hi: 0.0,
+    };
+    let drive = Drive {
+        external: External {
+            planes: Some(planes),
+            drag: s.sinter.drag,
+        },
+        ..Default::default()
+    };
+    c.in_pool(|| {
+        let (mut e, s, prov) = engine_for(inp.snap, drive);
+        e.prime();
+        let n = e.sys.particles.len();
+        let area = e.sys.lx * e.sys.ly;
+        let bar = Progress::new("sinter", Some(s.sinter.max_steps), c.quiet);
+        // Compress, and whenever the ceiling's pressure passes sinter.max_pressure, pause and
+        // relax; resume if the pressure has fallen below half of it, stop (jammed) if not.
+        let mut phase = Phase::Compress;
+        let mut steps = 0u64;
+        let mut reason = String::from("sinter.max_steps reached");
+        let mut packing = 0.0;
+        let mut cycles = 0;
+        while steps < s.sinter.max_steps {
+            e.step();
+            steps += 1;
+            if phase == Phase::Unload {
+                squeeze(&mut e, -0.1 * s.sinter.wall_speed * s.integration.dt);
+            }
+            if phase == Phase::Compress {
+                if e.ceiling_force / area >= s.sinter.max_pressure {
+                    phase = Phase::Relax;
+                    cycles += 1;
+                } else {
+                    squeeze(&mut e, s.sinter.wall_speed * s.integration.dt);
+                }
+            }
+            if steps % 50 != 0 {
+                continue;
+            }
+            let pl = e.drive.external.planes.expect("sintering planes");
+            packing = slab_packing(&e.sys, pl.lo + 2.0, pl.hi - 2.0);
+            let pressure = e.ceiling_force / area;
+            let ke = e.kinetic() / n as f64;
+            match phase {
+                Phase::Compress if packing >= s.silica.packing => {
+                    phase = Phase::Settle;
+                    reason = format!("target packing {} reached", s.silica.packing);
+                }
+                Phase::Relax if ke < s.sinter.rest_kinetic => {
+                    if pressure < 0.5 * s.sinter.max_pressure {
+                        phase = Phase::Compress;
+                    } else {
+                        reason = format!("jammed at wall pressure {pressure:.2e} after {cycles} compress–relax cycles");
+                        phase = Phase::Unload;
+                    }
+                }
+                Phase::Unload if pressure <= s.sinter.bond_pressure => {
+                    reason.push_str(&format!(", unloaded to {pressure:.2e}"));
+                    phase = Phase::Settle;
+                }
+                Phase::Settle if ke < s.sinter.rest_kinetic => break,
+                _ => {}
+            }
+            if steps % 500 == 0 {
+                bar.update(steps, format!("packing {packing:.4}  p {pressure:.2e}  ke/N {ke:.1e}"));
+            }
+        }
+        let wall = bar.finish();
+        let pl = e.drive.external.planes.expect("planes");
+        let made = bond(&mut e.sys, s.joint.bond_gap);
+        e.drive.external = External { planes: None, drag: 0.0 };
+        e.topology_changed();
+        e.record_series();
+        let jpp = e.sys.joints_per_particle();
+        eprintln!(
+            "sinter: {steps} steps ({reason}); bulk packing {packing:.4}, slab {:.2} thick; {made} joints, {jpp:.2} joints per particle; {} -> {}",
+            pl.hi - pl.lo,
+            super::rate((steps as f64) * n as f64, wall),
+            out.display()
+        );
+        save(out, &e, &s, prov)
+    })
+}

@@ -1,0 +1,66 @@
+//! Helpers to run the `ssdem` binary and compare snapshots bit for bit.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Runs ssdem with `args`; panics with its stderr when it fails.
+pub fn ssdem(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args).output().expect("ssdem runs");
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "ssdem {args:?} failed:\n{err}");
+    err + &String::from_utf8_lossy(&out.stdout)
+}
+
+/// Runs ssdem expecting failure; returns stderr.
+pub fn ssdem_fails(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args).output().expect("ssdem runs");
+    assert!(!out.status.success(), "ssdem {args:?} should have failed");
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+/// A path in `dir` as a string.
+pub fn at(dir: &Path, name: &str) -> String {
+    dir.join(name).display().to_string()
+}
+
+/// The tiny scene's generate → sinter → compact chain in a fresh temporary directory.
+pub fn tiny_chain() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/tiny.json");
+    ssdem(&["generate", "--config", scene, "-o", &at(dir.path(), "g.h5")]);
+    ssdem(&["sinter", &at(dir.path(), "g.h5"), "-o", &at(dir.path(), "s.h5"), "--quiet"]);
+    ssdem(&["compact", &at(dir.path(), "s.h5"), "-o", &at(dir.path(), "c.h5"), "--quiet"]);
+    let c = dir.path().join("c.h5");
+    (dir, c)
+}
+
+fn bits3(v: &[[f64; 3]]) -> Vec<u64> {
+    v.iter().flat_map(|r| r.iter().map(|x| x.to_bits())).collect()
+}
+
+/// Asserts that two snapshots hold the same state, joints and events, bit for bit.
+pub fn assert_same_state(a: &Path, b: &Path) {
+    let x = ssdem::io::read(a).expect("read a");
+    let y = ssdem::io::read(b).expect("read b");
+    let (p, q) = (&x.sys.particles, &y.sys.particles);
+    assert_eq!(x.sys.step, y.sys.step, "step");
+    assert_eq!(x.sys.time.to_bits(), y.sys.time.to_bits(), "time");
+    for (name, u, v) in [
+        ("position", &p.pos, &q.pos),
+        ("velocity", &p.vel, &q.vel),
+        ("angular_velocity", &p.omega, &q.omega),
+        ("force", &p.force, &q.force),
+        ("torque", &p.torque, &q.torque),
+    ] {
+        assert!(bits3(u) == bits3(v), "{name} differs between {} and {}", a.display(), b.display());
+    }
+    let qb = |v: &Vec<[f64; 4]>| v.iter().flat_map(|r| r.iter().map(|x| x.to_bits())).collect::<Vec<_>>();
+    assert!(qb(&p.quat) == qb(&q.quat), "orientation differs");
+    assert_eq!(p.status, q.status, "status");
+    assert_eq!(x.sys.joints.broken, y.sys.joints.broken, "broken joints");
+    assert_eq!(x.sys.joints.broken_step, y.sys.joints.broken_step, "break steps");
+    assert_eq!(x.sys.events, y.sys.events, "events");
+    assert_eq!(x.sys.walls.upper_z.to_bits(), y.sys.walls.upper_z.to_bits(), "upper wall");
+    assert_eq!(x.sys.walls.upper_vz.to_bits(), y.sys.walls.upper_vz.to_bits(), "upper wall speed");
+}

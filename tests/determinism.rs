@@ -1,0 +1,85 @@
+//! Bit-identical results: any thread count, and N + M steps as one command or as a
+//! continuation.
+
+mod common;
+use common::cli::*;
+
+#[test]
+fn threads_and_continuations_give_the_same_bits() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    // compaction with other thread counts: same bits
+    ssdem(&["compact", &at(d, "s.h5"), "-o", &at(d, "c4.h5"), "--threads", "4", "--quiet"]);
+    ssdem(&["compact", &at(d, "s.h5"), "-o", &at(d, "c1.h5"), "--threads", "1", "--quiet"]);
+    assert_same_state(&d.join("c1.h5"), &d.join("c4.h5"));
+    assert_same_state(&d.join("c1.h5"), std::path::Path::new(&c));
+    // abrasion: 1 thread against 4
+    ssdem(&["abrade", &c, "-o", &at(d, "a1.h5"), "--steps", "1200", "--threads", "1", "--quiet"]);
+    ssdem(&["abrade", &c, "-o", &at(d, "a4.h5"), "--steps", "1200", "--threads", "4", "--quiet"]);
+    assert_same_state(&d.join("a1.h5"), &d.join("a4.h5"));
+    // 500 + 700 as a continuation, the second part on 2 threads
+    ssdem(&["abrade", &c, "-o", &at(d, "h1.h5"), "--steps", "500", "--threads", "1", "--quiet"]);
+    ssdem(&[
+        "abrade",
+        &at(d, "h1.h5"),
+        "-o",
+        &at(d, "h2.h5"),
+        "--steps",
+        "700",
+        "--threads",
+        "2",
+        "--quiet",
+    ]);
+    assert_same_state(&d.join("a1.h5"), &d.join("h2.h5"));
+    // the run did something: joints broke and the tool moved
+    let a = ssdem::io::read(&d.join("a1.h5")).unwrap();
+    assert!((a.sys.walls.tool_x - 1.2).abs() < 1e-9);
+    assert!(!a.sys.events.is_empty(), "joints broke, so the comparison covers breaks");
+    // a branch records its parent and says so
+    ssdem(&[
+        "abrade",
+        &at(d, "h1.h5"),
+        "-o",
+        &at(d, "b.h5"),
+        "--steps",
+        "10",
+        "--set",
+        "abrade.pressure=2e-5",
+        "--quiet",
+    ]);
+    let b = ssdem::io::read(&d.join("b.h5")).unwrap();
+    assert!(b.provenance.branched && b.provenance.parent.ends_with("h1.h5"));
+    assert_eq!(b.provenance.parent_sha256, ssdem::io::snapshot::sha256(&d.join("h1.h5")).unwrap());
+    assert_eq!(b.scene.abrade.pressure, 2e-5);
+}
+
+#[test]
+fn skin_does_not_change_a_bit() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    ssdem(&[
+        "abrade",
+        &c,
+        "-o",
+        &at(d, "k1.h5"),
+        "--steps",
+        "600",
+        "--quiet",
+        "--set",
+        "integration.skin=0.1",
+    ]);
+    ssdem(&[
+        "abrade",
+        &c,
+        "-o",
+        &at(d, "k2.h5"),
+        "--steps",
+        "600",
+        "--quiet",
+        "--set",
+        "integration.skin=0.8",
+    ]);
+    assert_same_state(&d.join("k1.h5"), &d.join("k2.h5"));
+}

@@ -1,0 +1,213 @@
+//! The solid joint (§2.3.2–2.3.3): column stiffness K/n (eq. 19), brittle break at F̄_y, shear
+//! force and torques as MODEL.md's formulas, conservation of momentum and energy.
+
+mod common;
+use common::*;
+use ssdem::engine::{Drive, Engine};
+use ssdem::math::{q_store, separation, UnitQuaternion, Vector3};
+use ssdem::model::{joints, Species, Status};
+
+/// A column of n + 1 spheres along z, joined; the bottom one fixed (a tool sphere), the top
+/// one rigid with the upper wall pushed by `force` (positive: compression). Returns the
+/// change of length at rest.
+fn column(n: usize, force: f64) -> f64 {
+    let mut sys = system(50.0);
+    let mut ids = Vec::new();
+    for k in 0..=n {
+        let species = if k == 0 { Species::Tool } else { Species::Silica };
+        ids.push(sys.particles.push([25.0, 25.0, 1.0 + 2.0 * k as f64], 1.0, species, -1));
+    }
+    for k in 0..n {
+        bond(&mut sys, ids[k], ids[k + 1], joints::SILICA);
+    }
+    sys.particles.status[ids[n]] = Status::Layer as u8;
+    sys.walls.upper_mass = 1.0;
+    sys.walls.upper_z = sys.particles.pos[ids[n]][2];
+    let area = sys.lx * sys.ly;
+    let drive = Drive {
+        pressure: force / area,
+        wall_drag: 0.3,
+        ..Default::default()
+    };
+    let mut l = laws(0.3);
+    l.fy = 1.0;
+    let mut e = Engine::new(sys, l, 0.05, 0.3, drive, 1 << 40);
+    e.prime();
+    let z0 = e.sys.particles.pos[ids[n]][2];
+    for _ in 0..200_000 {
+        e.step();
+    }
+    z0 - e.sys.particles.pos[ids[n]][2]
+}
+
+#[test]
+fn column_stiffness_is_k_over_n() {
+    for &n in &[1usize, 3, 6] {
+        for &f in &[1e-4, -1e-4] {
+            let dl = column(n, f);
+            let k = f / dl;
+            assert!(
+                (k * n as f64 - 1.0).abs() < 0.01,
+                "n = {n}, F = {f}: stiffness {k}, expected {}",
+                1.0 / n as f64
+            );
+        }
+    }
+}
+
+/// Two joined spheres pulled apart at a constant relative speed.
+fn pull(kind: u8, steps: usize) -> (Engine, Vec<(i64, f64)>) {
+    let mut sys = system(50.0);
+    let a = sphere(&mut sys, [24.0, 25.0, 25.0], 1.0);
+    let b = sphere(&mut sys, [26.0, 25.0, 25.0], 1.0);
+    bond(&mut sys, a, b, kind);
+    sys.particles.vel[a] = [-1e-3, 0.0, 0.0];
+    sys.particles.vel[b] = [1e-3, 0.0, 0.0];
+    let mut e = engine(sys, laws(0.0), 0.1);
+    let mut trace = Vec::new();
+    for _ in 0..steps {
+        e.step();
+        let p = &e.sys.particles;
+        let d = separation(&p.pos[a], &p.pos[b], 50.0, 50.0).norm();
+        trace.push((e.sys.step, d - 2.0));
+    }
+    (e, trace)
+}
+
+#[test]
+fn joint_breaks_at_the_first_evaluation_reaching_the_yield_force() {
+    let fy = laws(0.0).fy;
+    let (e, trace) = pull(joints::SILICA, 3000);
+    let j = &e.sys.joints;
+    assert_eq!(j.broken[0], 1, "the joint must have broken");
+    let step = j.broken_step[0];
+    for &(s, stretch) in &trace {
+        if s < step {
+            assert!(stretch < fy, "intact at step {s} with K·δ = {stretch} ≥ F_y");
+        } else if s == step {
+            assert!(stretch >= fy, "broke at step {s} with K·δ = {stretch} < F_y");
+        }
+    }
+    let ev = &e.sys.events;
+    assert_eq!(ev.len(), 1);
+    assert_eq!((ev.step[0], ev.joint[0], ev.i[0], ev.j[0]), (step, 0, 0, 1));
+    assert!(ev.normal_force[0] >= fy && ev.normal_force[0] < fy + 2.1e-4);
+    assert_eq!(e.n_broken, 1);
+}
+
+#[test]
+fn abrasive_joints_never_break() {
+    let (e, trace) = pull(joints::ABRASIVE, 3000);
+    assert_eq!(e.sys.joints.broken[0], 0);
+    assert!(e.sys.events.is_empty());
+    assert!(trace.iter().all(|&(_, s)| s < 0.05), "the abrasive joint holds the pair together");
+}
+
+#[test]
+fn shear_force_and_torques_follow_model_formulas() {
+    let mut sys = system(50.0);
+    let a = sphere(&mut sys, [25.0, 25.0, 25.0], 1.0);
+    let b = sphere(&mut sys, [27.0, 25.0, 25.0], 1.0);
+    bond(&mut sys, a, b, joints::SILICA);
+    let theta = 1e-3;
+    let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
+    sys.particles.quat[a] = q_store(&q);
+    let e = engine(sys, laws(0.0), 0.1);
+    // a_i = x_i + R(cosθ, sinθ, 0), a_j = x_j − (R, 0, 0); n = x̂: δ_s = (0, −sinθ, 0)
+    let ds = Vector3::new(0.0, -theta.sin(), 0.0);
+    let fi = ds; // K = 1
+    let ai = Vector3::new(theta.cos(), theta.sin(), 0.0);
+    let aj = Vector3::new(1.0, 0.0, 0.0);
+    let c = (ai + aj) * 0.5; // relative to x_i
+    let ti = c.cross(&fi);
+    let tj = (c - Vector3::new(2.0, 0.0, 0.0)).cross(&(-fi));
+    let p = &e.sys.particles;
+    // the stretch along n is exactly 0 (centres 2 apart): traction 0, contact 0
+    for k in 0..3 {
+        assert!((p.force[a][k] - fi[k]).abs() < 1e-15, "force on i");
+        assert!((p.force[b][k] + fi[k]).abs() < 1e-15, "force on j");
+        assert!((p.torque[a][k] - ti[k]).abs() < 1e-15, "torque on i");
+        assert!((p.torque[b][k] - tj[k]).abs() < 1e-15, "torque on j");
+    }
+    // restoring: i is turned back
+    assert!(p.torque[a][2] < 0.0);
+}
+
+fn perturbed_cluster(alpha: f64, dt: f64) -> Engine {
+    let mut sys = system(200.0);
+    let ids = fcc_cluster(&mut sys, 2, [100.0, 100.0, 100.0]);
+    let mut seed = 12345u64;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    };
+    for &i in &ids {
+        sys.particles.vel[i] = [1e-4 * rnd(), 1e-4 * rnd(), 1e-4 * rnd()];
+        sys.particles.omega[i] = [1e-4 * rnd(), 1e-4 * rnd(), 1e-4 * rnd()];
+    }
+    let mut l = laws(alpha);
+    l.fy = 1.0; // no breaks: the cluster must stay whole
+    engine(sys, l, dt)
+}
+
+#[test]
+fn free_bonded_cluster_conserves_momentum() {
+    let mut e = perturbed_cluster(0.3, 0.1);
+    let (p0, l0) = (momentum(&e), angular_momentum(&e));
+    let scale_p: f64 = (0..e.sys.particles.len())
+        .map(|i| e.sys.particles.mass[i] * Vector3::from(e.sys.particles.vel[i]).norm())
+        .sum();
+    let scale_l = 100.0 * scale_p * 2.0;
+    for _ in 0..10_000 {
+        e.step();
+    }
+    let (p1, l1) = (momentum(&e), angular_momentum(&e));
+    assert!((p1 - p0).norm() <= 1e-12 * scale_p, "linear momentum {p0} → {p1}");
+    assert!((l1 - l0).norm() <= 1e-12 * scale_l, "angular momentum {l0} → {l1}");
+    assert_eq!(e.n_broken, 0);
+}
+
+#[test]
+fn free_bonded_cluster_has_no_energy_drift() {
+    let mut e = perturbed_cluster(0.0, 0.1);
+    let mut en = Vec::with_capacity(10_000);
+    for _ in 0..10_000 {
+        e.step();
+        en.push(energy(&e));
+    }
+    let first = en[..1000].iter().sum::<f64>() / 1000.0;
+    let last = en[9000..].iter().sum::<f64>() / 1000.0;
+    assert!(((last - first) / first).abs() < 1e-4, "secular drift {first} → {last}");
+    // velocity-Verlet fluctuation of order (ω·dt)²; ω_max² ≈ 12 K/M for this cluster
+    let (mx, mn) = en.iter().fold((f64::MIN, f64::MAX), |(a, b), &x| (a.max(x), b.min(x)));
+    let bound = 12.0 * 0.1 * 0.1;
+    assert!(
+        (mx - mn) / first < bound,
+        "fluctuation {} above (ω·dt)² = {bound}",
+        (mx - mn) / first
+    );
+}
+
+#[test]
+fn plate_of_four_grain_keeps_its_energy() {
+    let mut sys = system(100.0);
+    let r = 2.0;
+    let ids: Vec<usize> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .iter()
+        .map(|(a, b)| sys.particles.push([50.0 + a * r, 50.0 + b * r, 50.0], r, Species::Abrasive, 0))
+        .collect();
+    for k in 0..4 {
+        bond(&mut sys, ids[k], ids[(k + 1) % 4], joints::ABRASIVE);
+    }
+    let vs = [[0.01, -0.02, 0.015], [-0.01, 0.005, 0.0], [0.0, 0.01, -0.02], [0.02, 0.0, 0.01]];
+    for k in 0..4 {
+        sys.particles.vel[k] = vs[k];
+        sys.particles.omega[k] = [0.01 * k as f64, -0.02, 0.03];
+    }
+    let mut e = engine(sys, laws(0.0), 0.1);
+    let e0 = e.kinetic();
+    for _ in 0..50_000 {
+        e.step();
+        assert!(e.kinetic() <= 1.05 * e0, "the grain gains energy: {e0} → {}", e.kinetic());
+    }
+}
