@@ -18,6 +18,9 @@
 //! - [`io`]: HDF5 snapshots (H5MD where it fits);
 //! - [`analysis`]: detachment, depth profiles, SSD metrics (§3.2).
 
+// Structure-of-arrays code indexes several arrays with one particle index.
+#![allow(clippy::needless_range_loop)]
+
 pub mod analysis;
 pub mod engine;
 pub mod error;

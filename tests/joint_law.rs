@@ -1,5 +1,6 @@
 //! The solid joint (§2.3.2–2.3.3): column stiffness K/n (eq. 19), brittle break at F̄_y, shear
 //! force and torques as MODEL.md's formulas, conservation of momentum and energy.
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 use common::*;

@@ -68,8 +68,8 @@ fn rebuild_policy_keeps_every_contact_through_moves_beyond_the_skin() {
             let big = rng.gen::<f64>() < 0.3;
             for x in pos.iter_mut() {
                 let s = if big { 0.5 } else { 0.04 };
-                for c in 0..3 {
-                    x[c] += s * (rng.gen::<f64>() - 0.5);
+                for xc in x.iter_mut() {
+                    *xc += s * (rng.gen::<f64>() - 0.5);
                 }
                 wrap(&mut x[0], l);
                 wrap(&mut x[1], l);

@@ -9,7 +9,7 @@ use crate::model::{joints, Particles, Species, Status};
 pub fn attached(p: &Particles, pairs: &[[u32; 2]], kind: &[u8], broken: &[u8], start: &[u32], entries: &[u32], out: &mut Vec<bool>) {
     let n = p.len();
     out.clear();
-    let has_layer = p.status.iter().any(|&s| s == Status::Layer as u8);
+    let has_layer = p.status.contains(&(Status::Layer as u8));
     if !has_layer {
         out.resize(n, true);
         return;

@@ -316,7 +316,7 @@ impl Engine {
         self.wall_kick(pressure, area);
         self.cap_wall_speed();
         integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt);
-        if self.sys.step as u64 % self.series_every == 0 {
+        if (self.sys.step as u64).is_multiple_of(self.series_every) {
             self.record_series();
         }
     }

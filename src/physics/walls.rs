@@ -7,6 +7,7 @@ use super::Laws;
 /// velocity `vz` from a plane at height `plane` that pushes upwards (`up = true`, a floor)
 /// or downwards (a ceiling) and moves at `vplane`.
 #[inline]
+#[allow(clippy::too_many_arguments)]
 pub fn plane_force(laws: &Laws, z: f64, r: f64, m: f64, vz: f64, plane: f64, vplane: f64, up: bool) -> f64 {
     let (gap, vn) = if up { (z - plane, vz - vplane) } else { (plane - z, vplane - vz) };
     let delta = r - gap;

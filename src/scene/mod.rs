@@ -143,6 +143,7 @@ pub struct Tool {
 /// The upper wall.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
+#[derive(Default)]
 pub struct Upper {
     /// Mass of the wall's single vertical degree of freedom; `null` means the first body's
     /// mass (MODEL.md's choice).
@@ -310,12 +311,6 @@ impl Default for Abrasive {
 impl Default for Tool {
     fn default() -> Self {
         Tool { sphere_diameter: 2.0 }
-    }
-}
-
-impl Default for Upper {
-    fn default() -> Self {
-        Upper { mass: None }
     }
 }
 

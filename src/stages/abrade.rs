@@ -69,7 +69,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             }
             e.step();
             steps += 1;
-            if steps % 500 == 0 {
+            if steps.is_multiple_of(500) {
                 let ke = e.sys.series.last().map(|r| r.kinetic).unwrap_or(0.0);
                 if !ke.is_finite() {
                     bail!(

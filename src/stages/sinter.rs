@@ -129,7 +129,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                     squeeze(&mut e, s.sinter.wall_speed * s.integration.dt);
                 }
             }
-            if steps % 50 != 0 {
+            if !steps.is_multiple_of(50) {
                 continue;
             }
             let pl = e.drive.external.planes.expect("sintering planes");
@@ -156,7 +156,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                 Phase::Settle if ke < s.sinter.rest_kinetic => break,
                 _ => {}
             }
-            if steps % 500 == 0 {
+            if steps.is_multiple_of(500) {
                 bar.update(steps, format!("packing {packing:.4}  p {pressure:.2e}  ke/N {ke:.1e}"));
             }
         }

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# One-time setup on a fresh Debian machine that has Rust, Python and apt: the HDF5 C library
+# (for the hdf5-metno crate), a Python venv with h5py, numpy and matplotlib (for the checker
+# and the plots), and the release build of ssdem. Safe to run again: it skips what is there.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+need_apt=()
+dpkg -s libhdf5-dev >/dev/null 2>&1 || need_apt+=(libhdf5-dev)
+dpkg -s pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
+python3 -c "import ensurepip, venv" >/dev/null 2>&1 || need_apt+=(python3-venv)
+if [ ${#need_apt[@]} -gt 0 ]; then
+  echo "setup: installing ${need_apt[*]} (apt)"
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}" >/dev/null
+fi
+
+if ! .venv/bin/python -c "import h5py, numpy, matplotlib" >/dev/null 2>&1; then
+  echo "setup: creating .venv with h5py, numpy, matplotlib"
+  python3 -m venv .venv
+  .venv/bin/pip install -q --upgrade pip
+  .venv/bin/pip install -q -r scripts/requirements.txt
+fi
+
+echo "setup: building ssdem (release)"
+cargo build --release --quiet

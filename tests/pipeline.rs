@@ -1,0 +1,135 @@
+//! End to end: the quick pipeline through all five stages with the h5py checker on every
+//! output, its up-to-date skipping, snapshot round trips and clear errors for bad input.
+
+mod common;
+use common::cli::*;
+use std::path::Path;
+
+fn python() -> String {
+    std::env::var("SSDEM_PYTHON").unwrap_or_else(|_| {
+        let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/.venv/bin/python");
+        if Path::new(venv).exists() {
+            venv.to_string()
+        } else {
+            "python3".to_string()
+        }
+    })
+}
+
+#[test]
+fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {
+    let dir = tempfile::tempdir().unwrap();
+    let work = dir.path().join("quick");
+    let pipeline = concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines/quick.json");
+    std::env::set_current_dir(env!("CARGO_MANIFEST_DIR")).unwrap();
+    // SAFETY of the environment: the checker is found through SSDEM_PYTHON
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ssdem"))
+        .args(["run", pipeline, "--workdir", &work.display().to_string(), "--quiet"])
+        .env("SSDEM_PYTHON", python())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "quick pipeline failed:\n{text}");
+    for stage in ["generate", "sinter", "compact", "abrade", "analyze"] {
+        assert!(
+            text.contains(&format!("OK {}", work.join(format!("{stage}.h5")).display())),
+            "checker did not pass {stage}:\n{text}"
+        );
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(work.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "step",
+        "time",
+        "n_detached",
+        "n_broken",
+        "joints_per_particle",
+        "bulk_density",
+        "roughness_thickness",
+        "ssd_thickness",
+        "decay_length",
+        "decay_fit_r2",
+        "profiles",
+    ] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}");
+    }
+    let jpp = summary["joints_per_particle"].as_f64().unwrap();
+    assert!((4.5..7.0).contains(&jpp), "joints per particle {jpp}");
+    assert!(summary["n_broken"].as_u64().unwrap() > 0, "joints must break in the quick pipeline");
+    let bulk = summary["bulk_density"].as_f64().unwrap();
+    assert!((0.12..0.18).contains(&bulk), "bulk density {bulk}");
+    // a second run does nothing
+    let again = ssdem(&["run", pipeline, "--workdir", &work.display().to_string(), "--quiet"]);
+    assert_eq!(again.matches("is up to date").count(), 5, "{again}");
+}
+
+#[test]
+fn snapshot_round_trip_is_exact() {
+    let (dir, c) = tiny_chain();
+    let a = ssdem::io::read(&c).unwrap();
+    let copy = dir.path().join("copy.h5");
+    ssdem::io::write(&copy, &a).unwrap();
+    let b = ssdem::io::read(&copy).unwrap();
+    assert_same_state(&c, &copy);
+    assert_eq!(a.sys.joints.anchor_i, b.sys.joints.anchor_i);
+    assert_eq!(a.sys.joints.rest_length, b.sys.joints.rest_length);
+    assert_eq!(a.sys.series, b.sys.series);
+    assert_eq!(a.scene, b.scene);
+    assert_eq!(a.provenance, b.provenance);
+    assert_eq!(a.sys.walls, b.sys.walls);
+    assert_eq!(a.sys.particles.grain, b.sys.particles.grain);
+    // the checker passes on every stage of the tiny chain
+    let files: Vec<String> = ["g.h5", "s.h5", "c.h5", "copy.h5"].iter().map(|f| at(dir.path(), f)).collect();
+    let st = std::process::Command::new(python())
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_snapshot.py"))
+        .args(&files)
+        .status()
+        .unwrap();
+    assert!(st.success());
+}
+
+#[test]
+fn bad_input_gets_a_clear_error_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let bad = d.join("bad.json");
+    std::fs::write(&bad, "{\"contact\": {\"dampin\": 0.3}}").unwrap();
+    let e = ssdem_fails(&["generate", "--config", &bad.display().to_string(), "-o", &at(d, "x.h5")]);
+    assert!(e.contains("dampin") && e.contains("bad.json"), "{e}");
+    std::fs::write(&bad, "{\"contact\": {\"damping\": 1.5}}").unwrap();
+    let e = ssdem_fails(&["generate", "--config", &bad.display().to_string(), "-o", &at(d, "x.h5")]);
+    assert!(e.contains("contact.damping"), "{e}");
+    std::fs::write(&bad, "{not json").unwrap();
+    let e = ssdem_fails(&["generate", "--config", &bad.display().to_string(), "-o", &at(d, "x.h5")]);
+    assert!(e.contains("malformed JSON"), "{e}");
+    let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--set", "integration.dt=-1"]);
+    assert!(e.contains("integration.dt"), "{e}");
+    let e = ssdem_fails(&["sinter", &bad.display().to_string(), "-o", &at(d, "y.h5")]);
+    assert!(e.contains("not a readable HDF5"), "{e}");
+    assert!(!d.join("x.h5").exists() && !d.join("y.h5").exists());
+    // stage order
+    ssdem(&[
+        "generate",
+        "-o",
+        &at(d, "g.h5"),
+        "--set",
+        "domain.lx=12",
+        "--set",
+        "domain.ly=12",
+        "--set",
+        "silica.thickness=4",
+        "--set",
+        "abrasive.grains=1",
+    ]);
+    let e = ssdem_fails(&["abrade", &at(d, "g.h5"), "-o", &at(d, "a.h5")]);
+    assert!(e.contains("abrade needs the output of compact or abrade"), "{e}");
+    // no clobbering
+    let e = ssdem_fails(&["generate", "-o", &at(d, "g.h5")]);
+    assert!(e.contains("--force"), "{e}");
+    // no temporary files left behind
+    let leftovers: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
