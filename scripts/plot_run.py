@@ -310,11 +310,15 @@ def draw_decay(ax, prof, summary):
                     label=(f"fit: {amp:.3g} exp(-h / {decay:.3g}), "
                            f"R² = {fmt(r2, '.2f')}"))
     else:
-        ax.text(0.5, 0.05, "no exponential fit (decay_length null)",
+        why = ("decay_length null" if pos.any()
+               else "no bin with broken joints")
+        ax.text(0.5, 0.5, f"no exponential fit ({why})",
                 transform=ax.transAxes, ha="center", fontsize="small")
     ax.set_xlabel("height h (R)")
     ax.set_ylabel("broken-joint density (1/R³)")
-    ax.set_xlim(ax.get_xlim()[0] if pos.any() else 0, None)
+    if len(h):
+        pad = 0.5 * (h[1] - h[0]) if len(h) > 1 else 0.5
+        ax.set_xlim(h.min() - pad, h.max() + pad)
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="upper right", fontsize="small")
     ax.set_title("Broken-joint density, semi-log (Fig. 10)")
