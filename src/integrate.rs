@@ -110,14 +110,15 @@ pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, re
 /// Kinetic energy of the free spheres (translation and rotation), summed in fixed chunks so
 /// that it does not depend on the thread count.
 pub fn kinetic_energy(p: &Particles) -> f64 {
-    let parts: Vec<f64> = (0..p.len())
-        .collect::<Vec<_>>()
+    let parts: Vec<f64> = p
+        .vel
         .par_chunks(CHUNK)
-        .map(|ks| {
+        .enumerate()
+        .map(|(c, vs)| {
             let mut e = 0.0;
-            for &i in ks {
+            for (k, v) in vs.iter().enumerate() {
+                let i = c * CHUNK + k;
                 if p.is_free(i) {
-                    let v = p.vel[i];
                     let w = p.omega[i];
                     e += 0.5 * p.mass[i] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
                     e += 0.5 * p.inertia(i) * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);

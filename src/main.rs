@@ -110,6 +110,21 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Measure the step loop's speed on the shared benchmark scene or generated blocks
+    Bench {
+        /// Benchmark scene (text, optionally gzipped), e.g. ../shared/bench/scene8k.txt.gz
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Also run generated bonded blocks of 1e4, 1e5 and 1e6 spheres
+        #[arg(long)]
+        scale: bool,
+        /// Steps to time (default 5000 for the scene; about 5e7 particle-steps per block)
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Worker threads (default: all cores)
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
     /// Print a readable summary of a snapshot
     Inspect {
         /// Snapshot
@@ -165,6 +180,10 @@ fn main() {
                 ..Default::default()
             };
             stages::run::run(&pipeline, workdir.as_deref(), &c)
+        }
+        Cmd::Bench { scene, scale, steps, threads } => {
+            let c = Common { threads, ..Default::default() };
+            stages::bench::run(scene.as_deref(), scale, steps, &c)
         }
         Cmd::Inspect { file } => stages::inspect::run(&file),
     };

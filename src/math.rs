@@ -30,11 +30,19 @@ pub fn q_store(u: &UnitQuaternion<f64>) -> [f64; 4] {
     [c.w, c.x, c.y, c.z]
 }
 
-/// Minimum-image wrap of a separation component along a periodic axis of length `l`.
-/// Exactly antisymmetric: `min_image(-d, l) == -min_image(d, l)` bit for bit.
+/// Minimum-image wrap of a separation component along a periodic axis of length `l`, for
+/// |d| < l (both coordinates wrapped into the box). Exactly antisymmetric:
+/// `min_image(-d, l) == -min_image(d, l)` bit for bit.
 #[inline(always)]
 pub fn min_image(d: f64, l: f64) -> f64 {
-    d - l * (d / l).round()
+    let h = 0.5 * l;
+    if d > h {
+        d - l
+    } else if d < -h {
+        d + l
+    } else {
+        d
+    }
 }
 
 /// Wraps a coordinate into `[0, l)`; returns the number of box lengths crossed.

@@ -1,6 +1,7 @@
 //! File I/O: HDF5 snapshots (H5MD 1.1 where it fits; FORMAT.md), written atomically.
 
 pub mod atomic;
+pub mod bench_scene;
 pub mod h5util;
 pub mod snapshot;
 

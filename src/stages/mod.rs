@@ -4,6 +4,7 @@
 
 pub mod abrade;
 pub mod analyze;
+pub mod bench;
 pub mod compact;
 pub mod generate;
 pub mod inspect;

@@ -1,0 +1,173 @@
+//! `bench`: speed of the step loop, measured, never assumed.
+//!
+//! - `ssdem bench --scene FILE` loads the shared benchmark scene (see
+//!   [`crate::io::bench_scene`]) and steps it with ssdem's own laws and integrator: type 1
+//!   free; type 2 driven at (0.001, 0, 0) (as the tool); type 3 held at zero x, y velocity and
+//!   pushed with F_z = −0.001 each — here as a layer rigid with an upper wall carrying
+//!   −0.001·N₃ (one vertical degree of freedom for the group instead of one per sphere);
+//!   joints stress-free at the given rest lengths, unbreakable for the measurement; K = 1,
+//!   dt = 0.1, α = 0.3. Only the stepping loop is timed.
+//! - `ssdem bench --scale` does the same on generated bonded FCC blocks of 1e4, 1e5 and 1e6
+//!   spheres (radii 0.95–1, all nearest neighbours joined), one line each.
+
+use super::Common;
+use crate::engine::{Drive, Engine};
+use crate::error::Result;
+use crate::io::bench_scene::{self, BenchScene, BenchParticle};
+use crate::math::separation;
+use crate::model::{joints, Species, Status, System};
+use crate::physics::{joint, Laws};
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+use std::time::Instant;
+
+/// The measured rate of one run.
+#[derive(Clone, Copy, Debug)]
+pub struct Rate {
+    /// Particles.
+    pub particles: usize,
+    /// Joints.
+    pub joints: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Wall seconds of the timed loop.
+    pub seconds: f64,
+    /// Peak resident bytes per particle (whole process).
+    pub bytes_per_particle: f64,
+}
+
+impl Rate {
+    /// Particle-steps per second.
+    pub fn particle_steps_per_s(&self) -> f64 {
+        self.particles as f64 * self.steps as f64 / self.seconds
+    }
+}
+
+/// A system and its drive from a benchmark scene.
+pub fn build(b: &BenchScene) -> (System, Drive) {
+    let mut sys = System { lx: b.lx, ly: b.ly, ..Default::default() };
+    let mut pushed_mass = 0.0;
+    let mut pushed = 0usize;
+    for p in &b.particles {
+        let species = if p.kind == 2 { Species::Tool } else { Species::Silica };
+        let k = sys.particles.push(p.pos, p.radius, species, -1);
+        sys.particles.mass[k] = p.mass;
+        if p.kind == 3 {
+            sys.particles.status[k] = Status::Layer as u8;
+            pushed_mass += p.mass;
+            pushed += 1;
+        }
+    }
+    for &(i, j, rest) in &b.bonds {
+        let p = &sys.particles;
+        let d = separation(&p.pos[i], &p.pos[j], b.lx, b.ly);
+        let n0 = d / d.norm();
+        let (ai, aj) = joint::anchors(&n0, p.radius[i], p.radius[j], &p.quat[i], &p.quat[j]);
+        sys.joints.push(i, j, joints::SILICA, ai, aj, rest);
+    }
+    let top = sys.particles.pos.iter().map(|x| x[2]).fold(0.0, f64::max);
+    sys.walls.upper_z = top;
+    sys.walls.upper_mass = pushed_mass.max(1.0);
+    let drive = Drive { pressure: 1e-3 * pushed as f64 / (b.lx * b.ly), tool_velocity: 1e-3, ..Default::default() };
+    (sys, drive)
+}
+
+/// A bonded FCC block of about `n` spheres, 12 thick, as a benchmark scene.
+pub fn fcc_block(n: usize, seed: u64) -> BenchScene {
+    let a = 2.0 * 2f64.sqrt();
+    let nz = 4usize;
+    let nxy = ((n as f64 / (4.0 * nz as f64)).sqrt().round() as usize).max(3);
+    let l = nxy as f64 * a;
+    let basis = [[0.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]];
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut s = BenchScene { lx: l, ly: l, ..Default::default() };
+    for k in 0..nz {
+        for j in 0..nxy {
+            for i in 0..nxy {
+                for b in &basis {
+                    let pos = [(i as f64 + b[0] + 0.25) * a, (j as f64 + b[1] + 0.25) * a, (k as f64 + b[2]) * a + 1.0];
+                    let r: f64 = 1.0 - 0.05 * rng.gen::<f64>();
+                    let kind = if pos[2] < 2.0 { 2 } else if pos[2] > (nz as f64 - 0.5) * a { 3 } else { 1 };
+                    s.particles.push(BenchParticle { kind, radius: r, mass: r * r * r, pos });
+                }
+            }
+        }
+    }
+    // nearest neighbours: every pair at lattice distance 2 (found through the cell search)
+    let pos: Vec<[f64; 3]> = s.particles.iter().map(|p| p.pos).collect();
+    let rad: Vec<f64> = vec![1.0; pos.len()];
+    let excl = crate::neighbors::Exclusions::new(vec![0; pos.len()], &[]);
+    let mut nl = crate::neighbors::VerletList::new(0.1);
+    nl.build(&pos, &rad, &vec![true; pos.len()], &excl, l, l);
+    for &[i, j] in &nl.pairs {
+        let d = separation(&pos[i as usize], &pos[j as usize], l, l).norm();
+        s.bonds.push((i as usize, j as usize, d));
+    }
+    s
+}
+
+/// Peak resident set of this process in bytes (Linux), 0 if unknown.
+pub fn peak_rss() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|t| t.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .map(|kb| kb * 1024.0)
+        .unwrap_or(0.0)
+}
+
+/// Steps a benchmark scene; only the loop is timed.
+pub fn measure(b: &BenchScene, steps: u64) -> Rate {
+    let (sys, drive) = build(b);
+    let laws = Laws { k: 1.0, alpha: 0.3, gamma: 0.0, kn: 1.0, ks: 1.0, fy: f64::INFINITY, shear: true };
+    let (n, nj) = (sys.particles.len(), sys.joints.len());
+    let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);
+    e.prime();
+    let t = Instant::now();
+    for _ in 0..steps {
+        e.step();
+    }
+    let seconds = t.elapsed().as_secs_f64();
+    Rate { particles: n, joints: nj, steps, seconds, bytes_per_particle: peak_rss() / n as f64 }
+}
+
+/// `ssdem bench [--scene FILE] [--scale] [--steps S]`.
+pub fn run(scene: Option<&Path>, scale: bool, steps: Option<u64>, c: &Common) -> Result<()> {
+    c.in_pool(|| {
+        let threads = rayon::current_num_threads();
+        if let Some(path) = scene {
+            let b = bench_scene::read(path)?;
+            let r = measure(&b, steps.unwrap_or(5000));
+            println!(
+                "bench {}: {} particles, {} joints, {} steps, {} threads, {:.2} s",
+                path.display(),
+                r.particles,
+                r.joints,
+                r.steps,
+                threads,
+                r.seconds
+            );
+            println!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
+            println!("peak bytes per particle: {:.0}", r.bytes_per_particle);
+        }
+        if scale {
+            for &n in &[10_000usize, 100_000, 1_000_000] {
+                let b = fcc_block(n, 1);
+                let s = steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
+                let r = measure(&b, s);
+                println!(
+                    "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0}",
+                    r.particles,
+                    r.joints,
+                    r.steps,
+                    threads,
+                    r.particle_steps_per_s(),
+                    r.bytes_per_particle
+                );
+            }
+        }
+        if scene.is_none() && !scale {
+            crate::error::bail!("bench: give --scene FILE, --scale, or both");
+        }
+        Ok(())
+    })
+}
