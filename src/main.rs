@@ -181,8 +181,16 @@ fn main() {
             };
             stages::run::run(&pipeline, workdir.as_deref(), &c)
         }
-        Cmd::Bench { scene, scale, steps, threads } => {
-            let c = Common { threads, ..Default::default() };
+        Cmd::Bench {
+            scene,
+            scale,
+            steps,
+            threads,
+        } => {
+            let c = Common {
+                threads,
+                ..Default::default()
+            };
             stages::bench::run(scene.as_deref(), scale, steps, &c)
         }
         Cmd::Inspect { file } => stages::inspect::run(&file),

@@ -358,6 +358,58 @@ impl Engine {
         self.sys.series.push(row);
     }
 
+    /// The critical time step of the lightest free sphere with `z` neighbours
+    /// (see [`Laws::critical_dt`]).
+    pub fn critical_dt(&self, z: f64) -> f64 {
+        self.laws.critical_dt(self.sys.particles.lightest_free(), z)
+    }
+
+    /// Checks the state for a numerical blow-up: a non-finite value, or an overlap beyond
+    /// half the smaller radius. Returns the cause, or `None` when healthy.
+    pub fn blow_up(&self) -> Option<String> {
+        let p = &self.sys.particles;
+        for i in 0..p.len() {
+            if p.status[i] == Status::Removed as u8 {
+                continue;
+            }
+            let finite = p.pos[i]
+                .iter()
+                .chain(&p.vel[i])
+                .chain(&p.omega[i])
+                .chain(&p.force[i])
+                .all(|x| x.is_finite());
+            if !finite {
+                return Some(format!("non-finite state of particle {i} at step {}", self.sys.step));
+            }
+        }
+        let (lx, ly) = (self.sys.lx, self.sys.ly);
+        let check = |i: usize, j: usize| -> Option<String> {
+            if p.status[i] == Status::Removed as u8 || p.status[j] == Status::Removed as u8 {
+                return None;
+            }
+            let d = separation(&p.pos[i], &p.pos[j], lx, ly).norm();
+            let overlap = p.radius[i] + p.radius[j] - d;
+            let lim = 0.5 * p.radius[i].min(p.radius[j]);
+            (overlap > lim).then(|| {
+                format!(
+                    "overlap {overlap:.3} between particles {i} and {j} (over half a radius) at step {}",
+                    self.sys.step
+                )
+            })
+        };
+        for pr in &self.nl.pairs {
+            if let Some(m) = check(pr[0] as usize, pr[1] as usize) {
+                return Some(m);
+            }
+        }
+        for pr in &self.sys.joints.pairs {
+            if let Some(m) = check(pr[0] as usize, pr[1] as usize) {
+                return Some(m);
+            }
+        }
+        None
+    }
+
     /// Silica joints intact.
     pub fn intact_silica_joints(&self) -> usize {
         let j = &self.sys.joints;

@@ -37,7 +37,9 @@ pub fn read(path: &Path) -> Result<BenchScene> {
     let raw = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let text = if raw.starts_with(&[0x1f, 0x8b]) {
         let mut s = String::new();
-        flate2::read::GzDecoder::new(&raw[..]).read_to_string(&mut s).map_err(|e| anyhow!("{}: bad gzip data: {e}", path.display()))?;
+        flate2::read::GzDecoder::new(&raw[..])
+            .read_to_string(&mut s)
+            .map_err(|e| anyhow!("{}: bad gzip data: {e}", path.display()))?;
         s
     } else {
         String::from_utf8(raw).map_err(|_| anyhow!("{}: not a text file", path.display()))?
@@ -48,9 +50,14 @@ pub fn read(path: &Path) -> Result<BenchScene> {
 /// Parses the text of a benchmark scene.
 pub fn parse(text: &str) -> Result<BenchScene> {
     let mut s = BenchScene::default();
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
     let num = |w: Option<&str>, line: usize, what: &str| -> Result<f64> {
-        w.ok_or_else(|| anyhow!("line {}: missing {what}", line + 1))?.parse::<f64>().map_err(|_| anyhow!("line {}: {what} is not a number", line + 1))
+        w.ok_or_else(|| anyhow!("line {}: missing {what}", line + 1))?
+            .parse::<f64>()
+            .map_err(|_| anyhow!("line {}: {what} is not a number", line + 1))
     };
     while let Some((n, l)) = lines.next() {
         let mut w = l.split_whitespace();

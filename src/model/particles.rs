@@ -92,6 +92,14 @@ impl Particles {
         self.status[i] == Status::Free as u8 && self.species[i] != Species::Tool as u8
     }
 
+    /// Mass of the lightest free sphere (infinite when there is none).
+    pub fn lightest_free(&self) -> f64 {
+        (0..self.len())
+            .filter(|&i| self.is_free(i))
+            .map(|i| self.mass[i])
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Keeps only the spheres for which `keep` is true; returns the old → new index map
     /// (`usize::MAX` for dropped ones).
     pub fn retain(&mut self, keep: &[bool]) -> Vec<usize> {

@@ -25,6 +25,14 @@ pub struct Laws {
 }
 
 impl Laws {
+    /// A rough critical time step 2/ω_max for a sphere of mass `m` with `z` neighbours: the
+    /// stiffest mode couples translation (K/M) and rotation (2.5·K_s/M, a force at the
+    /// periphery of a sphere of inertia 0.4·M·R²), so ω_max² ≈ z·(K + 2.5·K_s)/M.
+    pub fn critical_dt(&self, m: f64, z: f64) -> f64 {
+        let k = self.k.max(self.kn);
+        2.0 / (z * (k + 2.5 * self.ks) / m).sqrt()
+    }
+
     /// The laws of a scene.
     pub fn from_scene(s: &crate::scene::Scene) -> Laws {
         Laws {

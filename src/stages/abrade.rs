@@ -29,6 +29,14 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     for w in crate::scene::validate::regime_warnings(&s) {
         eprintln!("warning: {w}");
     }
+    c.say(format!(
+        "abrade: P̄ = {:e}, V̄ = {:e}, F̄_y = {:e}, dt = {} (critical step of the lightest sphere with 12 neighbours ≈ {:.3})",
+        s.abrade.pressure,
+        s.abrade.velocity,
+        s.joint.yield_force,
+        s.integration.dt,
+        crate::physics::Laws::from_scene(&s).critical_dt(inp.snap.sys.particles.lightest_free(), 12.0)
+    ));
     let drive = Drive {
         pressure: s.abrade.pressure,
         tool_velocity: s.abrade.velocity,

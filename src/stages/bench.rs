@@ -13,7 +13,7 @@
 use super::Common;
 use crate::engine::{Drive, Engine};
 use crate::error::Result;
-use crate::io::bench_scene::{self, BenchScene, BenchParticle};
+use crate::io::bench_scene::{self, BenchParticle, BenchScene};
 use crate::math::separation;
 use crate::model::{joints, Species, Status, System};
 use crate::physics::{joint, Laws};
@@ -45,7 +45,11 @@ impl Rate {
 
 /// A system and its drive from a benchmark scene.
 pub fn build(b: &BenchScene) -> (System, Drive) {
-    let mut sys = System { lx: b.lx, ly: b.ly, ..Default::default() };
+    let mut sys = System {
+        lx: b.lx,
+        ly: b.ly,
+        ..Default::default()
+    };
     let mut pushed_mass = 0.0;
     let mut pushed = 0usize;
     for p in &b.particles {
@@ -68,7 +72,11 @@ pub fn build(b: &BenchScene) -> (System, Drive) {
     let top = sys.particles.pos.iter().map(|x| x[2]).fold(0.0, f64::max);
     sys.walls.upper_z = top;
     sys.walls.upper_mass = pushed_mass.max(1.0);
-    let drive = Drive { pressure: 1e-3 * pushed as f64 / (b.lx * b.ly), tool_velocity: 1e-3, ..Default::default() };
+    let drive = Drive {
+        pressure: 1e-3 * pushed as f64 / (b.lx * b.ly),
+        tool_velocity: 1e-3,
+        ..Default::default()
+    };
     (sys, drive)
 }
 
@@ -80,15 +88,34 @@ pub fn fcc_block(n: usize, seed: u64) -> BenchScene {
     let l = nxy as f64 * a;
     let basis = [[0.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]];
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut s = BenchScene { lx: l, ly: l, ..Default::default() };
+    let mut s = BenchScene {
+        lx: l,
+        ly: l,
+        ..Default::default()
+    };
     for k in 0..nz {
         for j in 0..nxy {
             for i in 0..nxy {
                 for b in &basis {
-                    let pos = [(i as f64 + b[0] + 0.25) * a, (j as f64 + b[1] + 0.25) * a, (k as f64 + b[2]) * a + 1.0];
+                    let pos = [
+                        (i as f64 + b[0] + 0.25) * a,
+                        (j as f64 + b[1] + 0.25) * a,
+                        (k as f64 + b[2]) * a + 1.0,
+                    ];
                     let r: f64 = 1.0 - 0.05 * rng.gen::<f64>();
-                    let kind = if pos[2] < 2.0 { 2 } else if pos[2] > (nz as f64 - 0.5) * a { 3 } else { 1 };
-                    s.particles.push(BenchParticle { kind, radius: r, mass: r * r * r, pos });
+                    let kind = if pos[2] < 2.0 {
+                        2
+                    } else if pos[2] > (nz as f64 - 0.5) * a {
+                        3
+                    } else {
+                        1
+                    };
+                    s.particles.push(BenchParticle {
+                        kind,
+                        radius: r,
+                        mass: r * r * r,
+                        pos,
+                    });
                 }
             }
         }
@@ -110,7 +137,11 @@ pub fn fcc_block(n: usize, seed: u64) -> BenchScene {
 pub fn peak_rss() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|t| t.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
         .map(|kb| kb * 1024.0)
         .unwrap_or(0.0)
 }
@@ -118,7 +149,15 @@ pub fn peak_rss() -> f64 {
 /// Steps a benchmark scene; only the loop is timed.
 pub fn measure(b: &BenchScene, steps: u64) -> Rate {
     let (sys, drive) = build(b);
-    let laws = Laws { k: 1.0, alpha: 0.3, gamma: 0.0, kn: 1.0, ks: 1.0, fy: f64::INFINITY, shear: true };
+    let laws = Laws {
+        k: 1.0,
+        alpha: 0.3,
+        gamma: 0.0,
+        kn: 1.0,
+        ks: 1.0,
+        fy: f64::INFINITY,
+        shear: true,
+    };
     let (n, nj) = (sys.particles.len(), sys.joints.len());
     let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);
     e.prime();
@@ -127,7 +166,13 @@ pub fn measure(b: &BenchScene, steps: u64) -> Rate {
         e.step();
     }
     let seconds = t.elapsed().as_secs_f64();
-    Rate { particles: n, joints: nj, steps, seconds, bytes_per_particle: peak_rss() / n as f64 }
+    Rate {
+        particles: n,
+        joints: nj,
+        steps,
+        seconds,
+        bytes_per_particle: peak_rss() / n as f64,
+    }
 }
 
 /// `ssdem bench [--scene FILE] [--scale] [--steps S]`.

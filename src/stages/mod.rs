@@ -143,6 +143,12 @@ pub fn require_stage(path: &Path, got: &str, stage: &str, allowed: &[&str]) -> R
     Ok(())
 }
 
+/// Where a stage writes the state it had when it stopped on a numerical blow-up.
+pub fn diagnostic_path(out: &Path) -> PathBuf {
+    let stem = out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    out.with_file_name(format!("{stem}.blowup.h5"))
+}
+
 /// Formats a rate.
 pub fn rate(particle_steps: f64, seconds: f64) -> String {
     if seconds > 0.0 {
