@@ -32,6 +32,12 @@ struct CommonArgs {
     /// Overwrite an existing output
     #[arg(long)]
     force: bool,
+    /// Continue this command from its checkpoint (OUT.ckpt.h5), if there is one
+    #[arg(long)]
+    resume: bool,
+    /// Steps between checkpoints of a stepping stage (default: every 5 minutes of wall time)
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
 }
 
 #[derive(Subcommand)]
@@ -141,6 +147,8 @@ fn common(c: CommonArgs) -> Common {
         force: c.force,
         command: std::env::args().collect::<Vec<_>>().join(" "),
         pipeline_key: String::new(),
+        resume: c.resume,
+        checkpoint_every: c.checkpoint_every,
     }
 }
 

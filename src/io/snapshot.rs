@@ -30,6 +30,10 @@ pub struct Provenance {
     pub pipeline_key: String,
     /// Whether the stage changed the scene of its parent (a branch).
     pub branched: bool,
+    /// Checkpoints only: the identity of the command that wrote it.
+    pub resume_key: String,
+    /// Checkpoints only: the step at which that command started.
+    pub resume_start_step: i64,
 }
 
 /// Analysis results stored by `analyze` (`/ssdem/analysis`).
@@ -177,6 +181,10 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     attr_str(&pv, "version", &pr.version)?;
     attr_str(&pv, "pipeline_key", &pr.pipeline_key)?;
     attr(&pv, "branched", pr.branched as u8)?;
+    if !pr.resume_key.is_empty() {
+        attr_str(&pv, "resume_key", &pr.resume_key)?;
+        attr(&pv, "resume_start_step", pr.resume_start_step)?;
+    }
 
     if let Some(a) = &snap.analysis {
         let ag = root.create_group("analysis")?;
@@ -313,6 +321,8 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         version: r.attr_str(pv, "version")?,
         pipeline_key: r.attr_str(pv, "pipeline_key").unwrap_or_default(),
         branched: r.attr::<u8>(pv, "branched").unwrap_or(0) != 0,
+        resume_key: r.attr_str(pv, "resume_key").unwrap_or_default(),
+        resume_start_step: r.attr::<i64>(pv, "resume_start_step").unwrap_or(-1),
     };
     let analysis = if r.has("/ssdem/analysis") {
         Some(AnalysisData {

@@ -1,8 +1,10 @@
 //! `abrade` (§3): the tool moves along +x at V̄, the upper wall is pushed by P̄·A; joints
 //! break and particles detach. Stops on `--steps`, `--until-time` or `--until-detached`
 //! (default: `abrade.steps`). A continuation (`abrade` on an `abrade` output) carries on
-//! exactly where its input stopped.
+//! exactly where its input stopped. Checkpoints (see [`super::checkpoint`]) make a killed or
+//! interrupted run resumable with `--resume`, with the same final bits.
 
+use super::checkpoint::{self, Checkpointer};
 use super::{check_output, engine_for, load, require_stage, save, Common};
 use crate::engine::Drive;
 use crate::error::{bail, Result};
@@ -51,16 +53,36 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     } else {
         stop
     };
+    let _lock = crate::io::atomic::OutputLock::acquire(out)?;
+    let key = checkpoint::command_key("abrade", &inp.snap.provenance.parent_sha256, &format!("{stop:?}"), &s);
+    let mut snap = inp.snap;
+    let mut start_step = snap.sys.step;
+    if c.resume {
+        match checkpoint::load(out, &key)? {
+            Some((ck, s0)) => {
+                c.say(format!(
+                    "abrade: resuming from {} at step {}",
+                    checkpoint::path_for(out).display(),
+                    ck.sys.step
+                ));
+                snap.sys = ck.sys;
+                start_step = s0;
+            }
+            None => c.say("abrade: no checkpoint to resume from; starting from the input"),
+        }
+    }
+    let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
-        let (mut e, s, prov) = engine_for(inp.snap, drive);
+        let (mut e, s, prov) = engine_for(snap, drive);
         if e.sys.abrade_start.0 < 0 {
             e.sys.abrade_start = (e.sys.step, e.sys.time);
         }
         let t_start = e.sys.abrade_start.1;
         // The tool velocity of the drive applies from the first step; nothing is recomputed.
+        let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
         let total = match (stop.steps, stop.until_time) {
             (Some(n), _) => Some(n),
-            (None, Some(t)) => Some(((t + t_start - e.sys.time) / s.integration.dt).ceil().max(0.0) as u64),
+            (None, Some(t)) => Some(done(&e) + ((t + t_start - e.sys.time) / s.integration.dt).ceil().max(0.0) as u64),
             _ => None,
         };
         let bar = Progress::new("abrade", total, c.quiet);
@@ -69,7 +91,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         let mut steps = 0u64;
         let half_dt = 0.5 * s.integration.dt;
         loop {
-            if stop.steps.is_some_and(|m| steps >= m)
+            if stop.steps.is_some_and(|m| done(&e) >= m)
                 || stop.until_time.is_some_and(|t| e.sys.time - t_start + half_dt >= t)
                 || stop.until_detached.is_some_and(|m| e.n_detached >= m)
             {
@@ -77,15 +99,31 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             }
             e.step();
             steps += 1;
+            if ck.interrupted() {
+                bar.finish();
+                ck.write(&e, &s, &prov)?;
+                bail!(
+                    "abrade: interrupted at step {}; checkpoint {} written; run the same command with --resume to continue",
+                    e.sys.step,
+                    ck.path().display()
+                );
+            }
+            if ck.due(done(&e)) {
+                ck.write(&e, &s, &prov)?;
+            }
             if steps.is_multiple_of(500) {
-                let ke = e.sys.series.last().map(|r| r.kinetic).unwrap_or(0.0);
-                if !ke.is_finite() {
+                if let Some(cause) = e.blow_up() {
+                    bar.finish();
+                    let diag = super::diagnostic_path(out);
+                    save(&diag, &e, &s, prov.clone())?;
                     bail!(
-                        "abrade: numerical blow-up at step {} (kinetic energy {ke}); lower integration.dt",
-                        e.sys.step
+                        "abrade: numerical blow-up: {cause}; the state is in {}; the largest safe time step is about {:.3} (integration.dt = {})",
+                        diag.display(),
+                        0.5 * e.critical_dt(12.0),
+                        s.integration.dt
                     );
                 }
-                bar.update(steps, format!("N_d {}  N_bj {}", e.n_detached, e.n_broken));
+                bar.update(done(&e), format!("N_d {}  N_bj {}", e.n_detached, e.n_broken));
             }
         }
         let wall = bar.finish();
@@ -101,6 +139,8 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             super::rate(steps as f64 * n as f64, wall),
             out.display()
         );
-        save(out, &e, &s, prov)
+        save(out, &e, &s, prov)?;
+        ck.remove();
+        Ok(())
     })
 }

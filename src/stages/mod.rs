@@ -5,6 +5,7 @@
 pub mod abrade;
 pub mod analyze;
 pub mod bench;
+pub mod checkpoint;
 pub mod compact;
 pub mod generate;
 pub mod inspect;
@@ -35,6 +36,10 @@ pub struct Common {
     pub command: String,
     /// Pipeline key stored in the output (set by `run`).
     pub pipeline_key: String,
+    /// Continue from the output's checkpoint, if any.
+    pub resume: bool,
+    /// Steps between checkpoints (None: every few minutes of wall time).
+    pub checkpoint_every: Option<u64>,
 }
 
 impl Common {
@@ -80,6 +85,7 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
         version: crate::VERSION.to_string(),
         pipeline_key: c.pipeline_key.clone(),
         branched,
+        ..Default::default()
     };
     snap.scene = scene;
     Ok(Input { snap, parent_stage })
@@ -93,6 +99,7 @@ pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<()> 
             bail!("{}: the output would replace the input; choose another -o", out.display());
         }
     }
+    crate::io::atomic::OutputLock::check(out)?;
     if out.exists() && !c.force {
         bail!("{}: exists; pass --force to overwrite it", out.display());
     }

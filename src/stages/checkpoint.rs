@@ -1,0 +1,123 @@
+//! Checkpoints of a stepping stage (`abrade`): a complete snapshot written atomically beside
+//! the output (`OUT.ckpt.h5`) every `--checkpoint-every` steps (default: every 5 minutes of
+//! wall time) and when SIGINT or SIGTERM arrives; `--resume` continues the same command from
+//! it. Because a snapshot holds the whole state (forces of the last evaluation included), the
+//! resumed run ends with the same bits as an uninterrupted one.
+
+use crate::engine::Engine;
+use crate::error::{anyhow, Result};
+use crate::io::{self, Provenance, Snapshot};
+use crate::scene::Scene;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Default wall time between two checkpoints.
+pub const DEFAULT_INTERVAL: Duration = Duration::from_secs(300);
+
+/// The checkpoint file of an output.
+pub fn path_for(out: &Path) -> PathBuf {
+    let stem = out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    out.with_file_name(format!("{stem}.ckpt.h5"))
+}
+
+/// Identity of a command for `--resume`: the stage, its input's bytes, its stop condition and
+/// the resolved scene.
+pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> String {
+    use sha2::{Digest, Sha256};
+    let doc = serde_json::json!({"stage": stage, "input": input_sha, "stop": stop, "scene": scene});
+    Sha256::digest(doc.to_string().as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Writes checkpoints for one command.
+pub struct Checkpointer {
+    path: PathBuf,
+    every: Option<u64>,
+    last: Instant,
+    key: String,
+    start_step: i64,
+    stop_flag: Arc<AtomicBool>,
+}
+
+impl Checkpointer {
+    /// Checkpoints of `out`, every `every` steps (None: every [`DEFAULT_INTERVAL`]); SIGINT
+    /// and SIGTERM are caught from now on.
+    pub fn new(out: &Path, every: Option<u64>, key: String, start_step: i64) -> Result<Checkpointer> {
+        let stop_flag = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&stop_flag)).map_err(|e| anyhow!("cannot catch signals: {e}"))?;
+        }
+        Ok(Checkpointer {
+            path: path_for(out),
+            every,
+            last: Instant::now(),
+            key,
+            start_step,
+            stop_flag,
+        })
+    }
+
+    /// Path of the checkpoint file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Whether SIGINT or SIGTERM arrived.
+    pub fn interrupted(&self) -> bool {
+        self.stop_flag.load(Ordering::Relaxed)
+    }
+
+    /// Whether a checkpoint is due after `steps` steps of this command.
+    pub fn due(&self, steps: u64) -> bool {
+        match self.every {
+            Some(n) => n > 0 && steps.is_multiple_of(n),
+            None => steps.is_multiple_of(100) && self.last.elapsed() >= DEFAULT_INTERVAL,
+        }
+    }
+
+    /// Writes the engine's state as the checkpoint (atomically: the previous one stays
+    /// intact until the new one is complete).
+    pub fn write(&mut self, e: &Engine, scene: &Scene, provenance: &Provenance) -> Result<()> {
+        let mut prov = provenance.clone();
+        prov.resume_key = self.key.clone();
+        prov.resume_start_step = self.start_step;
+        io::write(
+            &self.path,
+            &Snapshot {
+                sys: e.sys.clone(),
+                scene: scene.clone(),
+                provenance: prov,
+                analysis: None,
+            },
+        )?;
+        self.last = Instant::now();
+        Ok(())
+    }
+
+    /// Removes the checkpoint once the output is written.
+    pub fn remove(&self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Loads the checkpoint of `out` if it belongs to the command `key`; returns the snapshot
+/// and the step at which the command started.
+pub fn load(out: &Path, key: &str) -> Result<Option<(Snapshot, i64)>> {
+    let path = path_for(out);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let snap = io::read(&path)?;
+    if snap.provenance.resume_key != key {
+        return Err(anyhow!(
+            "{}: this checkpoint belongs to another command (other input, stop condition or scene); remove it or rerun that command",
+            path.display()
+        ));
+    }
+    let start = snap.provenance.resume_start_step;
+    Ok(Some((snap, start)))
+}

@@ -1,0 +1,94 @@
+//! Nothing lost: `abrade` killed with SIGKILL at random moments and resumed each time, or
+//! interrupted with SIGINT, ends with the same bits as an uninterrupted run.
+
+mod common;
+use common::cli::*;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+const STEPS: &str = "20000";
+
+fn abrade_cmd(c: &str, out: &str) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_ssdem"));
+    cmd.args([
+        "abrade",
+        c,
+        "-o",
+        out,
+        "--steps",
+        STEPS,
+        "--checkpoint-every",
+        "300",
+        "--resume",
+        "--quiet",
+        "--threads",
+        "2",
+    ]);
+    cmd.stdout(Stdio::null()).stderr(Stdio::piped());
+    cmd
+}
+
+#[test]
+fn sigkill_at_random_moments_then_resume_gives_the_same_bits() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    ssdem(&["abrade", &c, "-o", &at(d, "ref.h5"), "--steps", STEPS, "--quiet"]);
+    let out = at(d, "k.h5");
+    let mut seed = 0x2545F4914F6CDD1Du64;
+    let mut kills = 0;
+    while kills < 10 {
+        assert!(!d.join("k.h5").exists(), "finished before 10 kills: make the run longer");
+        let mut child = abrade_cmd(&c, &out).spawn().unwrap();
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        std::thread::sleep(Duration::from_millis(40 + seed % 120));
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        kills += 1;
+    }
+    assert!(d.join("k.ckpt.h5").exists(), "a checkpoint survived the kills");
+    let status = abrade_cmd(&c, &out).status().unwrap();
+    assert!(status.success());
+    assert!(
+        !d.join("k.ckpt.h5").exists(),
+        "the checkpoint is removed once the output is written"
+    );
+    assert_same_state(&d.join("ref.h5"), &d.join("k.h5"));
+}
+
+#[test]
+fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    ssdem(&["abrade", &c, "-o", &at(d, "ref.h5"), "--steps", STEPS, "--quiet"]);
+    let out = at(d, "i.h5");
+    let child = abrade_cmd(&c, &out).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(150));
+    let pid = child.id().to_string();
+    Command::new("kill").args(["-INT", &pid]).status().unwrap();
+    let res = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success(), "an interrupted run exits non-zero");
+    assert!(err.contains("--resume"), "{err}");
+    assert!(d.join("i.ckpt.h5").exists() && !d.join("i.h5").exists());
+    assert!(abrade_cmd(&c, &out).status().unwrap().success());
+    assert_same_state(&d.join("ref.h5"), &d.join("i.h5"));
+}
+
+#[test]
+fn a_checkpoint_of_another_command_is_refused() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let out = at(d, "x.h5");
+    let child = abrade_cmd(&c, &out).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(150));
+    Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    child.wait_with_output().unwrap();
+    assert!(d.join("x.ckpt.h5").exists());
+    let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", "777", "--resume", "--quiet"]);
+    assert!(e.contains("belongs to another command"), "{e}");
+}
