@@ -20,6 +20,7 @@
 
 // Structure-of-arrays code indexes several arrays with one particle index.
 #![allow(clippy::needless_range_loop)]
+#![warn(missing_docs)]
 
 pub mod analysis;
 pub mod engine;

@@ -70,17 +70,35 @@ pub fn separation(xi: &V3, xj: &V3, lx: f64, ly: f64) -> Vector3<f64> {
 }
 
 /// `exp(½·dt·ω) ⊗ q`: the drift of an orientation under a constant angular velocity
-/// (MODEL.md, integration), renormalised.
+/// (MODEL.md, integration), renormalised. The half-angle's sine and cosine come from their
+/// Taylor series while it is below 0.02 rad (exact to double precision there: the first
+/// omitted terms are below 1e-19), from `sin_cos` above; no call into libm on the hot path.
 #[inline(always)]
 pub fn rotate_by(qo: &[f64; 4], w: &V3, dt: f64) -> [f64; 4] {
-    let wv = v(w);
-    let angle = wv.norm() * dt;
-    if angle == 0.0 {
+    let w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    if w2 == 0.0 {
         return *qo;
     }
-    let dq = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_unchecked(wv / wv.norm()), angle);
-    let out = dq * q(qo);
-    q_store(&UnitQuaternion::new_normalize(out.into_inner()))
+    let norm = w2.sqrt();
+    let half = 0.5 * norm * dt;
+    let (s, c) = if half < 0.02 {
+        let h2 = half * half;
+        let s = half * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0 * (1.0 - h2 / 72.0))));
+        let c = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)));
+        (s, c)
+    } else {
+        half.sin_cos()
+    };
+    let k = s / norm;
+    let (dw, dx, dy, dz) = (c, k * w[0], k * w[1], k * w[2]);
+    let [qw, qx, qy, qz] = *qo;
+    // Hamilton product dq ⊗ q
+    let rw = dw * qw - dx * qx - dy * qy - dz * qz;
+    let rx = dw * qx + dx * qw + dy * qz - dz * qy;
+    let ry = dw * qy - dx * qz + dy * qw + dz * qx;
+    let rz = dw * qz + dx * qy - dy * qx + dz * qw;
+    let inv = 1.0 / (rw * rw + rx * rx + ry * ry + rz * rz).sqrt();
+    [rw * inv, rx * inv, ry * inv, rz * inv]
 }
 
 #[cfg(test)]
@@ -102,6 +120,17 @@ mod tests {
         let mut y = 10.0;
         wrap(&mut y, 10.0);
         assert_eq!(y, 0.0);
+    }
+
+    #[test]
+    fn rotation_matches_the_exact_exponential() {
+        let q0 = q_store(&UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1));
+        for &(w, dt) in &[([1e-3, -2e-3, 5e-4], 0.1), ([0.2, 0.1, -0.3], 0.1), ([3.0, 0.0, 1.0], 0.1)] {
+            let got = q(&rotate_by(&q0, &w, dt));
+            let wv = v(&w);
+            let exact = UnitQuaternion::from_scaled_axis(wv * dt) * q(&q0);
+            assert!(got.angle_to(&exact) < 1e-14, "{w:?}");
+        }
     }
 
     #[test]

@@ -31,7 +31,7 @@ pub fn ds1<T: H5Type + Clone>(g: &Group, name: &str, data: &[T], unit: Option<&s
     Ok(())
 }
 
-/// Writes an [N][K] dataset from rows, with an optional unit.
+/// Writes an `[N][K]` dataset from rows, with an optional unit.
 pub fn ds2<T: H5Type + Clone + Default, const K: usize>(g: &Group, name: &str, rows: &[[T; K]], unit: Option<&str>) -> hdf5::Result<()> {
     let flat: Vec<T> = rows.iter().flat_map(|r| r.iter().cloned()).collect();
     let arr = Array2::from_shape_vec((rows.len(), K), flat).expect("shape");
@@ -109,7 +109,7 @@ impl Reader {
         })
     }
 
-    /// Reads an [n][K] dataset.
+    /// Reads an `[n][K]` dataset.
     pub fn rows<T: H5Type + Copy + Default, const K: usize>(&self, name: &str, n: Option<usize>) -> Result<Vec<[T; K]>> {
         let ds = self.dataset(name)?;
         let shape = ds.shape();

@@ -4,14 +4,14 @@
 //! - Tool: a square lattice of adjacent spheres of `tool.sphere_diameter` (MODEL.md choice),
 //!   centres at z = its radius.
 //! - Grains: `abrasive.grains` clumps of `abrasive.spheres_per_grain` spheres (the paper's
-//!   2×2 plate), placed without overlap above the tool, lying flat with a random in-plane
-//!   angle (`abrasive.orientation = "flat"`, the state they reach under pressure) or with a
-//!   uniformly random 3-D orientation (`"random"`, which takes far longer to compact); joints
-//!   between their touching spheres are abrasive (unbreakable).
-//! - Grains are dropped one by one onto the tool (and onto each other where crowded), and
-//!   the first body is lowered onto them, `compact.gap_margin` above contact; spheres whose
-//!   centres lie within
-//!   `silica.top_layer` of its top become the wall layer (status 1).
+//!   2×2 plate), lying flat with a random in-plane angle (`abrasive.orientation = "flat"`,
+//!   the state they reach under pressure) or with a uniformly random 3-D orientation
+//!   (`"random"`, which takes far longer to compact); joints between their touching spheres
+//!   are abrasive (unbreakable). Each grain is dropped onto the tool (onto other grains only
+//!   where crowded) at the lowest landing among random places, without overlap by
+//!   construction.
+//! - The first body is lowered onto the grains, `compact.gap_margin` above contact; spheres
+//!   whose centres lie within `silica.top_layer` of its top become the wall layer (status 1).
 //! - "At rest": mean kinetic energy per mobile sphere < `compact.rest_kinetic`, wall speed <
 //!   `compact.rest_speed` and |F_layer − P̄·A| < `compact.rest_force`·P̄·A, at three checks
 //!   `compact.check_every` steps apart. The wall's approach speed is capped at
