@@ -3,6 +3,7 @@
 
 mod common;
 use common::cli::*;
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -91,4 +92,37 @@ fn a_checkpoint_of_another_command_is_refused() {
     assert!(d.join("x.ckpt.h5").exists());
     let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", "777", "--resume", "--quiet"]);
     assert!(e.contains("belongs to another command"), "{e}");
+}
+
+#[test]
+fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_checkpoint() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let out = at(d, "f.h5");
+    // make a checkpoint, then interrupt
+    let child = abrade_cmd(&c, &out).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    child.wait_with_output().unwrap();
+    let ckpt = d.join("f.ckpt.h5");
+    let before = std::fs::read(&ckpt).unwrap();
+    // resume under a file-size limit far below a checkpoint's size: every write fails
+    let script = format!(
+        "ulimit -f 16; exec {} abrade {c} -o {out} --steps {STEPS} --checkpoint-every 300 --resume --quiet",
+        env!("CARGO_BIN_EXE_ssdem")
+    );
+    let res = Command::new("bash").args(["-c", &script]).output().unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success(), "writes beyond the limit must fail");
+    assert!(err.contains("cannot write") && err.contains("f.ckpt.h5"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(std::fs::read(&ckpt).unwrap(), before, "the previous checkpoint is intact");
+    let tmp: Vec<_> = std::fs::read_dir(d).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp")).collect();
+    assert!(tmp.is_empty(), "no temporary file left behind");
+    assert!(!Path::new(&out).exists());
+    // and the run still resumes to the right answer once space is back
+    ssdem(&["abrade", &c, "-o", &at(d, "ref.h5"), "--steps", STEPS, "--quiet"]);
+    assert!(abrade_cmd(&c, &out).status().unwrap().success());
+    assert_same_state(&d.join("ref.h5"), Path::new(&out));
 }

@@ -24,7 +24,7 @@ pub struct Stop {
 
 /// `ssdem abrade IN.h5 -o OUT.h5 [--steps N | --until-time T | --until-detached N]`.
 pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
-    check_output(out, Some(input), c)?;
+    let _lock = check_output(out, Some(input), c)?;
     let inp = load(input, "abrade", c)?;
     require_stage(input, &inp.parent_stage, "abrade", &["compact", "abrade"])?;
     let s = inp.snap.scene.clone();
@@ -53,7 +53,6 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     } else {
         stop
     };
-    let _lock = crate::io::atomic::OutputLock::acquire(out)?;
     let key = checkpoint::command_key("abrade", &inp.snap.provenance.parent_sha256, &format!("{stop:?}"), &s);
     let mut snap = inp.snap;
     let mut start_step = snap.sys.step;

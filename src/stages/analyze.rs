@@ -73,7 +73,7 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
 
 /// `ssdem analyze IN.h5 -o OUT.h5 [--json SUMMARY.json]`.
 pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, c: &Common) -> Result<()> {
-    check_output(out, Some(input), c)?;
+    let _lock = check_output(out, Some(input), c)?;
     let inp = load(input, "analyze", c)?;
     let mut snap = inp.snap;
     let (summary, pr) = summarize(&snap);

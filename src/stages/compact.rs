@@ -182,14 +182,11 @@ pub fn insert(sys: &mut System, s: &Scene) -> Result<()> {
 
 /// `ssdem compact IN.h5 -o OUT.h5`.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
-    check_output(out, Some(input), c)?;
+    let _lock = check_output(out, Some(input), c)?;
     let mut inp = load(input, "compact", c)?;
-    require_stage(input, &inp.parent_stage, "compact", &["sinter", "compact"])?;
+    require_stage(input, &inp.parent_stage, "compact", &["sinter"])?;
     let s = inp.snap.scene.clone();
-    let fresh = inp.parent_stage == "sinter";
-    if fresh {
-        insert(&mut inp.snap.sys, &s)?;
-    }
+    insert(&mut inp.snap.sys, &s)?;
     let pressure = s.compact_pressure();
     let drive = Drive {
         pressure,
@@ -199,9 +196,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     };
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
-        if fresh {
-            e.prime();
-        }
+        e.prime();
         let area = e.sys.lx * e.sys.ly;
         let load = pressure * area;
         let n_mobile = (0..e.sys.particles.len()).filter(|&i| e.sys.particles.is_free(i)).count().max(1);

@@ -115,7 +115,7 @@ pub fn build(s: &Scene) -> Result<System> {
 
 /// `ssdem generate --config SCENE.json -o OUT.h5`.
 pub fn run(out: &Path, c: &Common) -> Result<()> {
-    check_output(out, None, c)?;
+    let _lock = check_output(out, None, c)?;
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
     let scene = crate::scene::resolve(None, &configs, &c.set)?;
     let sys = build(&scene)?;

@@ -91,9 +91,10 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     Ok(Input { snap, parent_stage })
 }
 
-/// Refuses to overwrite an existing output without `--force`, and an output equal to the
-/// input.
-pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<()> {
+/// Refuses to overwrite an existing output without `--force`, an output equal to the input,
+/// and an output another process is writing; returns the output's lock, held until the stage
+/// ends.
+pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crate::io::atomic::OutputLock> {
     if let Some(i) = input {
         if i == out || (out.exists() && std::fs::canonicalize(i).ok() == std::fs::canonicalize(out).ok()) {
             bail!("{}: the output would replace the input; choose another -o", out.display());
@@ -108,7 +109,7 @@ pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<()> 
             bail!("{}: directory {} does not exist", out.display(), dir.display());
         }
     }
-    Ok(())
+    crate::io::atomic::OutputLock::acquire(out)
 }
 
 /// An engine for a scene, with the scene's laws and time step.

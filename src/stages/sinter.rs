@@ -85,7 +85,7 @@ fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
 
 /// `ssdem sinter IN.h5 -o OUT.h5`.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
-    check_output(out, Some(input), c)?;
+    let _lock = check_output(out, Some(input), c)?;
     let inp = load(input, "sinter", c)?;
     require_stage(input, &inp.parent_stage, "sinter", &["generate"])?;
     let s = inp.snap.scene.clone();

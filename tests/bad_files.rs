@@ -1,0 +1,76 @@
+//! Bad snapshots get a clear one-line error naming the file and the dataset, never a panic,
+//! and no output: truncated files, missing datasets, wrong shapes, NaN in the state, an
+//! unknown format version; stage-order violations.
+
+mod common;
+use common::cli::*;
+use std::path::Path;
+
+fn damaged(dir: &Path, src: &Path, name: &str, damage: impl FnOnce(&hdf5::File)) -> String {
+    let p = dir.join(name);
+    std::fs::copy(src, &p).unwrap();
+    let f = hdf5::File::open_rw(&p).unwrap();
+    damage(&f);
+    drop(f);
+    p.display().to_string()
+}
+
+#[test]
+fn damaged_snapshots_are_refused_with_the_dataset_named() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let out = at(d, "out.h5");
+    let refuse = |input: &str, want: &str| {
+        let e = ssdem_fails(&["abrade", input, "-o", &out, "--steps", "5", "--quiet"]);
+        assert!(e.contains(want) && e.contains(input), "expected {want:?} naming {input}, got: {e}");
+        assert!(!e.contains("panicked"), "{e}");
+        assert_eq!(e.trim().lines().count(), 1, "one line: {e}");
+        assert!(!Path::new(&out).exists());
+    };
+    // truncated
+    let t = d.join("truncated.h5");
+    let bytes = std::fs::read(&c).unwrap();
+    std::fs::write(&t, &bytes[..bytes.len() / 2]).unwrap();
+    refuse(&t.display().to_string(), "not a readable HDF5 file");
+    // missing dataset
+    let m = damaged(d, &c, "missing.h5", |f| f.unlink("ssdem/state/velocity").unwrap());
+    refuse(&m, "missing dataset /ssdem/state/velocity");
+    // wrong shape
+    let w = damaged(d, &c, "shape.h5", |f| {
+        f.unlink("ssdem/state/torque").unwrap();
+        let g = f.group("ssdem/state").unwrap();
+        g.new_dataset_builder().with_data(&ndarray::Array2::<f64>::zeros((3, 2))).create("torque").unwrap();
+    });
+    refuse(&w, "dataset /ssdem/state/torque: expected shape");
+    // NaN in the state
+    let n = damaged(d, &c, "nan.h5", |f| {
+        let ds = f.dataset("ssdem/state/velocity").unwrap();
+        let mut v = ds.read_2d::<f64>().unwrap();
+        v[[3, 1]] = f64::NAN;
+        ds.write(&v).unwrap();
+    });
+    refuse(&n, "non-finite value at particle 3");
+    // unknown format version
+    let v = damaged(d, &c, "version.h5", |f| {
+        let g = f.group("ssdem").unwrap();
+        g.delete_attr("format_version").unwrap();
+        g.new_attr::<i64>().create("format_version").unwrap().write_scalar(&99i64).unwrap();
+    });
+    refuse(&v, "format_version 99 is not supported");
+    // not an ssdem file at all
+    let o = d.join("other.h5");
+    hdf5::File::create(&o).unwrap().create_group("data").unwrap();
+    refuse(&o.display().to_string(), "not an ssdem snapshot");
+}
+
+#[test]
+fn stage_order_violations_are_refused() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let e = ssdem_fails(&["compact", &c.display().to_string(), "-o", &at(d, "cc.h5"), "--quiet"]);
+    assert!(e.contains("compact needs the output of sinter") && e.contains("compact output"), "{e}");
+    let e = ssdem_fails(&["sinter", &at(d, "s.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);
+    assert!(e.contains("sinter needs the output of generate"), "{e}");
+    let e = ssdem_fails(&["abrade", &at(d, "g.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
+    assert!(e.contains("abrade needs the output of compact or abrade"), "{e}");
+}
