@@ -126,3 +126,45 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_checkpoint() {
     assert!(abrade_cmd(&c, &out).status().unwrap().success());
     assert_same_state(&d.join("ref.h5"), Path::new(&out));
 }
+
+/// Kills `stage IN -o OUT` `kills` times at random moments, resuming each time, then lets it
+/// finish; compares with an uninterrupted run.
+fn kill_and_resume(stage: &str, input: &str, dir: &Path, kills: usize, seed: u64) {
+    let reference = at(dir, &format!("{stage}-ref.h5"));
+    ssdem(&[stage, input, "-o", &reference, "--quiet"]);
+    let out = at(dir, &format!("{stage}-k.h5"));
+    let cmd = || {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ssdem"));
+        c.args([stage, input, "-o", &out, "--checkpoint-every", "1000", "--resume", "--quiet"]);
+        c.stdout(Stdio::null()).stderr(Stdio::null());
+        c
+    };
+    let mut s = seed;
+    let mut checkpointed = false;
+    for _ in 0..kills {
+        if Path::new(&out).exists() {
+            break;
+        }
+        let mut child = cmd().spawn().unwrap();
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        std::thread::sleep(Duration::from_millis(60 + s % 400));
+        let _ = child.kill();
+        child.wait().unwrap();
+        checkpointed |= dir.join(format!("{stage}-k.ckpt.h5")).exists();
+    }
+    assert!(checkpointed, "{stage}: no checkpoint was ever written: kill later");
+    if !Path::new(&out).exists() {
+        assert!(cmd().status().unwrap().success());
+    }
+    assert_same_state(Path::new(&reference), Path::new(&out));
+}
+
+#[test]
+fn sinter_and_compact_resume_after_sigkill_with_the_same_bits() {
+    let (dir, _) = tiny_chain();
+    let d = dir.path();
+    kill_and_resume("sinter", &at(d, "g.h5"), d, 5, 0x9E3779B97F4A7C15);
+    kill_and_resume("compact", &at(d, "s.h5"), d, 4, 0xD1B54A32D192ED03);
+}

@@ -34,6 +34,8 @@ pub struct Provenance {
     pub resume_key: String,
     /// Checkpoints only: the step at which that command started.
     pub resume_start_step: i64,
+    /// Checkpoints only: the stage's own loop state (JSON).
+    pub resume_state: String,
 }
 
 /// Analysis results stored by `analyze` (`/ssdem/analysis`).
@@ -184,6 +186,7 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     if !pr.resume_key.is_empty() {
         attr_str(&pv, "resume_key", &pr.resume_key)?;
         attr(&pv, "resume_start_step", pr.resume_start_step)?;
+        attr_str(&pv, "resume_state", &pr.resume_state)?;
     }
 
     if let Some(a) = &snap.analysis {
@@ -323,6 +326,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         branched: r.attr::<u8>(pv, "branched").unwrap_or(0) != 0,
         resume_key: r.attr_str(pv, "resume_key").unwrap_or_default(),
         resume_start_step: r.attr::<i64>(pv, "resume_start_step").unwrap_or(-1),
+        resume_state: r.attr_str(pv, "resume_state").unwrap_or_default(),
     };
     let analysis = if r.has("/ssdem/analysis") {
         Some(AnalysisData {

@@ -1,4 +1,4 @@
-//! Checkpoints of a stepping stage (`abrade`): a complete snapshot written atomically beside
+//! Checkpoints of the stepping stages (`sinter`, `compact`, `abrade`): a complete snapshot written atomically beside
 //! the output (`OUT.ckpt.h5`) every `--checkpoint-every` steps (default: every 5 minutes of
 //! wall time) and when SIGINT or SIGTERM arrives; `--resume` continues the same command from
 //! it. Because a snapshot holds the whole state (forces of the last evaluation included), the
@@ -31,6 +31,11 @@ pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> S
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect()
+}
+
+/// The interruption error of a stage, saying how to resume.
+pub fn interrupted_error(stage: &str, step: i64, path: &Path) -> crate::error::Error {
+    anyhow!("{stage}: interrupted at step {step}; checkpoint {} written; run the same command with --resume to continue", path.display())
 }
 
 /// Writes checkpoints for one command.
@@ -82,9 +87,15 @@ impl Checkpointer {
     /// Writes the engine's state as the checkpoint (atomically: the previous one stays
     /// intact until the new one is complete).
     pub fn write(&mut self, e: &Engine, scene: &Scene, provenance: &Provenance) -> Result<()> {
+        self.write_with(e, scene, provenance, serde_json::Value::Null)
+    }
+
+    /// Writes a checkpoint that also keeps the stage's loop state.
+    pub fn write_with(&mut self, e: &Engine, scene: &Scene, provenance: &Provenance, state: serde_json::Value) -> Result<()> {
         let mut prov = provenance.clone();
         prov.resume_key = self.key.clone();
         prov.resume_start_step = self.start_step;
+        prov.resume_state = state.to_string();
         io::write(
             &self.path,
             &Snapshot {
@@ -105,7 +116,8 @@ impl Checkpointer {
 }
 
 /// Loads the checkpoint of `out` if it belongs to the command `key`; returns the snapshot
-/// and the step at which the command started.
+/// and the step at which the command started (the loop state is in its provenance's
+/// `resume_state`).
 pub fn load(out: &Path, key: &str) -> Result<Option<(Snapshot, i64)>> {
     let path = path_for(out);
     if !path.exists() {

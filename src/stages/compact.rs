@@ -17,6 +17,7 @@
 //!   `compact.check_every` steps apart. The wall's approach speed is capped at
 //!   `compact.approach_speed` so that the first body does not hit the grains.
 
+use super::checkpoint::{self, Checkpointer};
 use super::{check_output, engine_for, load, require_stage, save, Common};
 use crate::engine::Drive;
 use crate::error::{bail, Result};
@@ -186,7 +187,26 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut inp = load(input, "compact", c)?;
     require_stage(input, &inp.parent_stage, "compact", &["sinter"])?;
     let s = inp.snap.scene.clone();
-    insert(&mut inp.snap.sys, &s)?;
+    let key = checkpoint::command_key("compact", &inp.snap.provenance.parent_sha256, "", &s);
+    let mut start_step = inp.snap.sys.step;
+    // loop state: steps are counted from start_step; `calm` checks in a row; breaks before
+    let mut calm = 0u32;
+    let mut broken0: Option<usize> = None;
+    let mut resumed = false;
+    if c.resume {
+        if let Some((ck, s0)) = checkpoint::load(out, &key)? {
+            c.say(format!("compact: resuming from {} at step {}", checkpoint::path_for(out).display(), ck.sys.step));
+            let st: serde_json::Value = serde_json::from_str(&ck.provenance.resume_state).unwrap_or_default();
+            calm = st["calm"].as_u64().unwrap_or(0) as u32;
+            broken0 = st["broken0"].as_u64().map(|b| b as usize);
+            inp.snap.sys = ck.sys;
+            start_step = s0;
+            resumed = true;
+        }
+    }
+    if !resumed {
+        insert(&mut inp.snap.sys, &s)?;
+    }
     let pressure = s.compact_pressure();
     let drive = Drive {
         pressure,
@@ -194,34 +214,46 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         wall_drag: s.compact.wall_drag,
         ..Default::default()
     };
+    let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
-        e.prime();
+        if !resumed {
+            e.prime();
+        }
         let area = e.sys.lx * e.sys.ly;
         let load = pressure * area;
         let n_mobile = (0..e.sys.particles.len()).filter(|&i| e.sys.particles.is_free(i)).count().max(1);
         let bar = Progress::new("compact", Some(s.compact.max_steps), c.quiet);
-        let broken0 = e.n_broken;
-        let (mut steps, mut calm) = (0u64, 0);
+        let broken0 = broken0.unwrap_or(e.n_broken);
+        let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
         let mut at_rest = false;
-        while steps < s.compact.max_steps {
+        while done(&e) < s.compact.max_steps {
             e.step();
-            steps += 1;
-            if steps % s.compact.check_every != 0 {
-                continue;
+            let steps = done(&e);
+            let state = |calm: u32| serde_json::json!({"calm": calm, "broken0": broken0});
+            if ck.interrupted() {
+                bar.finish();
+                ck.write_with(&e, &s, &prov, state(calm))?;
+                return Err(checkpoint::interrupted_error("compact", e.sys.step, ck.path()));
             }
-            let ke = e.kinetic() / n_mobile as f64;
-            let vz = e.sys.walls.upper_vz.abs();
-            let imbalance = if load > 0.0 { (e.layer_force_z - load).abs() / load } else { 0.0 };
-            let quiet = ke < s.compact.rest_kinetic && vz < s.compact.rest_speed && imbalance < s.compact.rest_force;
-            calm = if quiet { calm + 1 } else { 0 };
-            bar.update(steps, format!("ke/N {ke:.1e}  |v_wall| {vz:.1e}  imbalance {imbalance:.2}"));
-            if calm >= 3 {
-                at_rest = true;
-                break;
+            if steps.is_multiple_of(s.compact.check_every) {
+                let ke = e.kinetic() / n_mobile as f64;
+                let vz = e.sys.walls.upper_vz.abs();
+                let imbalance = if load > 0.0 { (e.layer_force_z - load).abs() / load } else { 0.0 };
+                let quiet = ke < s.compact.rest_kinetic && vz < s.compact.rest_speed && imbalance < s.compact.rest_force;
+                calm = if quiet { calm + 1 } else { 0 };
+                bar.update(steps, format!("ke/N {ke:.1e}  |v_wall| {vz:.1e}  imbalance {imbalance:.2}"));
+                if calm >= 3 {
+                    at_rest = true;
+                    break;
+                }
+            }
+            if ck.due(steps) {
+                ck.write_with(&e, &s, &prov, state(calm))?;
             }
         }
         let wall = bar.finish();
+        let steps = done(&e);
         e.record_series();
         let n = e.sys.particles.len();
         let status = if at_rest { "at rest" } else { "NOT at rest (compact.max_steps reached)" };
@@ -237,6 +269,8 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             super::rate(steps as f64 * n as f64, wall),
             out.display()
         );
-        save(out, &e, &s, prov)
+        save(out, &e, &s, prov)?;
+        ck.remove();
+        Ok(())
     })
 }

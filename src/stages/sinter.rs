@@ -15,6 +15,7 @@
 //! A background drag `sinter.drag` (this stage only) brings the sample to rest, so residual
 //! contact forces stay of order max_pressure·(2R)², well under the yield force.
 
+use super::checkpoint::{self, Checkpointer};
 use super::{check_output, engine_for, load, require_stage, save, Common};
 use crate::engine::{Drive, External, Planes};
 use crate::error::Result;
@@ -68,6 +69,26 @@ enum Phase {
     Settle,
 }
 
+impl Phase {
+    fn name(self) -> &'static str {
+        match self {
+            Phase::Compress => "compress",
+            Phase::Relax => "relax",
+            Phase::Unload => "unload",
+            Phase::Settle => "settle",
+        }
+    }
+
+    fn from_name(s: &str) -> Phase {
+        match s {
+            "relax" => Phase::Relax,
+            "unload" => Phase::Unload,
+            "settle" => Phase::Settle,
+            _ => Phase::Compress,
+        }
+    }
+}
+
 /// Homogeneous compression along z: the ceiling comes down by `dz` and every free sphere's
 /// height above the floor shrinks in the same ratio.
 fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
@@ -86,38 +107,50 @@ fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
 /// `ssdem sinter IN.h5 -o OUT.h5`.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
-    let inp = load(input, "sinter", c)?;
+    let mut inp = load(input, "sinter", c)?;
     require_stage(input, &inp.parent_stage, "sinter", &["generate"])?;
     let s = inp.snap.scene.clone();
+    let key = checkpoint::command_key("sinter", &inp.snap.provenance.parent_sha256, "", &s);
     let (_, top) = inp.snap.sys.z_extent();
-    let planes = Planes {
-        lo: 0.0,
-        hi: top + 0.01,
-        v_hi: 0.0,
-    };
-    let drive = Drive {
-        external: External {
-            planes: Some(planes),
-            drag: s.sinter.drag,
-        },
-        ..Default::default()
-    };
+    let mut planes = Planes { lo: 0.0, hi: top + 0.01, v_hi: 0.0 };
+    // loop state (kept in checkpoints)
+    let mut phase = Phase::Compress;
+    let mut reason = String::from("sinter.max_steps reached");
+    let mut cycles = 0u64;
+    let mut start_step = inp.snap.sys.step;
+    let mut resumed = false;
+    if c.resume {
+        if let Some((ck, s0)) = checkpoint::load(out, &key)? {
+            c.say(format!("sinter: resuming from {} at step {}", checkpoint::path_for(out).display(), ck.sys.step));
+            let st: serde_json::Value = serde_json::from_str(&ck.provenance.resume_state).unwrap_or_default();
+            phase = Phase::from_name(st["phase"].as_str().unwrap_or("compress"));
+            reason = st["reason"].as_str().unwrap_or_default().to_string();
+            cycles = st["cycles"].as_u64().unwrap_or(0);
+            // the walls' heights as bit patterns: exact whatever the JSON float parser does
+            let bits = |k: &str, or: f64| st[k].as_u64().map(f64::from_bits).unwrap_or(or);
+            planes = Planes { lo: bits("lo_bits", planes.lo), hi: bits("hi_bits", planes.hi), v_hi: 0.0 };
+            inp.snap.sys = ck.sys;
+            start_step = s0;
+            resumed = true;
+        }
+    }
+    let drive = Drive { external: External { planes: Some(planes), drag: s.sinter.drag }, ..Default::default() };
+    let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
-        e.prime();
+        if !resumed {
+            e.prime();
+        }
         let n = e.sys.particles.len();
         let area = e.sys.lx * e.sys.ly;
         let bar = Progress::new("sinter", Some(s.sinter.max_steps), c.quiet);
+        let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
         // Compress, and whenever the ceiling's pressure passes sinter.max_pressure, pause and
         // relax; resume if the pressure has fallen below half of it, stop (jammed) if not.
-        let mut phase = Phase::Compress;
-        let mut steps = 0u64;
-        let mut reason = String::from("sinter.max_steps reached");
         let mut packing = 0.0;
-        let mut cycles = 0;
-        while steps < s.sinter.max_steps {
+        while done(&e) < s.sinter.max_steps {
             e.step();
-            steps += 1;
+            let steps = done(&e);
             if phase == Phase::Unload {
                 squeeze(&mut e, -0.1 * s.sinter.wall_speed * s.integration.dt);
             }
@@ -129,38 +162,51 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                     squeeze(&mut e, s.sinter.wall_speed * s.integration.dt);
                 }
             }
-            if !steps.is_multiple_of(50) {
-                continue;
-            }
-            let pl = e.drive.external.planes.expect("sintering planes");
-            packing = slab_packing(&e.sys, pl.lo + 2.0, pl.hi - 2.0);
-            let pressure = e.ceiling_force / area;
-            let ke = e.kinetic() / n as f64;
-            match phase {
-                Phase::Compress if packing >= s.silica.packing => {
-                    phase = Phase::Settle;
-                    reason = format!("target packing {} reached", s.silica.packing);
-                }
-                Phase::Relax if ke < s.sinter.rest_kinetic => {
-                    if pressure < 0.5 * s.sinter.max_pressure {
-                        phase = Phase::Compress;
-                    } else {
-                        reason = format!("jammed at wall pressure {pressure:.2e} after {cycles} compress–relax cycles");
-                        phase = Phase::Unload;
+            if steps.is_multiple_of(50) {
+                let pl = e.drive.external.planes.expect("sintering planes");
+                packing = slab_packing(&e.sys, pl.lo + 2.0, pl.hi - 2.0);
+                let pressure = e.ceiling_force / area;
+                let ke = e.kinetic() / n as f64;
+                match phase {
+                    Phase::Compress if packing >= s.silica.packing => {
+                        phase = Phase::Settle;
+                        reason = format!("target packing {} reached", s.silica.packing);
                     }
+                    Phase::Relax if ke < s.sinter.rest_kinetic => {
+                        if pressure < 0.5 * s.sinter.max_pressure {
+                            phase = Phase::Compress;
+                        } else {
+                            reason = format!("jammed at wall pressure {pressure:.2e} after {cycles} compress–relax cycles");
+                            phase = Phase::Unload;
+                        }
+                    }
+                    Phase::Unload if pressure <= s.sinter.bond_pressure => {
+                        reason.push_str(&format!(", unloaded to {pressure:.2e}"));
+                        phase = Phase::Settle;
+                    }
+                    Phase::Settle if ke < s.sinter.rest_kinetic => break,
+                    _ => {}
                 }
-                Phase::Unload if pressure <= s.sinter.bond_pressure => {
-                    reason.push_str(&format!(", unloaded to {pressure:.2e}"));
-                    phase = Phase::Settle;
+                if steps.is_multiple_of(500) {
+                    bar.update(steps, format!("packing {packing:.4}  p {pressure:.2e}  ke/N {ke:.1e}"));
                 }
-                Phase::Settle if ke < s.sinter.rest_kinetic => break,
-                _ => {}
             }
-            if steps.is_multiple_of(500) {
-                bar.update(steps, format!("packing {packing:.4}  p {pressure:.2e}  ke/N {ke:.1e}"));
+            let interrupted = ck.interrupted();
+            if interrupted || ck.due(steps) {
+                let pl = e.drive.external.planes.expect("sintering planes");
+                let state = serde_json::json!({
+                    "phase": phase.name(), "reason": reason, "cycles": cycles,
+                    "lo": pl.lo, "hi": pl.hi, "lo_bits": pl.lo.to_bits(), "hi_bits": pl.hi.to_bits(),
+                });
+                ck.write_with(&e, &s, &prov, state)?;
+                if interrupted {
+                    bar.finish();
+                    return Err(checkpoint::interrupted_error("sinter", e.sys.step, ck.path()));
+                }
             }
         }
         let wall = bar.finish();
+        let steps = done(&e);
         let pl = e.drive.external.planes.expect("planes");
         let made = bond(&mut e.sys, s.joint.bond_gap);
         e.drive.external = External { planes: None, drag: 0.0 };
@@ -173,6 +219,8 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             super::rate((steps as f64) * n as f64, wall),
             out.display()
         );
-        save(out, &e, &s, prov)
+        save(out, &e, &s, prov)?;
+        ck.remove();
+        Ok(())
     })
 }

@@ -58,6 +58,7 @@ pub fn assert_same_state(a: &Path, b: &Path) {
     let qb = |v: &Vec<[f64; 4]>| v.iter().flat_map(|r| r.iter().map(|x| x.to_bits())).collect::<Vec<_>>();
     assert!(qb(&p.quat) == qb(&q.quat), "orientation differs");
     assert_eq!(p.status, q.status, "status");
+    assert_eq!(x.sys.joints.pairs, y.sys.joints.pairs, "joint pairs");
     assert_eq!(x.sys.joints.broken, y.sys.joints.broken, "broken joints");
     assert_eq!(x.sys.joints.broken_step, y.sys.joints.broken_step, "break steps");
     assert_eq!(x.sys.events, y.sys.events, "events");
