@@ -154,7 +154,10 @@ fn common(c: CommonArgs) -> Common {
 
 fn main() {
     // A write beyond a file-size limit must fail with an error, not kill the process.
-    let _ = signal_hook::flag::register(signal_hook::consts::SIGXFSZ, std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)));
+    let _ = signal_hook::flag::register(
+        signal_hook::consts::SIGXFSZ,
+        std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    );
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Generate { out, c } => stages::generate::run(&out, &common(c)),

@@ -41,6 +41,11 @@ impl Progress {
         self.bar.set_message(msg.into());
     }
 
+    /// Clears the bar (on an error path).
+    pub fn finish_quiet(&self) {
+        self.bar.finish_and_clear();
+    }
+
     /// Clears the bar; returns the elapsed wall time in seconds.
     pub fn finish(&self) -> f64 {
         self.bar.finish_and_clear();

@@ -39,7 +39,10 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
     let w = damaged(d, &c, "shape.h5", |f| {
         f.unlink("ssdem/state/torque").unwrap();
         let g = f.group("ssdem/state").unwrap();
-        g.new_dataset_builder().with_data(&ndarray::Array2::<f64>::zeros((3, 2))).create("torque").unwrap();
+        g.new_dataset_builder()
+            .with_data(&ndarray::Array2::<f64>::zeros((3, 2)))
+            .create("torque")
+            .unwrap();
     });
     refuse(&w, "dataset /ssdem/state/torque: expected shape");
     // NaN in the state
@@ -68,9 +71,41 @@ fn stage_order_violations_are_refused() {
     let (dir, c) = tiny_chain();
     let d = dir.path();
     let e = ssdem_fails(&["compact", &c.display().to_string(), "-o", &at(d, "cc.h5"), "--quiet"]);
-    assert!(e.contains("compact needs the output of sinter") && e.contains("compact output"), "{e}");
+    assert!(
+        e.contains("compact needs the output of sinter") && e.contains("compact output"),
+        "{e}"
+    );
     let e = ssdem_fails(&["sinter", &at(d, "s.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);
     assert!(e.contains("sinter needs the output of generate"), "{e}");
     let e = ssdem_fails(&["abrade", &at(d, "g.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
     assert!(e.contains("abrade needs the output of compact or abrade"), "{e}");
+}
+
+#[test]
+fn a_numerical_blow_up_stops_with_the_cause_and_a_diagnostic_snapshot() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let e = ssdem_fails(&[
+        "abrade",
+        &c.display().to_string(),
+        "-o",
+        &at(d, "a.h5"),
+        "--steps",
+        "3000",
+        "--set",
+        "integration.dt=1.2",
+        "--quiet",
+    ]);
+    assert!(
+        e.contains("numerical blow-up") && e.contains("critical time step") && e.contains("a.blowup.h5"),
+        "{e}"
+    );
+    assert!(!d.join("a.h5").exists() && d.join("a.blowup.h5").exists());
+    let snap = ssdem::io::read(&d.join("a.blowup.h5")).unwrap();
+    let start = ssdem::io::read(&c).unwrap().sys.step;
+    assert!(
+        snap.sys.step - start <= 100,
+        "detected within 100 steps, at {}",
+        snap.sys.step - start
+    );
 }

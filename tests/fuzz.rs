@@ -7,7 +7,9 @@ use proptest::prelude::*;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const KEYS: &[&str] = &["seed", "domain", "lx", "silica", "packing", "contact", "damping", "joint", "abrade", "pressure", "units", "x"];
+const KEYS: &[&str] = &[
+    "seed", "domain", "lx", "silica", "packing", "contact", "damping", "joint", "abrade", "pressure", "units", "x",
+];
 
 fn json_value() -> impl Strategy<Value = serde_json::Value> {
     let leaf = prop_oneof![
@@ -51,7 +53,12 @@ proptest! {
 
 /// Runs `ssdem inspect` on a file; returns Some(stderr) unless it hangs past the limit.
 fn inspect(path: &str) -> Option<(i32, String)> {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ssdem")).args(["inspect", path]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ssdem"))
+        .args(["inspect", path])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     let start = Instant::now();
     loop {
         if let Some(status) = child.try_wait().unwrap() {
@@ -74,8 +81,15 @@ fn snapshot_reader_never_panics_on_mutated_files() {
     let (dir, c) = tiny_chain();
     let good = std::fs::read(&c).unwrap();
     let hangs = std::cell::Cell::new(0);
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() });
-    let strategy = (prop::collection::vec((0..good.len(), any::<u8>()), 1..24), prop::option::of(0..good.len()));
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases: 48,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    });
+    let strategy = (
+        prop::collection::vec((0..good.len(), any::<u8>()), 1..24),
+        prop::option::of(0..good.len()),
+    );
     let path = dir.path().join("mutant.h5").display().to_string();
     runner
         .run(&strategy, |(flips, cut)| {

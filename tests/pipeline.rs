@@ -101,8 +101,25 @@ fn bad_input_gets_a_clear_error_and_no_output() {
     std::fs::write(&bad, "{not json").unwrap();
     let e = ssdem_fails(&["generate", "--config", &bad.display().to_string(), "-o", &at(d, "x.h5")]);
     assert!(e.contains("malformed JSON"), "{e}");
-    let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--set", "integration.dt=-1"]);
-    assert!(e.contains("integration.dt"), "{e}");
+    for (set, key) in [
+        ("integration.dt=-1", "integration.dt"),
+        ("integration.dt=0", "integration.dt"),
+        ("silica.radius_std=-0.1", "silica.radius_std"),
+        ("contact.damping=1", "contact.damping"),
+        ("contact.damping=-0.2", "contact.damping"),
+        ("silica.packing=0.8", "silica.packing"),
+        ("silica.packing=0", "silica.packing"),
+        ("abrade.pressure=-1e-6", "abrade.pressure"),
+        ("abrasive.grains=500", "abrasive.grains"),
+        ("integration.dt=\"fast\"", "integration.dt"),
+        ("abrade.recirculate=3", "abrade.recirculate"),
+        ("abrade.presure=1e-6", "presure"),
+    ] {
+        let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--set", set]);
+        assert!(e.contains(key) && e.lines().count() == 1, "--set {set}: {e}");
+    }
+    let e = ssdem_fails(&["generate", "-o", &at(d, "no/such/dir/x.h5")]);
+    assert!(e.contains("does not exist"), "{e}");
     let e = ssdem_fails(&["sinter", &bad.display().to_string(), "-o", &at(d, "y.h5")]);
     assert!(e.contains("not a readable HDF5"), "{e}");
     assert!(!d.join("x.h5").exists() && !d.join("y.h5").exists());

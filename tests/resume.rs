@@ -118,7 +118,11 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_checkpoint() {
     assert!(err.contains("cannot write") && err.contains("f.ckpt.h5"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(std::fs::read(&ckpt).unwrap(), before, "the previous checkpoint is intact");
-    let tmp: Vec<_> = std::fs::read_dir(d).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp")).collect();
+    let tmp: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
     assert!(tmp.is_empty(), "no temporary file left behind");
     assert!(!Path::new(&out).exists());
     // and the run still resumes to the right answer once space is back
@@ -167,4 +171,20 @@ fn sinter_and_compact_resume_after_sigkill_with_the_same_bits() {
     let d = dir.path();
     kill_and_resume("sinter", &at(d, "g.h5"), d, 5, 0x9E3779B97F4A7C15);
     kill_and_resume("compact", &at(d, "s.h5"), d, 4, 0xD1B54A32D192ED03);
+}
+
+#[test]
+fn two_processes_never_write_the_same_output() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let out = at(d, "l.h5");
+    let mut first = abrade_cmd(&c, &out).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", "10", "--quiet"]);
+    assert!(e.contains("another ssdem") && e.contains(&first.id().to_string()), "{e}");
+    first.kill().unwrap();
+    first.wait().unwrap();
+    // the dead writer's lock is taken over
+    ssdem(&["abrade", &c, "-o", &out, "--steps", "10", "--quiet", "--force"]);
 }

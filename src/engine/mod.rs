@@ -364,10 +364,17 @@ impl Engine {
         self.laws.critical_dt(self.sys.particles.lightest_free(), z)
     }
 
-    /// Checks the state for a numerical blow-up: a non-finite value, or an overlap beyond
-    /// half the smaller radius. Returns the cause, or `None` when healthy.
+    /// Checks the state for a numerical blow-up: a non-finite value, an overlap beyond half
+    /// the smaller radius, or a kinetic energy per free sphere above 0.5 (mean speeds of
+    /// order R/T, far beyond any motion the paper's regime V̄ ≪ 1 allows). Returns the
+    /// cause, or `None` when healthy.
     pub fn blow_up(&self) -> Option<String> {
         let p = &self.sys.particles;
+        let free = (0..p.len()).filter(|&i| p.is_free(i)).count().max(1);
+        let ke = self.kinetic() / free as f64;
+        if ke > 0.5 {
+            return Some(format!("kinetic energy per sphere jumped to {ke:.3e} at step {}", self.sys.step));
+        }
         for i in 0..p.len() {
             if p.status[i] == Status::Removed as u8 {
                 continue;

@@ -110,18 +110,10 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             if ck.due(done(&e)) {
                 ck.write(&e, &s, &prov)?;
             }
+            if steps.is_multiple_of(super::HEALTH_EVERY) {
+                super::check_blow_up("abrade", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
+            }
             if steps.is_multiple_of(500) {
-                if let Some(cause) = e.blow_up() {
-                    bar.finish();
-                    let diag = super::diagnostic_path(out);
-                    save(&diag, &e, &s, prov.clone())?;
-                    bail!(
-                        "abrade: numerical blow-up: {cause}; the state is in {}; the largest safe time step is about {:.3} (integration.dt = {})",
-                        diag.display(),
-                        0.5 * e.critical_dt(12.0),
-                        s.integration.dt
-                    );
-                }
                 bar.update(done(&e), format!("N_d {}  N_bj {}", e.n_detached, e.n_broken));
             }
         }

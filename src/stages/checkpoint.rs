@@ -35,7 +35,10 @@ pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> S
 
 /// The interruption error of a stage, saying how to resume.
 pub fn interrupted_error(stage: &str, step: i64, path: &Path) -> crate::error::Error {
-    anyhow!("{stage}: interrupted at step {step}; checkpoint {} written; run the same command with --resume to continue", path.display())
+    anyhow!(
+        "{stage}: interrupted at step {step}; checkpoint {} written; run the same command with --resume to continue",
+        path.display()
+    )
 }
 
 /// Writes checkpoints for one command.

@@ -195,7 +195,11 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut resumed = false;
     if c.resume {
         if let Some((ck, s0)) = checkpoint::load(out, &key)? {
-            c.say(format!("compact: resuming from {} at step {}", checkpoint::path_for(out).display(), ck.sys.step));
+            c.say(format!(
+                "compact: resuming from {} at step {}",
+                checkpoint::path_for(out).display(),
+                ck.sys.step
+            ));
             let st: serde_json::Value = serde_json::from_str(&ck.provenance.resume_state).unwrap_or_default();
             calm = st["calm"].as_u64().unwrap_or(0) as u32;
             broken0 = st["broken0"].as_u64().map(|b| b as usize);
@@ -235,6 +239,9 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                 bar.finish();
                 ck.write_with(&e, &s, &prov, state(calm))?;
                 return Err(checkpoint::interrupted_error("compact", e.sys.step, ck.path()));
+            }
+            if steps.is_multiple_of(super::HEALTH_EVERY) {
+                super::check_blow_up("compact", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
             }
             if steps.is_multiple_of(s.compact.check_every) {
                 let ke = e.kinetic() / n_mobile as f64;

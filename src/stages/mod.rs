@@ -151,6 +151,25 @@ pub fn require_stage(path: &Path, got: &str, stage: &str, allowed: &[&str]) -> R
     Ok(())
 }
 
+/// Stops a stage on a numerical blow-up: writes the state to `OUT.blowup.h5` and returns the
+/// error naming the cause and the critical step.
+pub fn check_blow_up(stage: &str, out: &Path, e: &Engine, scene: &Scene, prov: &Provenance) -> Result<()> {
+    if let Some(cause) = e.blow_up() {
+        let diag = diagnostic_path(out);
+        save(&diag, e, scene, prov.clone())?;
+        bail!(
+            "{stage}: numerical blow-up: {cause}; the state is in {}; the critical time step of the lightest sphere is about {:.3} (integration.dt = {}); lower integration.dt",
+            diag.display(),
+            e.critical_dt(12.0),
+            scene.integration.dt
+        );
+    }
+    Ok(())
+}
+
+/// Steps between two blow-up checks of a stepping stage.
+pub const HEALTH_EVERY: u64 = 50;
+
 /// Where a stage writes the state it had when it stopped on a numerical blow-up.
 pub fn diagnostic_path(out: &Path) -> PathBuf {
     let stem = out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();

@@ -112,7 +112,11 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let s = inp.snap.scene.clone();
     let key = checkpoint::command_key("sinter", &inp.snap.provenance.parent_sha256, "", &s);
     let (_, top) = inp.snap.sys.z_extent();
-    let mut planes = Planes { lo: 0.0, hi: top + 0.01, v_hi: 0.0 };
+    let mut planes = Planes {
+        lo: 0.0,
+        hi: top + 0.01,
+        v_hi: 0.0,
+    };
     // loop state (kept in checkpoints)
     let mut phase = Phase::Compress;
     let mut reason = String::from("sinter.max_steps reached");
@@ -121,20 +125,34 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut resumed = false;
     if c.resume {
         if let Some((ck, s0)) = checkpoint::load(out, &key)? {
-            c.say(format!("sinter: resuming from {} at step {}", checkpoint::path_for(out).display(), ck.sys.step));
+            c.say(format!(
+                "sinter: resuming from {} at step {}",
+                checkpoint::path_for(out).display(),
+                ck.sys.step
+            ));
             let st: serde_json::Value = serde_json::from_str(&ck.provenance.resume_state).unwrap_or_default();
             phase = Phase::from_name(st["phase"].as_str().unwrap_or("compress"));
             reason = st["reason"].as_str().unwrap_or_default().to_string();
             cycles = st["cycles"].as_u64().unwrap_or(0);
             // the walls' heights as bit patterns: exact whatever the JSON float parser does
             let bits = |k: &str, or: f64| st[k].as_u64().map(f64::from_bits).unwrap_or(or);
-            planes = Planes { lo: bits("lo_bits", planes.lo), hi: bits("hi_bits", planes.hi), v_hi: 0.0 };
+            planes = Planes {
+                lo: bits("lo_bits", planes.lo),
+                hi: bits("hi_bits", planes.hi),
+                v_hi: 0.0,
+            };
             inp.snap.sys = ck.sys;
             start_step = s0;
             resumed = true;
         }
     }
-    let drive = Drive { external: External { planes: Some(planes), drag: s.sinter.drag }, ..Default::default() };
+    let drive = Drive {
+        external: External {
+            planes: Some(planes),
+            drag: s.sinter.drag,
+        },
+        ..Default::default()
+    };
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
@@ -161,6 +179,9 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                 } else {
                     squeeze(&mut e, s.sinter.wall_speed * s.integration.dt);
                 }
+            }
+            if steps.is_multiple_of(super::HEALTH_EVERY) {
+                super::check_blow_up("sinter", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
             }
             if steps.is_multiple_of(50) {
                 let pl = e.drive.external.planes.expect("sintering planes");
