@@ -9,6 +9,15 @@ use std::time::Duration;
 
 const STEPS: &str = "20000";
 
+/// Waits (up to a minute) until `path` exists: the child has got that far.
+fn wait_for(path: &Path) {
+    let start = std::time::Instant::now();
+    while !path.exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "{} never appeared", path.display());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 fn abrade_cmd(c: &str, out: &str) -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_ssdem"));
     cmd.args([
@@ -38,16 +47,23 @@ fn sigkill_at_random_moments_then_resume_gives_the_same_bits() {
     let out = at(d, "k.h5");
     let mut seed = 0x2545F4914F6CDD1Du64;
     let mut kills = 0;
+    let mut base = 40.0f64;
+    let ckpt_step = || ssdem::io::read(&d.join("k.ckpt.h5")).map(|s| s.sys.step).unwrap_or(-1);
     while kills < 10 {
         assert!(!d.join("k.h5").exists(), "finished before 10 kills: make the run longer");
+        let before = ckpt_step();
         let mut child = abrade_cmd(&c, &out).spawn().unwrap();
         seed ^= seed << 13;
         seed ^= seed >> 7;
         seed ^= seed << 17;
-        std::thread::sleep(Duration::from_millis(40 + seed % 120));
+        std::thread::sleep(Duration::from_millis(base as u64 + seed % 120));
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
         kills += 1;
+        // on a loaded machine a run may die before its first checkpoint: wait longer next time
+        if ckpt_step() <= before {
+            base *= 1.5;
+        }
     }
     assert!(d.join("k.ckpt.h5").exists(), "a checkpoint survived the kills");
     let status = abrade_cmd(&c, &out).status().unwrap();
@@ -67,7 +83,7 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     ssdem(&["abrade", &c, "-o", &at(d, "ref.h5"), "--steps", STEPS, "--quiet"]);
     let out = at(d, "i.h5");
     let child = abrade_cmd(&c, &out).spawn().unwrap();
-    std::thread::sleep(Duration::from_millis(150));
+    wait_for(&d.join("i.ckpt.h5")); // the signal handlers are in place before the first one
     let pid = child.id().to_string();
     Command::new("kill").args(["-INT", &pid]).status().unwrap();
     let res = child.wait_with_output().unwrap();
@@ -86,7 +102,7 @@ fn a_checkpoint_of_another_command_is_refused() {
     let c = c.display().to_string();
     let out = at(d, "x.h5");
     let child = abrade_cmd(&c, &out).spawn().unwrap();
-    std::thread::sleep(Duration::from_millis(150));
+    wait_for(&d.join("x.ckpt.h5"));
     Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
     child.wait_with_output().unwrap();
     assert!(d.join("x.ckpt.h5").exists());
@@ -102,7 +118,7 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_checkpoint() {
     let out = at(d, "f.h5");
     // make a checkpoint, then interrupt
     let child = abrade_cmd(&c, &out).spawn().unwrap();
-    std::thread::sleep(Duration::from_millis(200));
+    wait_for(&d.join("f.ckpt.h5"));
     Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     child.wait_with_output().unwrap();
     let ckpt = d.join("f.ckpt.h5");
@@ -145,18 +161,25 @@ fn kill_and_resume(stage: &str, input: &str, dir: &Path, kills: usize, seed: u64
     };
     let mut s = seed;
     let mut checkpointed = false;
+    let mut base = 60.0f64;
+    let ckpt = dir.join(format!("{stage}-k.ckpt.h5"));
+    let ckpt_step = || ssdem::io::read(&ckpt).map(|s| s.sys.step).unwrap_or(-1);
     for _ in 0..kills {
         if Path::new(&out).exists() {
             break;
         }
+        let before = ckpt_step();
         let mut child = cmd().spawn().unwrap();
         s ^= s << 13;
         s ^= s >> 7;
         s ^= s << 17;
-        std::thread::sleep(Duration::from_millis(60 + s % 400));
+        std::thread::sleep(Duration::from_millis(base as u64 + s % 400));
         let _ = child.kill();
         child.wait().unwrap();
-        checkpointed |= dir.join(format!("{stage}-k.ckpt.h5")).exists();
+        checkpointed |= ckpt.exists();
+        if ckpt_step() <= before {
+            base *= 1.5;
+        }
     }
     assert!(checkpointed, "{stage}: no checkpoint was ever written: kill later");
     if !Path::new(&out).exists() {
@@ -180,7 +203,7 @@ fn two_processes_never_write_the_same_output() {
     let c = c.display().to_string();
     let out = at(d, "l.h5");
     let mut first = abrade_cmd(&c, &out).spawn().unwrap();
-    std::thread::sleep(Duration::from_millis(100));
+    wait_for(&d.join("l.h5.lock"));
     let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", "10", "--quiet"]);
     assert!(e.contains("another ssdem") && e.contains(&first.id().to_string()), "{e}");
     first.kill().unwrap();
