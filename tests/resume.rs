@@ -9,6 +9,16 @@ use std::time::Duration;
 
 const STEPS: &str = "20000";
 
+/// Starts `abrade` on `c` into `out`, waits for its first checkpoint `ckpt`, sends `signal`
+/// and returns its stderr and whether it succeeded.
+fn interrupted_run(c: &str, out: &str, ckpt: &Path, signal: &str) -> (bool, String) {
+    let child = abrade_cmd(c, out).spawn().unwrap();
+    wait_for(ckpt); // the signal handlers are in place before the first checkpoint
+    Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+    let res = child.wait_with_output().unwrap();
+    (res.status.success(), String::from_utf8_lossy(&res.stderr).to_string())
+}
+
 /// Waits (up to a minute) until `path` exists: the child has got that far.
 fn wait_for(path: &Path) {
     let start = std::time::Instant::now();
@@ -82,13 +92,8 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     let c = c.display().to_string();
     ssdem(&["abrade", &c, "-o", &at(d, "ref.h5"), "--steps", STEPS, "--quiet"]);
     let out = at(d, "i.h5");
-    let child = abrade_cmd(&c, &out).spawn().unwrap();
-    wait_for(&d.join("i.ckpt.h5")); // the signal handlers are in place before the first one
-    let pid = child.id().to_string();
-    Command::new("kill").args(["-INT", &pid]).status().unwrap();
-    let res = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&res.stderr);
-    assert!(!res.status.success(), "an interrupted run exits non-zero");
+    let (ok, err) = interrupted_run(&c, &out, &d.join("i.ckpt.h5"), "-INT");
+    assert!(!ok, "an interrupted run exits non-zero");
     assert!(err.contains("--resume"), "{err}");
     assert!(d.join("i.ckpt.h5").exists() && !d.join("i.h5").exists());
     assert!(abrade_cmd(&c, &out).status().unwrap().success());
@@ -101,11 +106,8 @@ fn a_checkpoint_of_another_command_is_refused() {
     let d = dir.path();
     let c = c.display().to_string();
     let out = at(d, "x.h5");
-    let child = abrade_cmd(&c, &out).spawn().unwrap();
-    wait_for(&d.join("x.ckpt.h5"));
-    Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
-    child.wait_with_output().unwrap();
-    assert!(d.join("x.ckpt.h5").exists());
+    let (ok, _) = interrupted_run(&c, &out, &d.join("x.ckpt.h5"), "-TERM");
+    assert!(!ok && d.join("x.ckpt.h5").exists());
     let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", "777", "--resume", "--quiet"]);
     assert!(e.contains("belongs to another command"), "{e}");
 }
@@ -117,10 +119,7 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_checkpoint() {
     let c = c.display().to_string();
     let out = at(d, "f.h5");
     // make a checkpoint, then interrupt
-    let child = abrade_cmd(&c, &out).spawn().unwrap();
-    wait_for(&d.join("f.ckpt.h5"));
-    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
-    child.wait_with_output().unwrap();
+    interrupted_run(&c, &out, &d.join("f.ckpt.h5"), "-INT");
     let ckpt = d.join("f.ckpt.h5");
     let before = std::fs::read(&ckpt).unwrap();
     // resume under a file-size limit far below a checkpoint's size: every write fails

@@ -56,19 +56,9 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let key = checkpoint::command_key("abrade", &inp.snap.provenance.parent_sha256, &format!("{stop:?}"), &s);
     let mut snap = inp.snap;
     let mut start_step = snap.sys.step;
-    if c.resume {
-        match checkpoint::load(out, &key)? {
-            Some((ck, s0)) => {
-                c.say(format!(
-                    "abrade: resuming from {} at step {}",
-                    checkpoint::path_for(out).display(),
-                    ck.sys.step
-                ));
-                snap.sys = ck.sys;
-                start_step = s0;
-            }
-            None => c.say("abrade: no checkpoint to resume from; starting from the input"),
-        }
+    if let Some((ck, s0, _)) = checkpoint::try_resume("abrade", out, &key, c)? {
+        snap.sys = ck.sys;
+        start_step = s0;
     }
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {

@@ -118,6 +118,29 @@ impl Checkpointer {
     }
 }
 
+/// With `--resume`, the checkpoint of `out` for the command `key`: its snapshot, the step at
+/// which the command started and the stage's loop state; says what it resumes from.
+pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Result<Option<(Snapshot, i64, serde_json::Value)>> {
+    if !c.resume {
+        return Ok(None);
+    }
+    match load(out, key)? {
+        Some((snap, start)) => {
+            c.say(format!(
+                "{stage}: resuming from {} at step {}",
+                path_for(out).display(),
+                snap.sys.step
+            ));
+            let state = serde_json::from_str(&snap.provenance.resume_state).unwrap_or_default();
+            Ok(Some((snap, start, state)))
+        }
+        None => {
+            c.say(format!("{stage}: no checkpoint to resume from; starting from the input"));
+            Ok(None)
+        }
+    }
+}
+
 /// Loads the checkpoint of `out` if it belongs to the command `key`; returns the snapshot
 /// and the step at which the command started (the loop state is in its provenance's
 /// `resume_state`).

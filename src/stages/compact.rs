@@ -193,20 +193,12 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut calm = 0u32;
     let mut broken0: Option<usize> = None;
     let mut resumed = false;
-    if c.resume {
-        if let Some((ck, s0)) = checkpoint::load(out, &key)? {
-            c.say(format!(
-                "compact: resuming from {} at step {}",
-                checkpoint::path_for(out).display(),
-                ck.sys.step
-            ));
-            let st: serde_json::Value = serde_json::from_str(&ck.provenance.resume_state).unwrap_or_default();
-            calm = st["calm"].as_u64().unwrap_or(0) as u32;
-            broken0 = st["broken0"].as_u64().map(|b| b as usize);
-            inp.snap.sys = ck.sys;
-            start_step = s0;
-            resumed = true;
-        }
+    if let Some((ck, s0, st)) = checkpoint::try_resume("compact", out, &key, c)? {
+        calm = st["calm"].as_u64().unwrap_or(0) as u32;
+        broken0 = st["broken0"].as_u64().map(|b| b as usize);
+        inp.snap.sys = ck.sys;
+        start_step = s0;
+        resumed = true;
     }
     if !resumed {
         insert(&mut inp.snap.sys, &s)?;

@@ -123,28 +123,20 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut cycles = 0u64;
     let mut start_step = inp.snap.sys.step;
     let mut resumed = false;
-    if c.resume {
-        if let Some((ck, s0)) = checkpoint::load(out, &key)? {
-            c.say(format!(
-                "sinter: resuming from {} at step {}",
-                checkpoint::path_for(out).display(),
-                ck.sys.step
-            ));
-            let st: serde_json::Value = serde_json::from_str(&ck.provenance.resume_state).unwrap_or_default();
-            phase = Phase::from_name(st["phase"].as_str().unwrap_or("compress"));
-            reason = st["reason"].as_str().unwrap_or_default().to_string();
-            cycles = st["cycles"].as_u64().unwrap_or(0);
-            // the walls' heights as bit patterns: exact whatever the JSON float parser does
-            let bits = |k: &str, or: f64| st[k].as_u64().map(f64::from_bits).unwrap_or(or);
-            planes = Planes {
-                lo: bits("lo_bits", planes.lo),
-                hi: bits("hi_bits", planes.hi),
-                v_hi: 0.0,
-            };
-            inp.snap.sys = ck.sys;
-            start_step = s0;
-            resumed = true;
-        }
+    if let Some((ck, s0, st)) = checkpoint::try_resume("sinter", out, &key, c)? {
+        phase = Phase::from_name(st["phase"].as_str().unwrap_or("compress"));
+        reason = st["reason"].as_str().unwrap_or_default().to_string();
+        cycles = st["cycles"].as_u64().unwrap_or(0);
+        // the walls' heights as bit patterns: exact whatever the JSON float parser does
+        let bits = |k: &str, or: f64| st[k].as_u64().map(f64::from_bits).unwrap_or(or);
+        planes = Planes {
+            lo: bits("lo_bits", planes.lo),
+            hi: bits("hi_bits", planes.hi),
+            v_hi: 0.0,
+        };
+        inp.snap.sys = ck.sys;
+        start_step = s0;
+        resumed = true;
     }
     let drive = Drive {
         external: External {
