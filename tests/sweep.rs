@@ -71,3 +71,13 @@ fn tiny_sweep_aggregates_an_ensemble_table() {
         "{dry}"
     );
 }
+
+#[test]
+fn slurm_profile_plans_the_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = run(&dir.path().join("s"), &["-n", "--profile", "pipelines/profiles/slurm"]);
+    for job in ["generate", "sinter", "compact", "abrade", "analyze", "aggregate"] {
+        assert!(plan.contains(&format!("rule {job}:")), "{job} not planned:\n{plan}");
+    }
+    assert!(plan.contains("slurm_partition"), "{plan}");
+}
