@@ -202,9 +202,8 @@ impl Engine {
     /// Evaluates the forces of the current state (joints may break, as in any evaluation).
     pub fn compute_forces(&mut self) {
         let (lx, ly) = (self.sys.lx, self.sys.ly);
-        for i in 0..self.active.len() {
-            self.active[i] = self.sys.particles.status[i] != Status::Removed as u8;
-        }
+        // `active` follows the statuses: set by update_attached, which runs whenever a
+        // sphere is removed or the topology changes
         if self.nl.needs_rebuild(&self.sys.particles.pos, &self.active, lx, ly) {
             let p = &self.sys.particles;
             self.nl.build(&p.pos, &p.radius, &self.active, &self.excl, lx, ly);
