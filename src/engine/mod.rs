@@ -280,9 +280,9 @@ impl Engine {
         self.update_attached();
     }
 
-    /// Evaluates forces without moving anything (after a stage changed the system).
+    /// Evaluates forces without moving anything (for a system that a stage built or changed
+    /// before making the engine; [`Engine::new`] has already derived its topology).
     pub fn prime(&mut self) {
-        self.topology_changed();
         self.compute_forces();
     }
 

@@ -47,6 +47,17 @@ pub fn read(path: &Path) -> Result<BenchScene> {
     parse(&text).map_err(|e| anyhow!("{}: {e}", path.display()))
 }
 
+/// The next data line of a section of `count` rows, split into exactly as many fields as
+/// `layout` names (its line index and fields).
+fn row<'a>(lines: &mut impl Iterator<Item = (usize, &'a str)>, count: usize, layout: &str) -> Result<(usize, Vec<&'a str>)> {
+    let (n, l) = lines.next().ok_or_else(|| anyhow!("expected {count} lines `{layout}`"))?;
+    let v: Vec<&str> = l.split_whitespace().collect();
+    if v.len() != layout.split_whitespace().count() {
+        bail!("line {}: expected `{layout}`", n + 1);
+    }
+    Ok((n, v))
+}
+
 /// Parses the text of a benchmark scene.
 pub fn parse(text: &str) -> Result<BenchScene> {
     let mut s = BenchScene::default();
@@ -68,11 +79,7 @@ pub fn parse(text: &str) -> Result<BenchScene> {
             Some("particles") => {
                 let count = num(w.next(), n, "particle count")? as usize;
                 for _ in 0..count {
-                    let (n, l) = lines.next().ok_or_else(|| anyhow!("expected {count} particle lines"))?;
-                    let v: Vec<&str> = l.split_whitespace().collect();
-                    if v.len() != 7 {
-                        bail!("line {}: expected `id type radius mass x y z`", n + 1);
-                    }
+                    let (n, v) = row(&mut lines, count, "id type radius mass x y z")?;
                     let f = |k: usize, what: &str| num(Some(v[k]), n, what);
                     let id = f(0, "id")? as usize;
                     if id != s.particles.len() {
@@ -89,11 +96,7 @@ pub fn parse(text: &str) -> Result<BenchScene> {
             Some("bonds") => {
                 let count = num(w.next(), n, "bond count")? as usize;
                 for _ in 0..count {
-                    let (n, l) = lines.next().ok_or_else(|| anyhow!("expected {count} bond lines"))?;
-                    let v: Vec<&str> = l.split_whitespace().collect();
-                    if v.len() != 3 {
-                        bail!("line {}: expected `i j rest_length`", n + 1);
-                    }
+                    let (n, v) = row(&mut lines, count, "i j rest_length")?;
                     let (i, j) = (num(Some(v[0]), n, "i")? as usize, num(Some(v[1]), n, "j")? as usize);
                     if i >= s.particles.len() || j >= s.particles.len() || i == j {
                         bail!("line {}: bond {i}–{j} does not join two particles", n + 1);
