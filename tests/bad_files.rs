@@ -60,6 +60,16 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
         g.new_attr::<i64>().create("format_version").unwrap().write_scalar(&99i64).unwrap();
     });
     refuse(&v, "format_version 99 is not supported");
+    // a byte of the stored scene flipped to invalid UTF-8 (the HDF5 library does not check)
+    let u = d.join("utf8.h5");
+    let mut bytes = std::fs::read(&c).unwrap();
+    let at_key = bytes
+        .windows(9)
+        .position(|w| w == b"\"contact\"")
+        .expect("the scene text is stored verbatim");
+    bytes[at_key + 1] = 0x80;
+    std::fs::write(&u, &bytes).unwrap();
+    refuse(&u.display().to_string(), "dataset /ssdem/config: expected UTF-8 text");
     // not an ssdem file at all
     let o = d.join("other.h5");
     hdf5::File::create(&o).unwrap().create_group("data").unwrap();

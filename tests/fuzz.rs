@@ -51,7 +51,10 @@ proptest! {
     }
 }
 
-/// Runs `ssdem inspect` on a file; returns Some(stderr) unless it hangs past the limit.
+/// Runs `ssdem inspect` on a file; returns Some((exit code, stderr)) unless it hangs past the limit.
+///
+/// Stderr is drained on its own thread (a chatty child must not block on a full pipe) and read
+/// as bytes: the HDF5 library may echo raw bytes of a corrupted file in its messages.
 fn inspect(path: &str) -> Option<(i32, String)> {
     let mut child = Command::new(env!("CARGO_BIN_EXE_ssdem"))
         .args(["inspect", path])
@@ -59,12 +62,17 @@ fn inspect(path: &str) -> Option<(i32, String)> {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    let mut pipe = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        use std::io::Read;
+        let mut err = Vec::new();
+        let _ = pipe.read_to_end(&mut err);
+        String::from_utf8_lossy(&err).into_owned()
+    });
     let start = Instant::now();
     loop {
         if let Some(status) = child.try_wait().unwrap() {
-            let mut err = String::new();
-            use std::io::Read;
-            child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+            let err = reader.join().unwrap();
             return Some((status.code().unwrap_or(-1), err));
         }
         if start.elapsed() > Duration::from_secs(20) {

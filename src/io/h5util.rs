@@ -144,7 +144,7 @@ impl Reader {
         let s: VarLenUnicode = ds
             .read_scalar()
             .map_err(|e| anyhow!("{}: dataset {name}: expected a scalar string ({e})", self.path))?;
-        Ok(s.as_str().to_string())
+        checked_utf8(&s).ok_or_else(|| anyhow!("{}: dataset {name}: expected UTF-8 text, found invalid bytes", self.path))
     }
 
     /// Reads a scalar attribute of an object.
@@ -171,6 +171,18 @@ impl Reader {
 
     /// Reads a scalar string attribute.
     pub fn attr_str(&self, object: &str, name: &str) -> Result<String> {
-        Ok(self.attr::<VarLenUnicode>(object, name)?.as_str().to_string())
+        let s = self.attr::<VarLenUnicode>(object, name)?;
+        checked_utf8(&s).ok_or_else(|| {
+            anyhow!(
+                "{}: {object}: attribute {name}: expected UTF-8 text, found invalid bytes",
+                self.path
+            )
+        })
     }
+}
+
+/// The text of an HDF5 UTF-8 string, or None when its bytes are not valid UTF-8 (a corrupted
+/// file: the library does not check, and `as_str` would trust them).
+fn checked_utf8(s: &VarLenUnicode) -> Option<String> {
+    std::str::from_utf8(s.as_bytes()).ok().map(str::to_string)
 }
