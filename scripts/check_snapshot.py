@@ -107,6 +107,9 @@ DATASETS = [
     *_many(POS, "step", "i8", ("T",)),
     *_many(POS, "time", "f8", ("T",)),
     *_many(POS, "value", "f8", ("T", "N", 3)),
+    *_many("/particles/all/status", "step", "i8", ("T",)),
+    *_many("/particles/all/status", "time", "f8", ("T",)),
+    *_many("/particles/all/status", "value", "u1", ("T", "N")),
     *_many(STATE, "position velocity angular_velocity force torque", "f8", ("N", 3)),
     *_many(STATE, "orientation", "f8", ("N", 4)),
     *_many(STATE, "status", "u1", ("N",)),
@@ -532,6 +535,18 @@ def check_trajectory(ctx):
         return
     report(ctx, f"{POS}/value", ~(last == state).all(axis=1),
            "rows of the last frame differ from /ssdem/state/position")
+    steps = ctx.get(POS + "/step")
+    # per-frame status and box edges: one row per position frame, at the same steps
+    for group in ("/particles/all/status", "/particles/all/box/edges"):
+        if not ctx.has(group + "/step"):
+            continue
+        other = ctx.get(group + "/step")
+        if steps is not None and other is not None and (len(other) != len(steps) or (other != steps).any()):
+            ctx.add(f"{group}/step: differs from {POS}/step")
+    status = ctx.get("/particles/all/status/value") if ctx.has("/particles/all/status/value") else None
+    if status is not None and status.shape[0] == value.shape[0] and ctx.has(STATE + "/status"):
+        report(ctx, "/particles/all/status/value", status[-1] != ctx.get(STATE + "/status"),
+               "the last frame's status differs from /ssdem/state/status")
 
 
 def check_joints(ctx):

@@ -16,8 +16,8 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}" >/dev/null
 fi
 
-if ! .venv/bin/python -c "import h5py, numpy, matplotlib, snakemake, snakemake_executor_plugin_slurm" >/dev/null 2>&1; then
-  echo "setup: creating .venv with h5py, numpy, matplotlib, snakemake"
+if ! .venv/bin/python -c "import h5py, numpy, matplotlib, snakemake, snakemake_executor_plugin_slurm, mcap, jsonschema, MDAnalysis" >/dev/null 2>&1; then
+  echo "setup: creating .venv with h5py, numpy, matplotlib, snakemake, mcap, jsonschema, MDAnalysis"
   python3 -m venv .venv
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q -r scripts/requirements.txt

@@ -40,6 +40,76 @@ struct CommonArgs {
     checkpoint_every: Option<u64>,
 }
 
+/// Options of the stepping stages (sinter, compact, abrade).
+#[derive(Args, Clone, Default)]
+struct StepArgs {
+    /// Record a trajectory frame every this many steps (same as --set output.frame_every=N; 0: none)
+    #[arg(long)]
+    frame_every: Option<u64>,
+    /// Also stream the trajectory to this MCAP file while running (Foxglove)
+    #[arg(long)]
+    mcap: Option<PathBuf>,
+}
+
+/// What `export` writes.
+#[derive(Subcommand)]
+enum ExportCmd {
+    /// MCAP for Foxglove: point clouds, grains, walls, joint breaks, time series
+    Mcap {
+        /// Input snapshot
+        input: PathBuf,
+        /// Output MCAP file
+        #[arg(short = 'o')]
+        out: PathBuf,
+        /// Overwrite an existing output
+        #[arg(long)]
+        force: bool,
+        /// No messages
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// XDMF beside the snapshot (IN.xdmf), for ParaView
+    Xdmf {
+        /// Input snapshot
+        input: PathBuf,
+        /// Overwrite an existing output
+        #[arg(long)]
+        force: bool,
+        /// No messages
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// A LAMMPS data file (atom_style bpm/sphere, intact joints as bonds)
+    Lammps {
+        /// Input snapshot
+        input: PathBuf,
+        /// Output data file
+        #[arg(short = 'o')]
+        out: PathBuf,
+        /// Overwrite an existing output
+        #[arg(long)]
+        force: bool,
+        /// No messages
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+/// What `import` reads.
+#[derive(Subcommand)]
+enum ImportCmd {
+    /// A LAMMPS data file (atom_style sphere or bpm/sphere; types 1 silica, 2 tool, 3 layer, 4 abrasive)
+    Lammps {
+        /// LAMMPS data file (plain or gzipped)
+        data: PathBuf,
+        /// Output snapshot
+        #[arg(short = 'o')]
+        out: PathBuf,
+        #[command(flatten)]
+        c: CommonArgs,
+    },
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Random loose spheres in the periodic box (§2.5, Fig. 4a)
@@ -59,6 +129,8 @@ enum Cmd {
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
+        #[command(flatten)]
+        st: StepArgs,
     },
     /// Insert tool and grains, compact under the pressure until at rest (Fig. 4c-d)
     Compact {
@@ -69,6 +141,8 @@ enum Cmd {
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
+        #[command(flatten)]
+        st: StepArgs,
     },
     /// Move the tool under the pressure: joints break, particles detach (§3)
     Abrade {
@@ -88,6 +162,8 @@ enum Cmd {
         until_detached: Option<usize>,
         #[command(flatten)]
         c: CommonArgs,
+        #[command(flatten)]
+        st: StepArgs,
     },
     /// Depth profiles, roughness, SSD thickness, decay length (§3.2)
     Analyze {
@@ -118,7 +194,7 @@ enum Cmd {
     },
     /// Measure the step loop's speed on the shared benchmark scene or generated blocks
     Bench {
-        /// Benchmark scene (text, optionally gzipped), e.g. ../shared/bench/scene8k.txt.gz
+        /// Benchmark scene (text, optionally gzipped, e.g. ../shared/bench/scene8k.txt.gz) or a snapshot
         #[arg(long)]
         scene: Option<PathBuf>,
         /// Also run generated bonded blocks of 1e4, 1e5 and 1e6 spheres
@@ -131,6 +207,16 @@ enum Cmd {
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
+    /// Write a snapshot for other tools (Foxglove, ParaView)
+    Export {
+        #[command(subcommand)]
+        what: ExportCmd,
+    },
+    /// Read another program's file as a snapshot (LAMMPS data)
+    Import {
+        #[command(subcommand)]
+        what: ImportCmd,
+    },
     /// Print a readable summary of a snapshot
     Inspect {
         /// Snapshot
@@ -138,8 +224,18 @@ enum Cmd {
     },
 }
 
+fn stepping(c: CommonArgs, st: StepArgs) -> Common {
+    let mut c = common(c);
+    if let Some(n) = st.frame_every {
+        c.set.push(format!("output.frame_every={n}"));
+    }
+    c.mcap = st.mcap;
+    c
+}
+
 fn common(c: CommonArgs) -> Common {
     Common {
+        mcap: None,
         config: c.config,
         set: c.set,
         threads: c.threads,
@@ -161,8 +257,8 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Generate { out, c } => stages::generate::run(&out, &common(c)),
-        Cmd::Sinter { input, out, c } => stages::sinter::run(&input, &out, &common(c)),
-        Cmd::Compact { input, out, c } => stages::compact::run(&input, &out, &common(c)),
+        Cmd::Sinter { input, out, c, st } => stages::sinter::run(&input, &out, &stepping(c, st)),
+        Cmd::Compact { input, out, c, st } => stages::compact::run(&input, &out, &stepping(c, st)),
         Cmd::Abrade {
             input,
             out,
@@ -170,6 +266,7 @@ fn main() {
             until_time,
             until_detached,
             c,
+            st,
         } => stages::abrade::run(
             &input,
             &out,
@@ -178,7 +275,7 @@ fn main() {
                 until_time,
                 until_detached,
             },
-            &common(c),
+            &stepping(c, st),
         ),
         Cmd::Analyze { input, out, json, c } => stages::analyze::run(&input, &out, json.as_deref(), &common(c)),
         Cmd::Run {
@@ -207,6 +304,37 @@ fn main() {
             stages::bench::run(scene.as_deref(), scale, steps, &c)
         }
         Cmd::Inspect { file } => stages::inspect::run(&file),
+        Cmd::Export { what } => match what {
+            ExportCmd::Mcap { input, out, force, quiet } => stages::export::mcap(
+                &input,
+                &out,
+                &Common {
+                    force,
+                    quiet,
+                    ..Default::default()
+                },
+            ),
+            ExportCmd::Xdmf { input, force, quiet } => stages::export::xdmf(
+                &input,
+                &Common {
+                    force,
+                    quiet,
+                    ..Default::default()
+                },
+            ),
+            ExportCmd::Lammps { input, out, force, quiet } => stages::import::export(
+                &input,
+                &out,
+                &Common {
+                    force,
+                    quiet,
+                    ..Default::default()
+                },
+            ),
+        },
+        Cmd::Import {
+            what: ImportCmd::Lammps { data, out, c },
+        } => stages::import::lammps(&data, &out, &common(c)),
     };
     if let Err(e) = result {
         eprintln!("ssdem: error: {e:#}");

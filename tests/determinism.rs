@@ -15,23 +15,44 @@ fn threads_and_continuations_give_the_same_bits() {
     assert_same_state(&d.join("c1.h5"), &d.join("c4.h5"));
     assert_same_state(&d.join("c1.h5"), std::path::Path::new(&c));
     // abrasion: 1 thread against 4
-    ssdem(&["abrade", &c, "-o", &at(d, "a1.h5"), "--steps", "1200", "--threads", "1", "--quiet"]);
-    ssdem(&["abrade", &c, "-o", &at(d, "a4.h5"), "--steps", "1200", "--threads", "4", "--quiet"]);
+    // (frames every 50 steps, at most 8 kept: the trajectory is thinned three times)
+    let rec = ["--frame-every", "50", "--set", "output.max_frames=8"];
+    ssdem(
+        &[
+            &["abrade", &c, "-o", &at(d, "a1.h5"), "--steps", "1200", "--threads", "1", "--quiet"][..],
+            &rec,
+        ]
+        .concat(),
+    );
+    ssdem(
+        &[
+            &["abrade", &c, "-o", &at(d, "a4.h5"), "--steps", "1200", "--threads", "4", "--quiet"][..],
+            &rec,
+        ]
+        .concat(),
+    );
     assert_same_state(&d.join("a1.h5"), &d.join("a4.h5"));
     // 500 + 700 as a continuation, the second part on 2 threads
-    ssdem(&["abrade", &c, "-o", &at(d, "h1.h5"), "--steps", "500", "--threads", "1", "--quiet"]);
-    ssdem(&[
-        "abrade",
-        &at(d, "h1.h5"),
-        "-o",
-        &at(d, "h2.h5"),
-        "--steps",
-        "700",
-        "--threads",
-        "2",
-        "--quiet",
-    ]);
+    ssdem(
+        &[
+            &["abrade", &c, "-o", &at(d, "h1.h5"), "--steps", "500", "--threads", "1", "--quiet"][..],
+            &rec,
+        ]
+        .concat(),
+    );
+    let h1 = at(d, "h1.h5");
+    let h2 = at(d, "h2.h5");
+    ssdem(&[&["abrade", &h1, "-o", &h2, "--steps", "700", "--threads", "2", "--quiet"][..], &rec].concat());
     assert_same_state(&d.join("a1.h5"), &d.join("h2.h5"));
+    let f = ssdem::io::read(&d.join("a1.h5")).unwrap().sys.frames;
+    assert!(
+        f.len() >= 4 && f.len() <= 8 && f.interval >= 200,
+        "thinned frames: {} every {}",
+        f.len(),
+        f.interval
+    );
+    // a new recording cadence is no branch
+    assert!(!ssdem(&["inspect", &h2]).contains("branched"));
     // the run did something: joints broke and the tool moved
     let a = ssdem::io::read(&d.join("a1.h5")).unwrap();
     assert!((a.sys.walls.tool_x - 1.2).abs() < 1e-9);

@@ -3,18 +3,6 @@
 
 mod common;
 use common::cli::*;
-use std::path::Path;
-
-fn python() -> String {
-    std::env::var("SSDEM_PYTHON").unwrap_or_else(|_| {
-        let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/.venv/bin/python");
-        if Path::new(venv).exists() {
-            venv.to_string()
-        } else {
-            "python3".to_string()
-        }
-    })
-}
 
 #[test]
 fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {

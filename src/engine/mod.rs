@@ -58,6 +58,8 @@ pub struct Engine {
     pub drive: Drive,
     /// Series cadence.
     pub series_every: u64,
+    /// Trajectory-frame cadence (see [`crate::model::frames`]); none by default.
+    pub frames: crate::model::Cadence,
     /// Verlet list of candidate contacts.
     pub nl: VerletList,
     excl: Exclusions,
@@ -94,6 +96,7 @@ impl Engine {
             dt,
             drive,
             series_every,
+            frames: Default::default(),
             nl: VerletList::new(skin),
             excl: Exclusions::default(),
             jstart: Vec::new(),
@@ -318,6 +321,17 @@ impl Engine {
         if (self.sys.step as u64).is_multiple_of(self.series_every) {
             self.record_series();
         }
+        if self.sys.frames.due(self.sys.step, &self.frames) {
+            self.record_frame();
+        }
+    }
+
+    /// Appends a trajectory frame of the current state.
+    pub fn record_frame(&mut self) {
+        let edges = self.sys.box_edges();
+        let s = &mut self.sys;
+        s.frames
+            .record(s.step, s.time, edges, &s.particles.pos, &s.particles.status, &self.frames);
     }
 
     /// Half kick of the upper wall under its layer's force, −P̄·A and (compaction) drag.

@@ -3,6 +3,9 @@
 pub mod atomic;
 pub mod bench_scene;
 pub mod h5util;
+pub mod lammps;
+pub mod mcap;
 pub mod snapshot;
+pub mod xdmf;
 
 pub use snapshot::{read, write, Provenance, Snapshot};

@@ -6,7 +6,7 @@
 use super::atomic::{sha256_file, write_atomically};
 use super::h5util::{attr, attr_str, ds1, ds2, vstr, Reader};
 use crate::error::{anyhow, bail, Context, Result};
-use crate::model::{BreakEvents, Joints, Particles, SeriesRow, System, Walls};
+use crate::model::{BreakEvents, Frames, Joints, Particles, SeriesRow, System, Walls};
 use crate::scene::Scene;
 use std::path::Path;
 
@@ -88,24 +88,47 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     let author = h5md.create_group("author")?;
     attr_str(&author, "name", "ssdem")?;
 
-    // /particles/all: H5MD particle group, one frame (the final state)
+    // /particles/all: H5MD particle group; the recorded frames, then the final state
     let all = f.create_group("particles")?.create_group("all")?;
     let bx = all.create_group("box")?;
     attr(&bx, "dimension", 3i32)?;
     let bnd = ndarray::arr1(&[vstr("periodic"), vstr("periodic"), vstr("none")]);
     bx.new_attr_builder().with_data(&bnd).create("boundary")?;
-    let edges = bx.create_group("edges")?;
-    let (_, zhi) = sys.z_extent();
-    ds1(&edges, "step", &[sys.step], None)?;
-    ds1(&edges, "time", &[sys.time], Some("T"))?;
-    ds2(&edges, "value", &[[sys.lx, sys.ly, zhi.max(1.0)]], Some("R"))?;
+    let fr = &sys.frames;
+    let recorded = if fr.n == n { fr.len() } else { 0 };
+    let append = recorded == 0 || fr.step[recorded - 1] != sys.step;
+    let t = recorded + append as usize;
+    let mut steps = fr.step[..recorded].to_vec();
+    let mut times = fr.time[..recorded].to_vec();
+    let mut edges = fr.edges[..recorded].to_vec();
+    let mut pos: Vec<f64> = Vec::with_capacity(t * n * 3);
+    pos.extend(fr.position[..recorded * n].iter().flatten());
+    let mut status: Vec<u8> = fr.status[..recorded * n].to_vec();
+    if append {
+        steps.push(sys.step);
+        times.push(sys.time);
+        edges.push(sys.box_edges());
+        pos.extend(p.pos.iter().flatten());
+        status.extend_from_slice(&p.status);
+    }
+    let eg = bx.create_group("edges")?;
+    ds1(&eg, "step", &steps, None)?;
+    ds1(&eg, "time", &times, Some("T"))?;
+    ds2(&eg, "value", &edges, Some("R"))?;
     let pg = all.create_group("position")?;
-    ds1(&pg, "step", &[sys.step], None)?;
-    ds1(&pg, "time", &[sys.time], Some("T"))?;
-    let flat: Vec<f64> = p.pos.iter().flat_map(|r| r.iter().cloned()).collect();
-    let arr = ndarray::Array3::from_shape_vec((1, n, 3), flat).expect("shape");
+    attr(&pg, "recorded_frames", recorded as i64)?;
+    attr(&pg, "frame_every", fr.base_every as i64)?;
+    attr(&pg, "frame_interval", fr.interval as i64)?;
+    ds1(&pg, "step", &steps, None)?;
+    ds1(&pg, "time", &times, Some("T"))?;
+    let arr = ndarray::Array3::from_shape_vec((t, n, 3), pos).expect("shape");
     let ds = pg.new_dataset_builder().with_data(&arr).create("value")?;
     attr_str(&ds, "unit", "R")?;
+    let sg = all.create_group("status")?;
+    ds1(&sg, "step", &steps, None)?;
+    ds1(&sg, "time", &times, Some("T"))?;
+    let arr = ndarray::Array2::from_shape_vec((t, n), status).expect("shape");
+    sg.new_dataset_builder().with_data(&arr).create("value")?;
     let species: Vec<i32> = p.species.iter().map(|&s| s as i32).collect();
     ds1(&all, "species", &species, None)?;
     ds1(&all, "radius", &p.radius, Some("R"))?;
@@ -308,10 +331,8 @@ pub fn read(path: &Path) -> Result<Snapshot> {
             kinetic: ske[k],
         })
         .collect();
-    let edges = r.rows::<f64, 3>("/particles/all/box/edges/value", None)?;
-    let last = edges
-        .last()
-        .ok_or_else(|| anyhow!("{fp}: dataset /particles/all/box/edges/value: expected at least one frame"))?;
+    let frames = read_frames(&r, particles.len())?;
+    let last = frames.1;
     let cfg = r.string("/ssdem/config")?;
     let doc: serde_json::Value = serde_json::from_str(&cfg).map_err(|e| anyhow!("{fp}: dataset /ssdem/config: malformed JSON: {e}"))?;
     let scene = crate::scene::merge::from_value(doc, &format!("{fp}: /ssdem/config"))?;
@@ -354,6 +375,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         walls,
         events,
         series,
+        frames: frames.0,
     };
     Ok(Snapshot {
         sys,
@@ -361,6 +383,55 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         provenance,
         analysis,
     })
+}
+
+/// Reads `/particles/all`: the recorded frames (the trailing final-state frame is the state
+/// itself and is not kept) and the box edges of the last frame.
+fn read_frames(r: &Reader, n: usize) -> Result<(Frames, [f64; 3])> {
+    let fp = &r.path;
+    let edges = r.rows::<f64, 3>("/particles/all/box/edges/value", None)?;
+    let t = edges.len();
+    let last = *edges
+        .last()
+        .ok_or_else(|| anyhow!("{fp}: dataset /particles/all/box/edges/value: expected at least one frame"))?;
+    let pg = "/particles/all/position";
+    let step: Vec<i64> = r.vec(&format!("{pg}/step"), Some(t))?;
+    let time: Vec<f64> = r.vec(&format!("{pg}/time"), Some(t))?;
+    let (value, _) = r.array::<f64>(&format!("{pg}/value"), &[Some(t), Some(n), Some(3)])?;
+    if value.iter().any(|x| !x.is_finite()) || time.iter().any(|x| !x.is_finite()) {
+        bail!("{fp}: dataset {pg}/value: expected finite positions");
+    }
+    let status: Vec<u8> = if r.has("/particles/all/status/value") {
+        r.array::<u8>("/particles/all/status/value", &[Some(t), Some(n)])?.0
+    } else {
+        vec![0; t * n]
+    };
+    let recorded = r.attr::<i64>(pg, "recorded_frames").unwrap_or(0);
+    if recorded < 0 || recorded as usize > t {
+        bail!("{fp}: {pg}: attribute recorded_frames: expected 0 to {t}, found {recorded}");
+    }
+    let k = recorded as usize;
+    let every = r.attr::<i64>(pg, "frame_every").unwrap_or(0).max(0) as u64;
+    let interval = r.attr::<i64>(pg, "frame_interval").unwrap_or(0).max(0) as u64;
+    if k > 0
+        && (every == 0
+            || interval == 0
+            || !interval.is_multiple_of(every)
+            || step[..k].iter().any(|&s| s < 0 || !(s as u64).is_multiple_of(interval)))
+    {
+        bail!("{fp}: {pg}: expected recorded frames on multiples of frame_interval, a multiple of frame_every > 0");
+    }
+    let frames = Frames {
+        base_every: every,
+        interval,
+        n: if k > 0 { n } else { 0 },
+        step: step[..k].to_vec(),
+        time: time[..k].to_vec(),
+        edges: edges[..k].to_vec(),
+        position: value[..k * n * 3].chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        status: status[..k * n].to_vec(),
+    };
+    Ok((frames, last))
 }
 
 /// SHA-256 of a snapshot file (for provenance).

@@ -2,12 +2,14 @@
 //! break events and the time series. No physics here.
 
 pub mod events;
+pub mod frames;
 pub mod grains;
 pub mod joints;
 pub mod particles;
 pub mod walls;
 
 pub use events::{BreakEvents, Series, SeriesRow};
+pub use frames::{Cadence, Frames};
 pub use joints::Joints;
 pub use particles::{Particles, Species, Status};
 pub use walls::Walls;
@@ -35,6 +37,8 @@ pub struct System {
     pub events: BreakEvents,
     /// Time series rows.
     pub series: Series,
+    /// Trajectory frames.
+    pub frames: Frames,
 }
 
 impl Default for System {
@@ -50,6 +54,7 @@ impl Default for System {
             walls: Default::default(),
             events: Default::default(),
             series: Default::default(),
+            frames: Default::default(),
         }
     }
 }
@@ -77,6 +82,11 @@ impl System {
         }
         let nj = self.joints.kind.iter().filter(|&&k| k == 0).count();
         2.0 * nj as f64 / n as f64
+    }
+
+    /// The H5MD box edges of the current state: lx, ly and the top of the spheres (at least 1).
+    pub fn box_edges(&self) -> [f64; 3] {
+        [self.lx, self.ly, self.z_extent().1.max(1.0)]
     }
 
     /// Height extent of the non-tool spheres (min and max of centre z ± radius).

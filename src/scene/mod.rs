@@ -214,6 +214,11 @@ pub struct Abrade {
 pub struct Output {
     /// A series row every this many steps (and one at the end of each stage).
     pub series_every: u64,
+    /// A trajectory frame (`/particles/all/position`) every this many steps; 0 records none.
+    pub frame_every: u64,
+    /// At most this many frames are kept: beyond it, every other frame is dropped and the
+    /// interval doubles (see `model::frames`).
+    pub max_frames: usize,
 }
 
 /// Analysis definitions (§3.2, Fig. 9–10).
@@ -356,7 +361,11 @@ impl Default for Abrade {
 
 impl Default for Output {
     fn default() -> Self {
-        Output { series_every: 200 }
+        Output {
+            series_every: 200,
+            frame_every: 1000,
+            max_frames: 2000,
+        }
     }
 }
 

@@ -192,6 +192,12 @@ pub fn validate(s: &Scene) -> Result<()> {
         s.output.series_every.to_string(),
     );
     need(
+        s.output.max_frames >= 2,
+        "output.max_frames",
+        "a number of frames ≥ 2",
+        s.output.max_frames.to_string(),
+    );
+    need(
         s.compact.check_every > 0,
         "compact.check_every",
         "a number of steps > 0",

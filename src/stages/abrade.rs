@@ -63,6 +63,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(snap, drive);
+        let mut live = super::live::Live::start(c, &e.sys)?;
         if e.sys.abrade_start.0 < 0 {
             e.sys.abrade_start = (e.sys.step, e.sys.time);
         }
@@ -87,6 +88,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
                 break;
             }
             e.step();
+            live.after_step(&e.sys)?;
             steps += 1;
             if ck.interrupted() {
                 bar.finish();
@@ -121,6 +123,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             out.display()
         );
         save(out, &e, &s, prov)?;
+        live.finish(&e.sys)?;
         ck.remove();
         Ok(())
     })

@@ -80,6 +80,46 @@ pub fn build(b: &BenchScene) -> (System, Drive) {
     (sys, drive)
 }
 
+/// The benchmark scene of a snapshot (for example one imported from LAMMPS): tool spheres as
+/// type 2, the layer as type 3, other spheres as type 1 (removed ones left out), intact joints
+/// with their rest lengths.
+pub fn scene_of(sys: &System) -> BenchScene {
+    let p = &sys.particles;
+    let mut index = vec![usize::MAX; p.len()];
+    let mut particles = Vec::new();
+    for i in 0..p.len() {
+        if p.status[i] == Status::Removed as u8 {
+            continue;
+        }
+        index[i] = particles.len();
+        let kind = if p.species[i] == Species::Tool as u8 {
+            2
+        } else if p.status[i] == Status::Layer as u8 {
+            3
+        } else {
+            1
+        };
+        particles.push(BenchParticle {
+            kind,
+            radius: p.radius[i],
+            mass: p.mass[i],
+            pos: p.pos[i],
+        });
+    }
+    let j = &sys.joints;
+    let bonds = (0..j.len())
+        .filter(|&b| j.broken[b] == 0)
+        .map(|b| (index[j.pairs[b][0] as usize], index[j.pairs[b][1] as usize], j.rest_length[b]))
+        .filter(|&(a, b, _)| a != usize::MAX && b != usize::MAX)
+        .collect();
+    BenchScene {
+        lx: sys.lx,
+        ly: sys.ly,
+        particles,
+        bonds,
+    }
+}
+
 /// A bonded FCC block of about `n` spheres, 12 thick, as a benchmark scene.
 pub fn fcc_block(n: usize, seed: u64) -> BenchScene {
     let a = 2.0 * 2f64.sqrt();
@@ -180,7 +220,13 @@ pub fn run(scene: Option<&Path>, scale: bool, steps: Option<u64>, c: &Common) ->
     c.in_pool(|| {
         let threads = rayon::current_num_threads();
         if let Some(path) = scene {
-            let b = bench_scene::read(path)?;
+            // an HDF5 snapshot (signature \x89HDF) or the text benchmark scene
+            let hdf5 = std::fs::read(path).map(|b| b.starts_with(b"\x89HDF")).unwrap_or(false);
+            let b = if hdf5 {
+                scene_of(&crate::io::read(path)?.sys)
+            } else {
+                bench_scene::read(path)?
+            };
             let r = measure(&b, steps.unwrap_or(5000));
             println!(
                 "bench {}: {} particles, {} joints, {} steps, {} threads, {:.2} s",

@@ -213,6 +213,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
+        let mut live = super::live::Live::start(c, &e.sys)?;
         if !resumed {
             e.prime();
         }
@@ -225,6 +226,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let mut at_rest = false;
         while done(&e) < s.compact.max_steps {
             e.step();
+            live.after_step(&e.sys)?;
             let steps = done(&e);
             let state = |calm: u32| serde_json::json!({"calm": calm, "broken0": broken0});
             if ck.interrupted() {
@@ -269,6 +271,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             out.display()
         );
         save(out, &e, &s, prov)?;
+        live.finish(&e.sys)?;
         ck.remove();
         Ok(())
     })

@@ -3,7 +3,48 @@
 
 use crate::error::Result;
 use crate::io;
-use std::path::Path;
+use crate::io::Provenance;
+use std::path::{Path, PathBuf};
+
+/// The ancestors of a snapshot, nearest first, as far as their files can be found (a parent
+/// path is taken as written, else relative to the child's directory): stage, path, and
+/// whether the file still has the recorded checksum.
+fn lineage(path: &Path, pv: &Provenance) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut child_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut next = (pv.parent.clone(), pv.parent_sha256.clone());
+    for _ in 0..64 {
+        let (parent, sha) = std::mem::take(&mut next);
+        if parent.is_empty() {
+            break;
+        }
+        let as_written = PathBuf::from(&parent);
+        let beside = child_dir.join(as_written.file_name().unwrap_or_default());
+        let found = [as_written, beside].into_iter().find(|p| p.is_file());
+        let Some(p) = found else {
+            out.push(format!("{parent} (not found here)"));
+            break;
+        };
+        let same = io::snapshot::sha256(&p).map(|h| h == sha).unwrap_or(false);
+        let check = if same {
+            "checksum matches"
+        } else {
+            "CHANGED since the child was made"
+        };
+        match io::read(&p) {
+            Ok(s) => {
+                out.push(format!("{} <- {} ({check})", s.provenance.stage, p.display()));
+                next = (s.provenance.parent.clone(), s.provenance.parent_sha256.clone());
+                child_dir = p.parent().map(Path::to_path_buf).unwrap_or_default();
+            }
+            Err(_) => {
+                out.push(format!("{} ({check}; not a snapshot: an imported file)", p.display()));
+                break;
+            }
+        }
+    }
+    out
+}
 
 /// `ssdem inspect FILE.h5`.
 pub fn run(path: &Path) -> Result<()> {
@@ -22,6 +63,9 @@ pub fn run(path: &Path) -> Result<()> {
     println!("  parent       {}", if pv.parent.is_empty() { "-" } else { &pv.parent });
     if !pv.parent_sha256.is_empty() {
         println!("  parent sha   {}", pv.parent_sha256);
+    }
+    for line in lineage(path, pv) {
+        println!("  lineage      {line}");
     }
     println!("  command      {}", pv.command);
     println!("  step, time   {}, {:.3}", sys.step, sys.time);
@@ -45,6 +89,22 @@ pub fn run(path: &Path) -> Result<()> {
         "  walls        upper z {:.4} vz {:.3e} mass {:.1}; tool x {:.3} vx {:.3e}",
         sys.walls.upper_z, sys.walls.upper_vz, sys.walls.upper_mass, sys.walls.tool_x, sys.walls.tool_vx
     );
+    let fr = &sys.frames;
+    if fr.is_empty() {
+        println!(
+            "  frames       the final state only (output.frame_every {})",
+            snap.scene.output.frame_every
+        );
+    } else {
+        println!(
+            "  frames       {} recorded, steps {}..{} every {} (asked {}), and the final state",
+            fr.len(),
+            fr.step[0],
+            fr.step[fr.len() - 1],
+            fr.interval,
+            fr.base_every
+        );
+    }
     if let Some(r) = sys.series.last() {
         println!(
             "  last series  step {} t {:.1}: detached {}, broken {}, upper z {:.4}, tool force ({:.3e}, {:.3e}), kinetic {:.3e} ({} rows)",

@@ -7,8 +7,11 @@ pub mod analyze;
 pub mod bench;
 pub mod checkpoint;
 pub mod compact;
+pub mod export;
 pub mod generate;
+pub mod import;
 pub mod inspect;
+pub mod live;
 pub mod run;
 pub mod sinter;
 
@@ -40,6 +43,8 @@ pub struct Common {
     pub resume: bool,
     /// Steps between checkpoints (None: every few minutes of wall time).
     pub checkpoint_every: Option<u64>,
+    /// Stepping stages: also stream the trajectory to this MCAP file while running.
+    pub mcap: Option<PathBuf>,
 }
 
 impl Common {
@@ -76,7 +81,10 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let parent_stage = snap.provenance.stage.clone();
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
     let scene = scene::resolve(Some(snap.scene.to_value()), &configs, &c.set)?;
-    let branched = scene != snap.scene;
+    // a changed recording cadence (`output`) is no branch: the physics is the same
+    let mut same_physics = scene.clone();
+    same_physics.output = snap.scene.output.clone();
+    let branched = same_physics != snap.scene;
     snap.provenance = Provenance {
         stage: stage.to_string(),
         parent: path.display().to_string(),
@@ -115,7 +123,7 @@ pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crat
 /// An engine for a scene, with the scene's laws and time step.
 pub fn engine_for(snap: Snapshot, drive: Drive) -> (Engine, Scene, Provenance) {
     let s = snap.scene.clone();
-    let e = Engine::new(
+    let mut e = Engine::new(
         snap.sys,
         Laws::from_scene(&s),
         s.integration.dt,
@@ -123,6 +131,10 @@ pub fn engine_for(snap: Snapshot, drive: Drive) -> (Engine, Scene, Provenance) {
         drive,
         s.output.series_every,
     );
+    e.frames = crate::model::Cadence {
+        every: s.output.frame_every,
+        max_frames: s.output.max_frames,
+    };
     (e, s, snap.provenance)
 }
 

@@ -148,6 +148,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
+        let mut live = super::live::Live::start(c, &e.sys)?;
         if !resumed {
             e.prime();
         }
@@ -160,6 +161,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let mut packing = 0.0;
         while done(&e) < s.sinter.max_steps {
             e.step();
+            live.after_step(&e.sys)?;
             let steps = done(&e);
             if phase == Phase::Unload {
                 squeeze(&mut e, -0.1 * s.sinter.wall_speed * s.integration.dt);
@@ -233,6 +235,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             out.display()
         );
         save(out, &e, &s, prov)?;
+        live.finish(&e.sys)?;
         ck.remove();
         Ok(())
     })

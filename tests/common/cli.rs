@@ -64,4 +64,32 @@ pub fn assert_same_state(a: &Path, b: &Path) {
     assert_eq!(x.sys.events, y.sys.events, "events");
     assert_eq!(x.sys.walls.upper_z.to_bits(), y.sys.walls.upper_z.to_bits(), "upper wall");
     assert_eq!(x.sys.walls.upper_vz.to_bits(), y.sys.walls.upper_vz.to_bits(), "upper wall speed");
+    let (f, g) = (&x.sys.frames, &y.sys.frames);
+    assert_eq!(
+        (&f.step, f.interval, &f.status),
+        (&g.step, g.interval, &g.status),
+        "trajectory frames"
+    );
+    assert!(bits3(&f.position) == bits3(&g.position), "trajectory frame positions");
+}
+
+/// The Python with the checkers' packages: SSDEM_PYTHON, else the project's .venv, else python3.
+pub fn python() -> String {
+    std::env::var("SSDEM_PYTHON").unwrap_or_else(|_| {
+        let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/.venv/bin/python");
+        if Path::new(venv).exists() {
+            venv.to_string()
+        } else {
+            "python3".to_string()
+        }
+    })
+}
+
+/// Runs a script of `scripts/` with [`python`]; asserts success and returns its output.
+pub fn script(name: &str, args: &[&str]) -> String {
+    let path = format!("{}/scripts/{name}", env!("CARGO_MANIFEST_DIR"));
+    let out = Command::new(python()).arg(&path).args(args).output().expect("python runs");
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{name} {args:?} failed:\n{text}");
+    text
 }

@@ -1,0 +1,204 @@
+//! Viewing and sharing: trajectory frames, MCAP (every message against its stored schema),
+//! XDMF (every reference present with its claimed shape), MDAnalysis's H5MD reader, and the
+//! LAMMPS data round trip. The Python checkers need the venv of `scripts/setup.sh`.
+
+mod common;
+use common::cli::*;
+use std::path::Path;
+
+/// The tiny chain abraded 3,000 steps with a frame every 250 steps, streaming an MCAP.
+fn abraded(d: &Path, c: &Path) -> (String, String) {
+    let a = at(d, "a.h5");
+    let live = at(d, "live.mcap");
+    let c = c.display().to_string();
+    ssdem(&[
+        "abrade",
+        &c,
+        "-o",
+        &a,
+        "--steps",
+        "3000",
+        "--frame-every",
+        "250",
+        "--mcap",
+        &live,
+        "--quiet",
+    ]);
+    (a, live)
+}
+
+#[test]
+fn frames_mcap_xdmf_and_mdanalysis_agree_with_the_snapshot() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let (a, live) = abraded(d, &c);
+    let snap = ssdem::io::read(Path::new(&a)).unwrap();
+    let frames = snap.sys.frames.len() + 1; // recorded, then the final state
+    assert!(
+        snap.sys.frames.len() >= 11,
+        "frames every 250 steps over 3000: {}",
+        snap.sys.frames.len()
+    );
+    assert!(snap.sys.frames.step.iter().all(|s| s % 250 == 0));
+    let breaks = snap.sys.events.len().to_string();
+    assert!(!snap.sys.events.is_empty(), "joints broke, so markers are checked");
+    // MCAP: exported afterwards and streamed while running
+    let m = at(d, "a.mcap");
+    ssdem(&["export", "mcap", &a, "-o", &m, "--quiet"]);
+    let out = script("check_mcap.py", &[&m, "--frames", &frames.to_string(), "--breaks", &breaks]);
+    assert!(out.contains("all messages valid"), "{out}");
+    // the stream began with the input's frames (compaction, at its own cadence), then these
+    let out = script("check_mcap.py", &[&live, "--breaks", &breaks]);
+    assert!(out.contains("all messages valid"), "{out}");
+    assert!(!Path::new(&format!("{live}.lock")).exists());
+    // an existing output is refused
+    let e = ssdem_fails(&["export", "mcap", &a, "-o", &m]);
+    assert!(e.contains("exists; pass --force"), "{e}");
+    // XDMF beside the snapshot
+    ssdem(&["export", "xdmf", &a, "--quiet"]);
+    let x = at(d, "a.xdmf");
+    let out = script("check_xdmf.py", &[&x]);
+    assert!(out.contains(&format!("{frames} frames")) && out.contains("all present"), "{out}");
+    // MDAnalysis's H5MD reader iterates the same frames
+    let out = script("h5md_mdanalysis.py", &[&a, "--expect-frames", &frames.to_string()]);
+    assert!(out.contains("all equal to the file"), "{out}");
+    // inspect reports the frames and the lineage back to generate
+    let info = ssdem(&["inspect", &a]);
+    assert!(info.contains(&format!("{} recorded", frames - 1)), "{info}");
+    assert!(info.contains("generate <- ") && info.contains("checksum matches"), "{info}");
+}
+
+#[test]
+fn an_interrupted_stream_leaves_no_mcap() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let live = at(d, "bad.mcap");
+    // a blow-up stops the stage: no snapshot, no MCAP under its name
+    let e = ssdem_fails(&[
+        "abrade",
+        &c.display().to_string(),
+        "-o",
+        &at(d, "bad.h5"),
+        "--steps",
+        "2000",
+        "--set",
+        "integration.dt=1.2",
+        "--force",
+        "--mcap",
+        &live,
+        "--quiet",
+    ]);
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!Path::new(&live).exists());
+    let leftovers: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains("bad.mcap"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn lammps_data_round_trip() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    // snapshot -> data -> snapshot: the same bodies, exactly
+    let data = at(d, "c.data");
+    ssdem(&["export", "lammps", &c, "-o", &data, "--quiet"]);
+    let i = at(d, "i.h5");
+    let msg = ssdem(&["import", "lammps", &data, "-o", &i]);
+    assert!(msg.contains("a compact snapshot"), "{msg}");
+    let (x, y) = (ssdem::io::read(Path::new(&c)).unwrap(), ssdem::io::read(Path::new(&i)).unwrap());
+    let (p, q) = (&x.sys.particles, &y.sys.particles);
+    assert_eq!(p.len(), q.len());
+    let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&p.pos), bits(&q.pos), "positions");
+    assert_eq!(bits(&p.vel), bits(&q.vel), "velocities");
+    assert_eq!(p.radius, q.radius);
+    assert_eq!((&p.species, &p.status, &p.grain), (&q.species, &q.status, &q.grain));
+    for k in 0..p.len() {
+        assert!(
+            (p.mass[k] / q.mass[k] - 1.0).abs() < 1e-15,
+            "mass {k}: {} against {}",
+            p.mass[k],
+            q.mass[k]
+        );
+    }
+    assert_eq!(x.sys.joints.pairs, y.sys.joints.pairs);
+    assert_eq!(x.sys.joints.kind, y.sys.joints.kind);
+    assert_eq!((x.sys.lx, x.sys.ly), (y.sys.lx, y.sys.ly));
+    assert!((x.sys.walls.upper_z - y.sys.walls.upper_z).abs() < 1e-12);
+    // data -> snapshot -> data: the same file (but its title line)
+    let again = at(d, "i.data");
+    ssdem(&["export", "lammps", &i, "-o", &again, "--quiet"]);
+    let body = |f: &str| {
+        std::fs::read_to_string(f)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    let (b1, b2) = (body(&data), body(&again));
+    let differing: Vec<_> = b1.iter().zip(&b2).filter(|(u, v)| u != v).collect();
+    // only densities may move by an ulp (LAMMPS stores density, not mass)
+    for (u, v) in &differing {
+        let (u, v): (Vec<&str>, Vec<&str>) = (u.split_whitespace().collect(), v.split_whitespace().collect());
+        assert_eq!(u.len(), v.len());
+        for (k, (a, b)) in u.iter().zip(&v).enumerate() {
+            if k != 4 {
+                assert_eq!(a, b, "column {k}");
+            }
+        }
+    }
+    assert_eq!(b1.len(), b2.len());
+    // the imported sample abrades and benches
+    ssdem(&["abrade", &i, "-o", &at(d, "ia.h5"), "--steps", "200", "--quiet"]);
+    let out = ssdem(&["bench", "--scene", &i, "--steps", "50", "--threads", "1"]);
+    assert!(out.contains("particle-steps/s"), "{out}");
+}
+
+#[test]
+fn a_hand_written_lammps_file_imports_and_bad_ones_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // two bonded silica spheres in atom_style bpm/sphere: a sinter-stage sample
+    let good = "two spheres\n\n2 atoms\n1 bonds\n1 atom types\n1 bond types\n\n0 12 xlo xhi\n0 12 ylo yhi\n0 6 zlo zhi\n\n\
+                Atoms # bpm/sphere\n\n1 0 1 2.0 0.2387324146378430 5 6 3\n2 0 1 2.0 0.2387324146378430 6.9 6 3\n\n\
+                Bonds\n\n1 1 1 2\n";
+    let f = d.join("two.data");
+    std::fs::write(&f, good).unwrap();
+    let out = at(d, "two.h5");
+    let msg = ssdem(&[
+        "import",
+        "lammps",
+        &f.display().to_string(),
+        "-o",
+        &out,
+        "--set",
+        "abrasive.grains=1",
+    ]);
+    assert!(msg.contains("a sinter snapshot"), "{msg}");
+    let s = ssdem::io::read(Path::new(&out)).unwrap();
+    assert_eq!((s.sys.particles.len(), s.sys.joints.len()), (2, 1));
+    assert!(
+        (s.sys.joints.rest_length[0] - 1.9).abs() < 1e-12,
+        "stress-free at the imported distance"
+    );
+    assert!(
+        (s.sys.particles.mass[0] - 1.0).abs() < 1e-12,
+        "density 3/(4π) and d = 2 give mass 1"
+    );
+    // a bond to a missing atom: the file, the line and the cause
+    let bad = d.join("bad.data");
+    std::fs::write(&bad, good.replace("1 1 1 2\n", "1 1 1 3\n")).unwrap();
+    let e = ssdem_fails(&["import", "lammps", &bad.display().to_string(), "-o", &at(d, "bad.h5")]);
+    assert!(e.contains("bad.data") && e.contains("line") && e.contains('3'), "{e}");
+    assert!(!d.join("bad.h5").exists());
+    // an atom type with no meaning here
+    std::fs::write(&bad, good.replace("1 atom types", "5 atom types").replace("1 0 1 2.0", "1 0 5 2.0")).unwrap();
+    let e = ssdem_fails(&["import", "lammps", &bad.display().to_string(), "-o", &at(d, "bad.h5")]);
+    assert!(e.contains("atom type 5") && e.contains("expected 1 (silica)"), "{e}");
+}
