@@ -95,6 +95,19 @@ fn stage_order_violations_are_refused() {
 fn a_numerical_blow_up_stops_with_the_cause_and_a_diagnostic_snapshot() {
     let (dir, c) = tiny_chain();
     let d = dir.path();
+    // without --force the step is refused before running, with the limit and the way out
+    let e = ssdem_fails(&[
+        "abrade",
+        &c.display().to_string(),
+        "-o",
+        &at(d, "a.h5"),
+        "--set",
+        "integration.dt=1.2",
+    ]);
+    assert!(e.contains("exceeds the stability limit") && e.contains("--force"), "{e}");
+    assert_eq!(e.lines().filter(|l| l.starts_with("ssdem: error")).count(), 1, "{e}");
+    assert!(!d.join("a.h5").exists());
+    // with it, the run blows up and says so
     let e = ssdem_fails(&[
         "abrade",
         &c.display().to_string(),
@@ -104,6 +117,7 @@ fn a_numerical_blow_up_stops_with_the_cause_and_a_diagnostic_snapshot() {
         "3000",
         "--set",
         "integration.dt=1.2",
+        "--force",
         "--quiet",
     ]);
     assert!(

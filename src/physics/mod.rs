@@ -33,6 +33,14 @@ impl Laws {
         2.0 / (z * (k + 2.5 * self.ks) / m).sqrt()
     }
 
+    /// The stability limit of the kick–drift–kick scheme for that sphere: [`Laws::critical_dt`]
+    /// reduced for the contact damping, `2/ω_max · (√(1 + α²) − α)` (a damped oscillator
+    /// under velocity Verlet is stable for ω·dt below that; α = 0 gives 2/ω_max).
+    pub fn stability_limit(&self, m: f64, z: f64) -> f64 {
+        let a = self.alpha;
+        self.critical_dt(m, z) * ((1.0 + a * a).sqrt() - a)
+    }
+
     /// The laws of a scene.
     pub fn from_scene(s: &crate::scene::Scene) -> Laws {
         Laws {

@@ -28,16 +28,10 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let inp = load(input, "abrade", c)?;
     require_stage(input, &inp.parent_stage, "abrade", &["compact", "abrade"])?;
     let s = inp.snap.scene.clone();
-    for w in crate::scene::validate::regime_warnings(&s) {
-        eprintln!("warning: {w}");
-    }
+    super::regime::check("abrade", &s, &inp.snap.sys, c)?;
     c.say(format!(
-        "abrade: P̄ = {:e}, V̄ = {:e}, F̄_y = {:e}, dt = {} (critical step of the lightest sphere with 12 neighbours ≈ {:.3})",
-        s.abrade.pressure,
-        s.abrade.velocity,
-        s.joint.yield_force,
-        s.integration.dt,
-        crate::physics::Laws::from_scene(&s).critical_dt(inp.snap.sys.particles.lightest_free(), 12.0)
+        "abrade: P̄ = {:e}, V̄ = {:e}, F̄_y = {:e}",
+        s.abrade.pressure, s.abrade.velocity, s.joint.yield_force
     ));
     let drive = Drive {
         pressure: s.abrade.pressure,

@@ -187,6 +187,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut inp = load(input, "compact", c)?;
     require_stage(input, &inp.parent_stage, "compact", &["sinter"])?;
     let s = inp.snap.scene.clone();
+    super::regime::check("compact", &s, &inp.snap.sys, c)?;
     let key = checkpoint::command_key("compact", &inp.snap.provenance.parent_sha256, "", &s);
     let mut start_step = inp.snap.sys.step;
     // loop state: steps are counted from start_step; `calm` checks in a row; breaks before

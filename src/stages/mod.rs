@@ -12,6 +12,7 @@ pub mod generate;
 pub mod import;
 pub mod inspect;
 pub mod live;
+pub mod regime;
 pub mod run;
 pub mod sinter;
 
@@ -170,9 +171,9 @@ pub fn check_blow_up(stage: &str, out: &Path, e: &Engine, scene: &Scene, prov: &
         let diag = diagnostic_path(out);
         save(&diag, e, scene, prov.clone())?;
         bail!(
-            "{stage}: numerical blow-up: {cause}; the state is in {}; the critical time step of the lightest sphere is about {:.3} (integration.dt = {}); lower integration.dt",
+            "{stage}: numerical blow-up: {cause}; the state is in {}; the critical time step (stability limit) of the lightest sphere is about {:.3} (integration.dt = {}); lower integration.dt",
             diag.display(),
-            e.critical_dt(12.0),
+            regime::evaluate(stage, scene, &e.sys).limit,
             scene.integration.dt
         );
     }

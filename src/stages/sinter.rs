@@ -110,6 +110,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut inp = load(input, "sinter", c)?;
     require_stage(input, &inp.parent_stage, "sinter", &["generate"])?;
     let s = inp.snap.scene.clone();
+    super::regime::check("sinter", &s, &inp.snap.sys, c)?;
     let key = checkpoint::command_key("sinter", &inp.snap.provenance.parent_sha256, "", &s);
     let (_, top) = inp.snap.sys.z_extent();
     let mut planes = Planes {
