@@ -117,7 +117,10 @@ pub fn joints_kernel(
 }
 
 /// Evaluates every candidate contact pair into `slots` (force on i; zero out of reach).
-pub fn contacts_kernel(laws: &Laws, p: &Particles, pairs: &[[u32; 2]], lx: f64, ly: f64, slots: &mut [V3]) {
+pub fn contacts_kernel(laws: &Laws, p: &Particles, pairs: &[[u32; 2]], lx: f64, ly: f64, slots: &mut [V3], tslots: &mut [TorqueSlot]) {
+    if laws.mu > 0.0 {
+        return frictional_kernel(laws, p, pairs, lx, ly, slots, tslots);
+    }
     slots.par_chunks_mut(CHUNK).enumerate().for_each(|(c, slot)| {
         for k in 0..slot.len() {
             let [i, m] = pairs[c * CHUNK + k];
@@ -133,6 +136,37 @@ pub fn contacts_kernel(laws: &Laws, p: &Particles, pairs: &[[u32; 2]], lx: f64, 
             }
         }
     });
+}
+
+/// Per-contact torque slot of the frictional law: n × F_t and δ/2 (see
+/// [`contact::Frictional`]); each sphere's torque is (R − δ/2)·(n × F_t).
+pub type TorqueSlot = [f64; 4];
+
+/// [`contacts_kernel`] with Coulomb friction: the force slots and the torque slots.
+fn frictional_kernel(laws: &Laws, p: &Particles, pairs: &[[u32; 2]], lx: f64, ly: f64, slots: &mut [V3], tslots: &mut [TorqueSlot]) {
+    slots
+        .par_chunks_mut(CHUNK)
+        .zip(tslots.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, (slot, tslot))| {
+            for k in 0..slot.len() {
+                let [i, m] = pairs[c * CHUNK + k];
+                let (i, m) = (i as usize, m as usize);
+                slot[k] = [0.0; 3];
+                tslot[k] = [0.0; 4];
+                if inert(p, i, m) {
+                    continue;
+                }
+                let d = separation(&p.pos[i], &p.pos[m], lx, ly);
+                let vrel = v(&p.vel[m]) - v(&p.vel[i]);
+                let (wi, wm) = (v(&p.omega[i]), v(&p.omega[m]));
+                let (ri, rm) = (p.radius[i], p.radius[m]);
+                if let Some(c) = contact::frictional_on_i(laws, &d, ri, rm, &vrel, &wi, &wm, p.mass[i], p.mass[m]) {
+                    slot[k] = a(&c.f);
+                    tslot[k] = [c.n_cross_ft[0], c.n_cross_ft[1], c.n_cross_ft[2], c.half_overlap];
+                }
+            }
+        });
 }
 
 /// External terms of the sintering stage: plane walls and background drag.
@@ -155,6 +189,7 @@ pub fn gather(
     cstart: &[u32],
     centries: &[u32],
     cslots: &[V3],
+    tslots: &[TorqueSlot],
     ext: &External,
 ) {
     let Particles {
@@ -202,6 +237,16 @@ pub fn gather(
                         } else {
                             for d in 0..3 {
                                 f[d] -= s[d];
+                            }
+                        }
+                    }
+                    if !tslots.is_empty() {
+                        // friction torques, in the same fixed order (empty when μ = 0)
+                        for &e in &centries[cstart[i] as usize..cstart[i + 1] as usize] {
+                            let s = &tslots[(e >> 1) as usize];
+                            let arm = radius[i] - s[3];
+                            for d in 0..3 {
+                                t[d] += arm * s[d];
                             }
                         }
                     }

@@ -68,6 +68,7 @@ pub struct Engine {
     jslots: Vec<forces::JointSlot>,
     jnew: Vec<u8>,
     cslots: Vec<[f64; 3]>,
+    tslots: Vec<forces::TorqueSlot>,
     active: Vec<bool>,
     removable: Vec<bool>,
     layer: Vec<u32>,
@@ -104,6 +105,7 @@ impl Engine {
             jslots: vec![Default::default(); sys.joints.len()],
             jnew: vec![0; sys.joints.len()],
             cslots: Vec::new(),
+            tslots: Vec::new(),
             active: vec![true; n],
             removable: vec![false; n],
             layer: Vec::new(),
@@ -212,6 +214,9 @@ impl Engine {
             self.nl.build(&p.pos, &p.radius, &self.active, &self.excl, lx, ly);
             self.cslots.resize(self.nl.pairs.len(), [0.0; 3]);
         }
+        if self.laws.mu > 0.0 && self.tslots.len() != self.cslots.len() {
+            self.tslots.resize(self.cslots.len(), [0.0; 4]);
+        }
         let step = self.sys.step;
         let breaks = forces::joints_kernel(
             &self.laws,
@@ -223,7 +228,15 @@ impl Engine {
             &mut self.jslots,
             &mut self.jnew,
         );
-        forces::contacts_kernel(&self.laws, &self.sys.particles, &self.nl.pairs, lx, ly, &mut self.cslots);
+        forces::contacts_kernel(
+            &self.laws,
+            &self.sys.particles,
+            &self.nl.pairs,
+            lx,
+            ly,
+            &mut self.cslots,
+            &mut self.tslots,
+        );
         forces::gather(
             &self.laws,
             &mut self.sys.particles,
@@ -233,6 +246,7 @@ impl Engine {
             &self.nl.start,
             &self.nl.entries,
             &self.cslots,
+            &self.tslots,
             &self.drive.external,
         );
         if breaks > 0 {

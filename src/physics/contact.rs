@@ -31,6 +31,53 @@ pub fn force_on_i(laws: &Laws, d: &Vector3<f64>, ri: f64, rj: f64, vrel: &Vector
     Some(n * f)
 }
 
+/// A contact with Coulomb friction (an extension of the paper's frictionless law, used when
+/// μ > 0): the normal force of [`force_on_i`] plus a tangential force at the contact point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frictional {
+    /// Total force on i (normal and tangential); −f on j.
+    pub f: Vector3<f64>,
+    /// n × F_t: the torque on each sphere is its arm (R − δ/2) times this vector.
+    pub n_cross_ft: Vector3<f64>,
+    /// Half the overlap, δ/2 (the contact point lies R − δ/2 from each centre).
+    pub half_overlap: f64,
+}
+
+/// Force on i from a contact with j, with regularised Coulomb friction
+/// `F_t = μ·N·v_t / max(|v_t|, v_reg)`, N = K·δ the elastic normal load (eq. 1: adhesion
+/// and damping change the net normal force, not the load on the contact) and
+/// v_t the tangential velocity of j relative to i at the contact point
+/// (v_j − v_i + ω_j × (−a_j n) − ω_i × (a_i n), a = R − δ/2). The arms to the contact point
+/// make the pair's torques conserve angular momentum exactly.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn frictional_on_i(
+    laws: &Laws,
+    d: &Vector3<f64>,
+    ri: f64,
+    rj: f64,
+    vrel: &Vector3<f64>,
+    wi: &Vector3<f64>,
+    wj: &Vector3<f64>,
+    mi: f64,
+    mj: f64,
+) -> Option<Frictional> {
+    let fnormal = force_on_i(laws, d, ri, rj, vrel, mi, mj)?;
+    let dist = d.norm();
+    let n = d / dist;
+    let half = 0.5 * (ri + rj - dist);
+    let (ai, aj) = (ri - half, rj - half);
+    let vc = vrel + wj.cross(&(-n * aj)) - wi.cross(&(n * ai));
+    let vt = vc - n * vc.dot(&n);
+    let load = laws.k * 2.0 * half;
+    let ft = vt * (laws.mu * load / vt.norm().max(laws.v_reg));
+    Some(Frictional {
+        f: fnormal + ft,
+        n_cross_ft: n.cross(&ft),
+        half_overlap: half,
+    })
+}
+
 /// Restitution coefficient of the law for damping α (eq. 3 and the damped oscillator).
 pub fn restitution(alpha: f64) -> f64 {
     (-std::f64::consts::PI * alpha / (1.0 - alpha * alpha).sqrt()).exp()
@@ -54,6 +101,8 @@ mod tests {
             ks: 1.0,
             fy: 1e-3,
             shear: true,
+            mu: 0.0,
+            v_reg: 1e-4,
         }
     }
 

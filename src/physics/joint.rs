@@ -123,6 +123,8 @@ mod tests {
             ks: 1.0,
             fy: 1e-3,
             shear: true,
+            mu: 0.0,
+            v_reg: 1e-4,
         }
     }
 

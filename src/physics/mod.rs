@@ -22,6 +22,10 @@ pub struct Laws {
     pub fy: f64,
     /// Whether joint shear is evaluated.
     pub shear: bool,
+    /// Coulomb friction coefficient μ of contacts (0: off, the paper's frictionless law).
+    pub mu: f64,
+    /// Regularisation speed of the friction: below it the friction is viscous.
+    pub v_reg: f64,
 }
 
 impl Laws {
@@ -51,6 +55,8 @@ impl Laws {
             ks: s.joint.shear_stiffness,
             fy: s.joint.yield_force,
             shear: s.joint.shear,
+            mu: s.contact.friction,
+            v_reg: s.contact.friction_velocity,
         }
     }
 }

@@ -89,6 +89,12 @@ pub struct Contact {
     pub damping: f64,
     /// Constant adhesion γ̄ (eq. 2; choice: 0).
     pub adhesion: f64,
+    /// Coulomb friction coefficient μ of sphere contacts, an extension of the paper's
+    /// frictionless law (0: off, costs nothing).
+    pub friction: f64,
+    /// Regularisation speed of the friction (R/T): below it the tangential force grows
+    /// linearly with the sliding speed, above it it is μ·N.
+    pub friction_velocity: f64,
 }
 
 /// Solid joint parameters (eq. 6).
@@ -279,6 +285,8 @@ impl Default for Contact {
             stiffness: 1.0,
             damping: 0.3,
             adhesion: 0.0,
+            friction: 0.0,
+            friction_velocity: 1e-4,
         }
     }
 }

@@ -85,6 +85,18 @@ pub fn validate(s: &Scene) -> Result<()> {
         s.contact.adhesion.to_string(),
     );
     need(
+        s.contact.friction.is_finite() && s.contact.friction >= 0.0,
+        "contact.friction",
+        "a friction coefficient >= 0",
+        s.contact.friction.to_string(),
+    );
+    need(
+        pos(s.contact.friction_velocity),
+        "contact.friction_velocity",
+        "a speed > 0",
+        s.contact.friction_velocity.to_string(),
+    );
+    need(
         pos(s.joint.normal_stiffness),
         "joint.normal_stiffness",
         "a stiffness > 0",

@@ -197,6 +197,8 @@ pub fn measure(b: &BenchScene, steps: u64) -> Rate {
         ks: 1.0,
         fy: f64::INFINITY,
         shear: true,
+        mu: 0.0,
+        v_reg: 1e-4,
     };
     let (n, nj) = (sys.particles.len(), sys.joints.len());
     let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);

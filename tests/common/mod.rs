@@ -16,6 +16,8 @@ pub fn laws(alpha: f64) -> Laws {
         ks: 1.0,
         fy: 1.38e-3,
         shear: true,
+        mu: 0.0,
+        v_reg: 1e-4,
     }
 }
 
