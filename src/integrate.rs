@@ -19,9 +19,10 @@ use rayon::prelude::*;
 
 const CHUNK: usize = 1024;
 
-/// Half kick of every sphere. Free spheres take ½·dt·F/m and ½·dt·τ/I; the layer and the tool
-/// take the velocities of their walls (kick the walls first).
-pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64) {
+/// Half kick of every sphere. Free spheres take ½·dt·F/m and ½·dt·τ/I (the latter only with
+/// `rotation`); the layer and the tool take the velocities of their walls (kick the walls
+/// first).
+pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64, rotation: bool) {
     let h = 0.5 * dt;
     let (vw, vt) = (walls.upper_vz, walls.tool_vx);
     p.vel
@@ -43,10 +44,14 @@ pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64) {
                     om[k] = [0.0; 3];
                 } else if st[k] == Status::Free as u8 {
                     let a = h / m[k];
-                    let b = h / (0.4 * m[k] * r[k] * r[k]);
                     for c in 0..3 {
                         vel[k][c] += a * f[k][c];
-                        om[k][c] += b * t[k][c];
+                    }
+                    if rotation {
+                        let b = h / (0.4 * m[k] * r[k] * r[k]);
+                        for c in 0..3 {
+                            om[k][c] += b * t[k][c];
+                        }
                     }
                 }
             }
@@ -60,9 +65,10 @@ pub fn wall_half_kick(walls: &mut Walls, dt: f64, layer_force_z: f64, pressure: 
     }
 }
 
-/// Drift of every sphere and of the walls. A free silica sphere with `removable[i]` set that
-/// crosses an x boundary is removed (re-circulating flow, §3.1.5); returns how many were.
-pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, removable: &[bool]) -> usize {
+/// Drift of every sphere and of the walls (orientations only with `rotation`). A free silica
+/// sphere with `removable[i]` set that crosses an x boundary is removed (re-circulating flow,
+/// §3.1.5); returns how many were.
+pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, removable: &[bool], rotation: bool) -> usize {
     let (vw, vt) = (walls.upper_vz, walls.tool_vx);
     let removed: usize = p
         .pos
@@ -86,7 +92,9 @@ pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, re
                     for c in 0..3 {
                         pos[k][c] += dt * v[c];
                     }
-                    quat[k] = rotate_by(&quat[k], &om[k], dt);
+                    if rotation {
+                        quat[k] = rotate_by(&quat[k], &om[k], dt);
+                    }
                     let crossed = wrap(&mut pos[k][0], lx);
                     wrap(&mut pos[k][1], ly);
                     if crossed != 0 && rm[k] {

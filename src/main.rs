@@ -206,6 +206,24 @@ enum Cmd {
         /// Worker threads (default: all cores)
         #[arg(long, default_value_t = 0)]
         threads: usize,
+        /// Time the scene with each physics term switched (damping, adhesion, joint shear, rotation, friction, scheme)
+        #[arg(long)]
+        terms: bool,
+        /// KEY=VALUE scene settings of the laws, time step, scheme and switches
+        #[arg(long)]
+        set: Vec<String>,
+    },
+    /// Measure the largest stable time step against damping and radius, for velocity Verlet and symplectic Euler
+    Stability {
+        /// Output CSV
+        #[arg(short = 'o')]
+        out: PathBuf,
+        /// Worker threads (default: all cores)
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// No progress lines
+        #[arg(long)]
+        quiet: bool,
     },
     /// Write a snapshot for other tools (Foxglove, ParaView)
     Export {
@@ -296,14 +314,31 @@ fn main() {
             scale,
             steps,
             threads,
+            terms,
+            set,
         } => {
             let c = Common {
                 threads,
                 ..Default::default()
             };
-            stages::bench::run(scene.as_deref(), scale, steps, &c)
+            let o = stages::bench::Options {
+                scene,
+                scale,
+                steps,
+                terms,
+                set,
+            };
+            stages::bench::run(&o, &c)
         }
         Cmd::Inspect { file } => stages::inspect::run(&file),
+        Cmd::Stability { out, threads, quiet } => stages::stability::run(
+            &out,
+            &Common {
+                threads,
+                quiet,
+                ..Default::default()
+            },
+        ),
         Cmd::Export { what } => match what {
             ExportCmd::Mcap { input, out, force, quiet } => stages::export::mcap(
                 &input,

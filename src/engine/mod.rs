@@ -46,6 +46,26 @@ impl Default for Drive {
     }
 }
 
+/// The time integration scheme (`integration.scheme`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scheme {
+    /// Kick–drift–kick velocity Verlet (MODEL.md; second order, symplectic).
+    Verlet,
+    /// Symplectic (semi-implicit) Euler: v += dt·F(x)/m, then x += dt·v (first order).
+    Euler,
+}
+
+impl Scheme {
+    /// The scheme of a scene name ("verlet" or "euler").
+    pub fn from_name(name: &str) -> Option<Scheme> {
+        match name {
+            "verlet" => Some(Scheme::Verlet),
+            "euler" => Some(Scheme::Euler),
+            _ => None,
+        }
+    }
+}
+
 /// The simulation engine over a [`System`].
 pub struct Engine {
     /// The state being stepped.
@@ -58,6 +78,10 @@ pub struct Engine {
     pub drive: Drive,
     /// Series cadence.
     pub series_every: u64,
+    /// Time integration scheme (velocity Verlet by default).
+    pub scheme: Scheme,
+    /// Whether rotations are integrated (`integration.rotation`; on by default).
+    pub rotation: bool,
     /// Trajectory-frame cadence (see [`crate::model::frames`]); none by default.
     pub frames: crate::model::Cadence,
     /// Verlet list of candidate contacts.
@@ -98,6 +122,8 @@ impl Engine {
             drive,
             series_every,
             frames: Default::default(),
+            scheme: Scheme::Verlet,
+            rotation: true,
             nl: VerletList::new(skin),
             excl: Exclusions::default(),
             jstart: Vec::new(),
@@ -303,15 +329,19 @@ impl Engine {
         self.compute_forces();
     }
 
-    /// One velocity-Verlet step.
+    /// One step of the scheme: velocity Verlet (half kick, drift, forces, half kick) or
+    /// symplectic Euler (full kick with the current forces, drift, forces).
     pub fn step(&mut self) {
         let dt = self.dt;
         let area = self.sys.lx * self.sys.ly;
         let pressure = self.drive.pressure;
         self.sys.walls.tool_vx = self.drive.tool_velocity;
-        self.wall_kick(pressure, area);
-        self.cap_wall_speed();
-        integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt);
+        let kicks = if self.scheme == Scheme::Euler { 2 } else { 1 };
+        for _ in 0..kicks {
+            self.wall_kick(pressure, area);
+            self.cap_wall_speed();
+            integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt, self.rotation);
+        }
         let removed = integrate::drift(
             &mut self.sys.particles,
             &mut self.sys.walls,
@@ -319,6 +349,7 @@ impl Engine {
             self.sys.lx,
             self.sys.ly,
             &self.removable,
+            self.rotation,
         );
         if let Some(pl) = self.drive.external.planes.as_mut() {
             pl.hi += dt * pl.v_hi;
@@ -329,9 +360,11 @@ impl Engine {
         self.sys.step += 1;
         self.sys.time += dt;
         self.compute_forces();
-        self.wall_kick(pressure, area);
-        self.cap_wall_speed();
-        integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt);
+        if self.scheme == Scheme::Verlet {
+            self.wall_kick(pressure, area);
+            self.cap_wall_speed();
+            integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt, self.rotation);
+        }
         if (self.sys.step as u64).is_multiple_of(self.series_every) {
             self.record_series();
         }

@@ -25,9 +25,13 @@ pub fn force_on_i(laws: &Laws, d: &Vector3<f64>, ri: f64, rj: f64, vrel: &Vector
     }
     let n = d / dist;
     let delta = sum - dist;
-    let vn = vrel.dot(&n);
-    let mij = mi * mj / (mi + mj);
-    let f = -laws.k * delta + laws.gamma + 2.0 * laws.alpha * (laws.k * mij).sqrt() * vn;
+    let mut f = -laws.k * delta + laws.gamma;
+    if laws.alpha != 0.0 {
+        // damping off (α = 0) costs nothing
+        let vn = vrel.dot(&n);
+        let mij = mi * mj / (mi + mj);
+        f += 2.0 * laws.alpha * (laws.k * mij).sqrt() * vn;
+    }
     Some(n * f)
 }
 

@@ -29,12 +29,12 @@ pub struct Laws {
 }
 
 impl Laws {
-    /// A rough critical time step 2/ω_max for a sphere of mass `m` with `z` neighbours: the
-    /// stiffest mode couples translation (K/M) and rotation (2.5·K_s/M, a force at the
-    /// periphery of a sphere of inertia 0.4·M·R²), so ω_max² ≈ z·(K + 2.5·K_s)/M.
+    /// A rough critical time step 2/ω_max for a sphere of mass `m` with `z` neighbours: a
+    /// bonded pair in compression adds the contact and joint stiffnesses (K + K_n), and the
+    /// stiffest mode couples translation with rotation (2.5·K_s/M, a force at the periphery
+    /// of a sphere of inertia 0.4·M·R²), so ω_max² ≈ z·(K + K_n + 2.5·K_s)/M.
     pub fn critical_dt(&self, m: f64, z: f64) -> f64 {
-        let k = self.k.max(self.kn);
-        2.0 / (z * (k + 2.5 * self.ks) / m).sqrt()
+        2.0 / (z * (self.k + self.kn + 2.5 * self.ks) / m).sqrt()
     }
 
     /// The stability limit of the kick–drift–kick scheme for that sphere: [`Laws::critical_dt`]

@@ -122,6 +122,12 @@ pub struct Integration {
     pub dt: f64,
     /// Verlet skin of the neighbour list; results do not depend on it.
     pub skin: f64,
+    /// Time integration: "verlet" (kick–drift–kick velocity Verlet, MODEL.md) or "euler"
+    /// (symplectic Euler, first order; for the stability comparison).
+    pub scheme: String,
+    /// Whether rotations are integrated (off: orientations and angular velocities stay as
+    /// they are; torques are still evaluated).
+    pub rotation: bool,
 }
 
 /// Abrasive grains: plates of spheres bonded by unbreakable joints.
@@ -305,7 +311,12 @@ impl Default for Joint {
 
 impl Default for Integration {
     fn default() -> Self {
-        Integration { dt: 0.1, skin: 0.3 }
+        Integration {
+            dt: 0.1,
+            skin: 0.3,
+            scheme: "verlet".into(),
+            rotation: true,
+        }
     }
 }
 

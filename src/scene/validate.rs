@@ -85,6 +85,12 @@ pub fn validate(s: &Scene) -> Result<()> {
         s.contact.adhesion.to_string(),
     );
     need(
+        crate::engine::Scheme::from_name(&s.integration.scheme).is_some(),
+        "integration.scheme",
+        "\"verlet\" or \"euler\"",
+        format!("{:?}", s.integration.scheme),
+    );
+    need(
         s.contact.friction.is_finite() && s.contact.friction >= 0.0,
         "contact.friction",
         "a friction coefficient >= 0",

@@ -17,8 +17,8 @@ use crate::io::bench_scene::{self, BenchParticle, BenchScene};
 use crate::math::separation;
 use crate::model::{joints, Species, Status, System};
 use crate::physics::{joint, Laws};
+use crate::scene::Scene;
 use rand::{Rng, SeedableRng};
-use std::path::Path;
 use std::time::Instant;
 
 /// The measured rate of one run.
@@ -186,22 +186,18 @@ pub fn peak_rss() -> f64 {
         .unwrap_or(0.0)
 }
 
-/// Steps a benchmark scene; only the loop is timed.
-pub fn measure(b: &BenchScene, steps: u64) -> Rate {
+/// Steps a benchmark scene under the laws, time step, scheme and switches of `scene` (joints
+/// unbreakable); only the loop is timed.
+pub fn measure(b: &BenchScene, steps: u64, scene: &Scene) -> Rate {
     let (sys, drive) = build(b);
     let laws = Laws {
-        k: 1.0,
-        alpha: 0.3,
-        gamma: 0.0,
-        kn: 1.0,
-        ks: 1.0,
         fy: f64::INFINITY,
-        shear: true,
-        mu: 0.0,
-        v_reg: 1e-4,
+        ..Laws::from_scene(scene)
     };
     let (n, nj) = (sys.particles.len(), sys.joints.len());
-    let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);
+    let mut e = Engine::new(sys, laws, scene.integration.dt, scene.integration.skin, drive, u64::MAX);
+    e.scheme = crate::engine::Scheme::from_name(&scene.integration.scheme).unwrap_or(crate::engine::Scheme::Verlet);
+    e.rotation = scene.integration.rotation;
     e.prime();
     let t = Instant::now();
     for _ in 0..steps {
@@ -217,11 +213,52 @@ pub fn measure(b: &BenchScene, steps: u64) -> Rate {
     }
 }
 
-/// `ssdem bench [--scene FILE] [--scale] [--steps S]`.
-pub fn run(scene: Option<&Path>, scale: bool, steps: Option<u64>, c: &Common) -> Result<()> {
+/// What `ssdem bench` measures.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// The benchmark scene (text) or a snapshot.
+    pub scene: Option<std::path::PathBuf>,
+    /// Also the generated blocks of 1e4, 1e5 and 1e6 spheres.
+    pub scale: bool,
+    /// Steps to time.
+    pub steps: Option<u64>,
+    /// The scene's physics terms one at a time off (or on, for the optional ones).
+    pub terms: bool,
+    /// `KEY=VALUE` settings of the laws, time step, scheme and switches (scene keys).
+    pub set: Vec<String>,
+}
+
+/// The physics-term variants of `bench --terms`: a label and the settings that make it.
+pub const TERMS: &[(&str, &[&str])] = &[
+    ("paper laws (α 0.3, γ̄ 0, joint shear, rotation)", &[]),
+    ("damping off (α 0)", &["contact.damping=0"]),
+    ("adhesion on (γ̄ 1e-4)", &["contact.adhesion=1e-4"]),
+    ("joint shear off", &["joint.shear=false"]),
+    ("rotation off", &["integration.rotation=false"]),
+    ("Coulomb friction on (μ 0.3)", &["contact.friction=0.3"]),
+    ("symplectic Euler", &["integration.scheme=\"euler\""]),
+];
+
+fn print_rate(label: &str, r: &Rate, threads: usize) {
+    println!(
+        "bench {label}: {} particles, {} joints, {} steps, {threads} threads, {:.2} s",
+        r.particles, r.joints, r.steps, r.seconds
+    );
+    println!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
+    println!("peak bytes per particle: {:.0}", r.bytes_per_particle);
+}
+
+/// `ssdem bench [--scene FILE] [--scale] [--terms] [--steps S] [--set KEY=VALUE]`.
+pub fn run(o: &Options, c: &Common) -> Result<()> {
+    let laws_of = |extra: &[&str]| -> Result<Scene> {
+        let mut set = o.set.clone();
+        set.extend(extra.iter().map(|s| s.to_string()));
+        crate::scene::resolve(None, &[], &set)
+    };
+    let base = laws_of(&[])?;
     c.in_pool(|| {
         let threads = rayon::current_num_threads();
-        if let Some(path) = scene {
+        if let Some(path) = &o.scene {
             // an HDF5 snapshot (signature \x89HDF) or the text benchmark scene
             let hdf5 = std::fs::read(path).map(|b| b.starts_with(b"\x89HDF")).unwrap_or(false);
             let b = if hdf5 {
@@ -229,24 +266,27 @@ pub fn run(scene: Option<&Path>, scale: bool, steps: Option<u64>, c: &Common) ->
             } else {
                 bench_scene::read(path)?
             };
-            let r = measure(&b, steps.unwrap_or(5000));
-            println!(
-                "bench {}: {} particles, {} joints, {} steps, {} threads, {:.2} s",
-                path.display(),
-                r.particles,
-                r.joints,
-                r.steps,
-                threads,
-                r.seconds
-            );
-            println!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
-            println!("peak bytes per particle: {:.0}", r.bytes_per_particle);
+            let steps = o.steps.unwrap_or(5000);
+            if o.terms {
+                for (label, sets) in TERMS {
+                    let r = measure(&b, steps, &laws_of(sets)?);
+                    println!(
+                        "terms {:<48} particle-steps/s: {:.4e}  ({} steps, {threads} threads, {:.2} s)",
+                        label,
+                        r.particle_steps_per_s(),
+                        r.steps,
+                        r.seconds
+                    );
+                }
+            } else {
+                print_rate(&path.display().to_string(), &measure(&b, steps, &base), threads);
+            }
         }
-        if scale {
+        if o.scale {
             for &n in &[10_000usize, 100_000, 1_000_000] {
                 let b = fcc_block(n, 1);
-                let s = steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
-                let r = measure(&b, s);
+                let s = o.steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
+                let r = measure(&b, s, &base);
                 println!(
                     "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0}",
                     r.particles,
@@ -258,7 +298,7 @@ pub fn run(scene: Option<&Path>, scale: bool, steps: Option<u64>, c: &Common) ->
                 );
             }
         }
-        if scene.is_none() && !scale {
+        if o.scene.is_none() && !o.scale {
             crate::error::bail!("bench: give --scene FILE, --scale, or both");
         }
         Ok(())

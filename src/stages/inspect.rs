@@ -6,6 +6,41 @@ use crate::io;
 use crate::io::Provenance;
 use std::path::{Path, PathBuf};
 
+/// The physics terms a scene uses, each said on or off with its value.
+pub fn terms(s: &crate::scene::Scene) -> Vec<String> {
+    let on = |b: bool| if b { "on" } else { "off" };
+    vec![
+        format!(
+            "contact: repulsion K {} (on); damping α {} ({}); adhesion γ̄ {} ({}); Coulomb friction μ {} ({})",
+            s.contact.stiffness,
+            s.contact.damping,
+            on(s.contact.damping > 0.0),
+            s.contact.adhesion,
+            on(s.contact.adhesion > 0.0),
+            s.contact.friction,
+            on(s.contact.friction > 0.0)
+        ),
+        format!(
+            "joints: traction K_n {} (on); shear K_s {} ({}); brittle break at F̄_y {:e} (on)",
+            s.joint.normal_stiffness,
+            s.joint.shear_stiffness,
+            on(s.joint.shear),
+            s.joint.yield_force
+        ),
+        format!(
+            "motion: {} dt {}; rotation ({}); debris removal at the x boundaries ({})",
+            if s.integration.scheme == "euler" {
+                "symplectic Euler"
+            } else {
+                "velocity Verlet"
+            },
+            s.integration.dt,
+            on(s.integration.rotation),
+            on(s.abrade.recirculate)
+        ),
+    ]
+}
+
 /// The ancestors of a snapshot, nearest first, as far as their files can be found (a parent
 /// path is taken as written, else relative to the child's directory): stage, path, and
 /// whether the file still has the recorded checksum.
@@ -134,6 +169,9 @@ pub fn run(path: &Path) -> Result<()> {
         s.abrasive.sphere_diameter,
         s.abrade.recirculate
     );
+    for line in terms(s) {
+        println!("  physics      {line}");
+    }
     let u = &s.units;
     println!(
         "  SI           P = {:.3e} Pa, V = {:.3} m/s, σ_y ≈ {:.3e} Pa (E = {:e} Pa, ρ = {} kg/m³){}",

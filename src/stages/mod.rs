@@ -15,6 +15,7 @@ pub mod live;
 pub mod regime;
 pub mod run;
 pub mod sinter;
+pub mod stability;
 
 use crate::engine::{Drive, Engine};
 use crate::error::{bail, Context, Result};
@@ -132,6 +133,8 @@ pub fn engine_for(snap: Snapshot, drive: Drive) -> (Engine, Scene, Provenance) {
         drive,
         s.output.series_every,
     );
+    e.scheme = crate::engine::Scheme::from_name(&s.integration.scheme).expect("validated scheme");
+    e.rotation = s.integration.rotation;
     e.frames = crate::model::Cadence {
         every: s.output.frame_every,
         max_frames: s.output.max_frames,

@@ -124,8 +124,8 @@ mod tests {
     fn the_limit_follows_the_lightest_sphere_and_the_damping() {
         let s = Scene::default();
         let a = evaluate("abrade", &s, &one_sphere(1.0));
-        // ω² = 12·(1 + 2.5)/1, limit = 2/ω · (√1.09 − 0.3)
-        let want = 2.0 / (12.0f64 * 3.5).sqrt() * ((1.09f64).sqrt() - 0.3);
+        // ω² = 12·(1 + 1 + 2.5)/1, limit = 2/ω · (√1.09 − 0.3)
+        let want = 2.0 / (12.0f64 * 4.5).sqrt() * ((1.09f64).sqrt() - 0.3);
         assert!((a.limit - want).abs() < 1e-12, "{} against {want}", a.limit);
         let b = evaluate("abrade", &s, &one_sphere(0.5));
         assert!((b.limit / a.limit - 0.125f64.sqrt()).abs() < 1e-12, "scales with √M");
