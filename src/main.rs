@@ -213,6 +213,18 @@ enum Cmd {
         #[arg(long)]
         set: Vec<String>,
     },
+    /// Error against time step and cost on a two-sphere impact and a bonded block
+    Accuracy {
+        /// Output CSV
+        #[arg(short = 'o')]
+        out: PathBuf,
+        /// Worker threads (default: all cores)
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// No progress lines
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Measure the largest stable time step against damping and radius, for velocity Verlet and symplectic Euler
     Stability {
         /// Output CSV
@@ -331,6 +343,14 @@ fn main() {
             stages::bench::run(&o, &c)
         }
         Cmd::Inspect { file } => stages::inspect::run(&file),
+        Cmd::Accuracy { out, threads, quiet } => stages::accuracy::run(
+            &out,
+            &Common {
+                threads,
+                quiet,
+                ..Default::default()
+            },
+        ),
         Cmd::Stability { out, threads, quiet } => stages::stability::run(
             &out,
             &Common {

@@ -49,3 +49,12 @@ fn verlet_is_second_order_and_euler_first_order() {
     assert!((e1 / e2 - 2.0).abs() < 0.4, "Euler: {e1:e} then {e2:e}");
     assert!(v1 < e1, "Verlet is the more accurate at the same step");
 }
+
+#[test]
+fn restitution_error_grows_with_dt_and_is_about_4_percent_at_the_papers_step() {
+    use ssdem::stages::accuracy::impact_error;
+    let fine = impact_error(0.02).unwrap();
+    let paper = impact_error(0.1).unwrap();
+    assert!(fine < 0.01, "{fine}");
+    assert!(paper > 0.02 && paper < 0.06, "{paper}");
+}

@@ -3,6 +3,7 @@
 //! its provenance.
 
 pub mod abrade;
+pub mod accuracy;
 pub mod analyze;
 pub mod bench;
 pub mod checkpoint;

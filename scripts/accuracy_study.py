@@ -1,0 +1,294 @@
+#!/usr/bin/env python3
+"""Speed against accuracy on real abrasion runs (docs/accuracy.md, charts 1a-1d).
+
+    python scripts/accuracy_study.py base      # the LayerOfLittle sample: generate, sinter, compact
+    python scripts/accuracy_study.py dt        # abrasion at dt/T from 0.02 upward
+    python scripts/accuracy_study.py velocity  # V̄ from 3e-4 to 1e-1 over the same tool travel
+    python scripts/accuracy_study.py skin      # neighbour skin against speed (and bits)
+    python scripts/accuracy_study.py domain    # lx = ly in {16, 24, 32, 48} x two thicknesses
+    python scripts/accuracy_study.py plot      # the PNGs from the CSVs
+    python scripts/accuracy_study.py all
+
+Every run is a real `ssdem` command (target/release/ssdem); results go to data/accuracy/*.csv
+and docs/figures/accuracy_*.png, work files to work/accuracy/. The sample is a 24 x 24 first
+body 16 thick with the paper's LayerOfLittle abrasive density (22 plates of d = 2 on 576 R²,
+as 39 on 1024), P̄ = 7e-6.
+"""
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SSDEM = os.path.join(ROOT, "target", "release", "ssdem")
+WORK = os.path.join(ROOT, "work", "accuracy")
+DATA = os.path.join(ROOT, "data", "accuracy")
+FIG = os.path.join(ROOT, "docs", "figures")
+TRAVEL = 20.0  # tool travel of the dt and skin runs, in R
+
+SCENE = {
+    "seed": 11,
+    "domain": {"lx": 24.0, "ly": 24.0},
+    "silica": {"thickness": 16.0},
+    "abrasive": {"grains": 22, "sphere_diameter": 2.0, "spheres_per_grain": 4},
+    "abrade": {"pressure": 7e-6, "velocity": 1e-2},
+    "sinter": {"drag": 0.1},
+    "compact": {"max_steps": 150000},
+    "output": {"frame_every": 0},
+}
+
+
+def ssdem(*args):
+    """Runs ssdem; returns (ok, wall seconds, stderr)."""
+    t = time.time()
+    p = subprocess.run([SSDEM, *map(str, args)], capture_output=True, text=True)
+    return p.returncode == 0, time.time() - t, p.stderr
+
+
+def must(*args):
+    ok, s, err = ssdem(*args)
+    if not ok:
+        sys.exit(f"ssdem {' '.join(map(str, args))} failed:\n{err}")
+    return s
+
+
+def sample(name, scene):
+    """generate -> sinter -> compact into work/accuracy/NAME/; returns (compact.h5, seconds)."""
+    d = os.path.join(WORK, name)
+    os.makedirs(d, exist_ok=True)
+    c = os.path.join(d, "compact.h5")
+    if os.path.exists(c):
+        return c, 0.0
+    cfg = os.path.join(d, "scene.json")
+    json.dump(scene, open(cfg, "w"), indent=1)
+    s = must("generate", "--config", cfg, "-o", os.path.join(d, "generate.h5"), "--force")
+    s += must("sinter", os.path.join(d, "generate.h5"), "-o", os.path.join(d, "sinter.h5"), "--quiet", "--force")
+    s += must("compact", os.path.join(d, "sinter.h5"), "-o", c, "--quiet", "--force")
+    return c, s
+
+
+def abrade_and_analyze(inp, out, *extra):
+    """abrade then analyze; returns (summary dict or None, abrade seconds, stderr)."""
+    ok, s, err = ssdem("abrade", inp, "-o", out, "--quiet", "--force", *extra)
+    if not ok:
+        return None, s, err
+    summ = out.replace(".h5", ".json")
+    must("analyze", out, "-o", out.replace(".h5", ".an.h5"), "--json", summ, "--force")
+    return json.load(open(summ)), s, err
+
+
+def write(name, rows):
+    os.makedirs(DATA, exist_ok=True)
+    path = os.path.join(DATA, name)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+    print(f"{path}: {len(rows)} rows")
+
+
+METRICS = ("n_broken", "n_detached", "ssd_thickness", "decay_length", "roughness_thickness")
+
+
+def metrics(s):
+    return {k: s.get(k) if s else None for k in METRICS}
+
+
+def study_dt():
+    base, _ = sample("base", SCENE)
+    rows = []
+    for dt in (0.02, 0.05, 0.1, 0.15, 0.2, 0.3):
+        out = os.path.join(WORK, "base", f"dt{dt}.h5")
+        s, sec, err = abrade_and_analyze(base, out, "--set", f"integration.dt={dt}", "--until-time", TRAVEL / 1e-2)
+        row = {"dt": dt, "seconds": round(sec, 2), "stable": int(s is not None), **metrics(s)}
+        if s is None:
+            row["note"] = err.strip().splitlines()[-1][:160]
+        print(row)
+        rows.append(row)
+    for r in rows:
+        r.setdefault("note", "")
+    write("dt_abrasion.csv", rows)
+
+
+def study_velocity():
+    base, _ = sample("base", SCENE)
+    rows = []
+    travel = 5.0
+    for v in (3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1):
+        out = os.path.join(WORK, "base", f"v{v}.h5")
+        s, sec, err = abrade_and_analyze(base, out, "--set", f"abrade.velocity={v}", "--until-time", travel / v)
+        row = {"velocity": v, "travel": travel, "seconds": round(sec, 2), **metrics(s)}
+        row["broken_per_travel"] = s["n_broken"] / travel if s else None
+        row["detached_per_travel"] = s["n_detached"] / travel if s else None
+        print(row)
+        rows.append(row)
+    write("velocity.csv", rows)
+
+
+def state_bits(path):
+    with h5py.File(path, "r") as f:
+        return b"".join(f[f"ssdem/state/{k}"][...].tobytes() for k in ("position", "velocity", "angular_velocity"))
+
+
+def study_skin():
+    base, _ = sample("base", SCENE)
+    rows = []
+    ref = None
+    for skin in (0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.2):
+        out = os.path.join(WORK, "base", f"skin{skin}.h5")
+        ok, sec, err = ssdem("abrade", base, "-o", out, "--quiet", "--force", "--steps", 5000, "--set", f"integration.skin={skin}")
+        if not ok:
+            sys.exit(err)
+        bits = state_bits(out)
+        ref = ref or bits
+        rows.append({"skin": skin, "seconds": round(sec, 3), "same_bits_as_first": int(bits == ref)})
+        print(rows[-1])
+    write("skin.csv", rows)
+
+
+def study_domain():
+    rows = []
+    for thick in (10.0, 16.0):
+        for l in (16.0, 24.0, 32.0, 48.0):
+            scene = json.loads(json.dumps(SCENE))
+            scene["domain"] = {"lx": l, "ly": l}
+            scene["silica"]["thickness"] = thick
+            scene["abrasive"]["grains"] = max(1, round(39 * l * l / 1024))
+            name = f"L{int(l)}_h{int(thick)}"
+            c, prep = sample(name, scene)
+            out = os.path.join(WORK, name, "abrade.h5")
+            s, sec, err = abrade_and_analyze(c, out, "--until-time", TRAVEL / 1e-2)
+            area = l * l
+            row = {"l": l, "thickness": thick, "prepare_seconds": round(prep, 1), "abrade_seconds": round(sec, 1), **metrics(s)}
+            row["broken_per_area"] = s["n_broken"] / area if s else None
+            row["detached_per_area"] = s["n_detached"] / area if s else None
+            print(row)
+            rows.append(row)
+    write("domain.csv", rows)
+
+
+def read(name):
+    path = os.path.join(DATA, name)
+    return list(csv.DictReader(open(path))) if os.path.exists(path) else []
+
+
+def num(x):
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return np.nan
+
+
+def plot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(FIG, exist_ok=True)
+    small = read("dt_small.csv")
+    ab = read("dt_abrasion.csv")
+    if small or ab:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        a = axes[0]
+        for scene, style in (("impact", "o-"), ("block", "s-")):
+            rs = [r for r in small if r["scene"] == scene and r["stable"] == "1"]
+            a.loglog([num(r["dt"]) for r in rs], [num(r["error"]) for r in rs], style, label=scene)
+        a.axvline(0.1, color="red", lw=0.8)
+        a.set_xlabel("dt / T")
+        a.set_ylabel("relative error")
+        a.set_title("impact: restitution; block: position vs dt = 0.005")
+        a.legend()
+        a = axes[1]
+        rs = [r for r in ab if r["stable"] == "1"]
+        if rs:
+            fine = rs[0]
+            for k in ("n_broken", "n_detached", "ssd_thickness", "decay_length"):
+                xs = [num(r["seconds"]) for r in rs]
+                ys = [abs(num(r[k]) - num(fine[k])) / max(abs(num(fine[k])), 1e-12) for r in rs]
+                a.plot(xs, ys, "o-", label=k)
+                for r, x, y in zip(rs, xs, ys):
+                    if k == "n_broken":
+                        a.annotate(f"dt {r['dt']}", (x, y), fontsize=7)
+            a.set_xscale("log")
+            a.set_xlabel("abrasion wall time (s, 2 cores)")
+            a.set_ylabel(f"|metric − metric(dt = {fine['dt']})| / metric")
+            a.set_title(f"LayerOfLittle abrasion, tool travel {TRAVEL:g} R")
+            a.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(FIG, "accuracy_dt.png"), dpi=120)
+    vel = read("velocity.csv")
+    if vel:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        v = [num(r["velocity"]) for r in vel]
+        axes[0].loglog(v, [num(r["broken_per_travel"]) for r in vel], "o-", label="broken joints per R of travel")
+        axes[0].loglog(v, [num(r["detached_per_travel"]) for r in vel], "s-", label="detached per R of travel")
+        axes[0].axvline(1e-2, color="red", lw=0.8)
+        axes[0].set_xlabel("V̄ (eq. 16: δ̄_o = V̄ ≪ 1)")
+        axes[0].legend(fontsize=8)
+        axes[0].set_title("damage per unit tool travel")
+        ax2 = axes[1]
+        ax2.loglog(v, [num(r["seconds"]) for r in vel], "o-", color="k", label="wall time (s)")
+        ax2.set_xlabel("V̄")
+        ax2.set_ylabel("abrasion wall time (s)")
+        ax3 = ax2.twinx()
+        ax3.semilogx(v, [num(r["ssd_thickness"]) for r in vel], "s--", color="tab:red", label="SSD thickness")
+        ax3.semilogx(v, [num(r["decay_length"]) for r in vel], "^--", color="tab:blue", label="decay length")
+        ax3.set_ylabel("R")
+        ax3.legend(fontsize=8, loc="upper center")
+        ax2.set_title("cost and SSD metrics")
+        fig.tight_layout()
+        fig.savefig(os.path.join(FIG, "accuracy_velocity.png"), dpi=120)
+    sk = read("skin.csv")
+    if sk:
+        fig, a = plt.subplots(figsize=(5.5, 4))
+        a.plot([num(r["skin"]) for r in sk], [num(r["seconds"]) for r in sk], "o-")
+        for r in sk:
+            a.annotate("same bits" if r["same_bits_as_first"] == "1" else "DIFFERENT", (num(r["skin"]), num(r["seconds"])), fontsize=7)
+        a.set_xlabel("Verlet skin (R)")
+        a.set_ylabel("wall time of 5,000 abrasion steps (s)")
+        a.set_title("neighbour skin: speed only, never a bit")
+        fig.tight_layout()
+        fig.savefig(os.path.join(FIG, "accuracy_skin.png"), dpi=120)
+    dom = read("domain.csv")
+    if dom:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        for thick, style in (("10.0", "o-"), ("16.0", "s--")):
+            rs = [r for r in dom if r["thickness"] == thick]
+            l = [num(r["l"]) for r in rs]
+            for k in ("ssd_thickness", "decay_length", "roughness_thickness"):
+                axes[0].plot(l, [num(r[k]) for r in rs], style, label=f"{k}, h {thick}")
+            axes[1].plot(l, [num(r["prepare_seconds"]) + num(r["abrade_seconds"]) for r in rs], style, label=f"h {thick}")
+        axes[0].set_xlabel("lx = ly (R)")
+        axes[0].set_ylabel("R")
+        axes[0].legend(fontsize=7)
+        axes[0].set_title("SSD metrics against domain size")
+        axes[1].set_xlabel("lx = ly (R)")
+        axes[1].set_ylabel("wall time, all stages (s)")
+        axes[1].legend()
+        axes[1].set_title("cost")
+        fig.tight_layout()
+        fig.savefig(os.path.join(FIG, "accuracy_domain.png"), dpi=120)
+    print("plots in", FIG)
+
+
+def main():
+    what = sys.argv[1] if len(sys.argv) > 1 else "all"
+    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "velocity": study_velocity,
+             "skin": study_skin, "domain": study_domain, "plot": plot}
+    if what == "all":
+        for k in ("base", "dt", "velocity", "skin", "domain", "plot"):
+            steps[k]()
+    elif what in steps:
+        steps[what]()
+    else:
+        sys.exit(__doc__)
+
+
+if __name__ == "__main__":
+    main()
