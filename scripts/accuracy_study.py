@@ -3,7 +3,8 @@
 
     python scripts/accuracy_study.py base      # the LayerOfLittle sample: generate, sinter, compact
     python scripts/accuracy_study.py dt        # abrasion at dt/T from 0.02 upward
-    python scripts/accuracy_study.py velocity  # V̄ from 3e-4 to 1e-1 over the same tool travel
+    python scripts/accuracy_study.py scatter   # the chaotic noise floor: four negligibly perturbed twins
+    python scripts/accuracy_study.py velocity  # V̄ from 3e-4 to 1e-1 over the same tool travel (20 R)
     python scripts/accuracy_study.py skin      # neighbour skin against speed (and bits)
     python scripts/accuracy_study.py domain    # lx = ly in {16, 24, 32, 48} x two thicknesses
     python scripts/accuracy_study.py plot      # the PNGs from the CSVs
@@ -115,10 +116,22 @@ def study_dt():
     write("dt_abrasion.csv", rows)
 
 
+def study_scatter():
+    """The chaotic noise floor: dt = 0.1 runs perturbed by a negligible adhesion (1e-15..)."""
+    base, _ = sample("base", SCENE)
+    rows = []
+    for k, gamma in enumerate((1e-15, 2e-15, 3e-15, 4e-15)):
+        out = os.path.join(WORK, "base", f"twin{k}.h5")
+        s, sec, err = abrade_and_analyze(base, out, "--set", f"contact.adhesion={gamma}", "--until-time", TRAVEL / 1e-2)
+        rows.append({"adhesion": gamma, "seconds": round(sec, 2), **metrics(s)})
+        print(rows[-1])
+    write("scatter.csv", rows)
+
+
 def study_velocity():
     base, _ = sample("base", SCENE)
     rows = []
-    travel = 5.0
+    travel = TRAVEL  # 20 R: shorter travels measure only the grains' first engagement
     for v in (3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1):
         out = os.path.join(WORK, "base", f"v{v}.h5")
         s, sec, err = abrade_and_analyze(base, out, "--set", f"abrade.velocity={v}", "--until-time", travel / v)
@@ -215,6 +228,10 @@ def plot():
                 for r, x, y in zip(rs, xs, ys):
                     if k == "n_broken":
                         a.annotate(f"dt {r['dt']}", (x, y), fontsize=7)
+            tw = read("scatter.csv")
+            if tw:
+                spread = max(abs(num(r["n_broken"]) - num(fine["n_broken"])) / num(fine["n_broken"]) for r in tw)
+                a.axhspan(0, spread, color="grey", alpha=0.2, label="twins' spread (N_bj), dt 0.1")
             a.set_xscale("log")
             a.set_xlabel("abrasion wall time (s, 2 cores)")
             a.set_ylabel(f"|metric − metric(dt = {fine['dt']})| / metric")
@@ -279,10 +296,10 @@ def plot():
 
 def main():
     what = sys.argv[1] if len(sys.argv) > 1 else "all"
-    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "velocity": study_velocity,
+    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "scatter": study_scatter, "velocity": study_velocity,
              "skin": study_skin, "domain": study_domain, "plot": plot}
     if what == "all":
-        for k in ("base", "dt", "velocity", "skin", "domain", "plot"):
+        for k in ("base", "dt", "scatter", "velocity", "skin", "domain", "plot"):
             steps[k]()
     elif what in steps:
         steps[what]()
