@@ -254,6 +254,16 @@ enum Cmd {
     },
 }
 
+/// The options of a command that takes only some of the common ones.
+fn plain(threads: usize, force: bool, quiet: bool) -> Common {
+    Common {
+        threads,
+        force,
+        quiet,
+        ..Default::default()
+    }
+}
+
 fn stepping(c: CommonArgs, st: StepArgs) -> Common {
     let mut c = common(c);
     if let Some(n) = st.frame_every {
@@ -343,49 +353,12 @@ fn main() {
             stages::bench::run(&o, &c)
         }
         Cmd::Inspect { file } => stages::inspect::run(&file),
-        Cmd::Accuracy { out, threads, quiet } => stages::accuracy::run(
-            &out,
-            &Common {
-                threads,
-                quiet,
-                ..Default::default()
-            },
-        ),
-        Cmd::Stability { out, threads, quiet } => stages::stability::run(
-            &out,
-            &Common {
-                threads,
-                quiet,
-                ..Default::default()
-            },
-        ),
+        Cmd::Accuracy { out, threads, quiet } => stages::accuracy::run(&out, &plain(threads, false, quiet)),
+        Cmd::Stability { out, threads, quiet } => stages::stability::run(&out, &plain(threads, false, quiet)),
         Cmd::Export { what } => match what {
-            ExportCmd::Mcap { input, out, force, quiet } => stages::export::mcap(
-                &input,
-                &out,
-                &Common {
-                    force,
-                    quiet,
-                    ..Default::default()
-                },
-            ),
-            ExportCmd::Xdmf { input, force, quiet } => stages::export::xdmf(
-                &input,
-                &Common {
-                    force,
-                    quiet,
-                    ..Default::default()
-                },
-            ),
-            ExportCmd::Lammps { input, out, force, quiet } => stages::import::export(
-                &input,
-                &out,
-                &Common {
-                    force,
-                    quiet,
-                    ..Default::default()
-                },
-            ),
+            ExportCmd::Mcap { input, out, force, quiet } => stages::export::mcap(&input, &out, &plain(0, force, quiet)),
+            ExportCmd::Xdmf { input, force, quiet } => stages::export::xdmf(&input, &plain(0, force, quiet)),
+            ExportCmd::Lammps { input, out, force, quiet } => stages::import::export(&input, &out, &plain(0, force, quiet)),
         },
         Cmd::Import {
             what: ImportCmd::Lammps { data, out, c },

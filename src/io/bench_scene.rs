@@ -34,17 +34,23 @@ pub struct BenchScene {
 
 /// Reads a benchmark scene file.
 pub fn read(path: &Path) -> Result<BenchScene> {
+    let text = read_text(path)?;
+    parse(&text).map_err(|e| anyhow!("{}: {e}", path.display()))
+}
+
+/// The text of a file, plain or gzip-compressed (recognised by its magic bytes); errors name
+/// the file.
+pub fn read_text(path: &Path) -> Result<String> {
     let raw = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let text = if raw.starts_with(&[0x1f, 0x8b]) {
+    if raw.starts_with(&[0x1f, 0x8b]) {
         let mut s = String::new();
         flate2::read::GzDecoder::new(&raw[..])
             .read_to_string(&mut s)
             .map_err(|e| anyhow!("{}: bad gzip data: {e}", path.display()))?;
-        s
+        Ok(s)
     } else {
-        String::from_utf8(raw).map_err(|_| anyhow!("{}: not a text file", path.display()))?
-    };
-    parse(&text).map_err(|e| anyhow!("{}: {e}", path.display()))
+        String::from_utf8(raw).map_err(|_| anyhow!("{}: not a text file (not UTF-8)", path.display()))
+    }
 }
 
 /// The next data line of a section of `count` rows, split into exactly as many fields as

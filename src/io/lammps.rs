@@ -24,10 +24,9 @@
 //! image flags "ix iy iz") for atom style sphere (from the hint on line 10), found 5`; [`read`]
 //! prefixes the file name. No input makes the parser panic.
 
-use crate::error::{anyhow, bail, Context, Result};
+use crate::error::{anyhow, bail, Result};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
-use std::io::Read;
 use std::path::Path;
 
 /// The LAMMPS atom style of a data file's `Atoms` section.
@@ -140,16 +139,7 @@ pub struct LammpsData {
 
 /// Reads a LAMMPS data file (plain or gzip text); errors name the file.
 pub fn read(path: &Path) -> Result<LammpsData> {
-    let raw = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let text = if raw.starts_with(&[0x1f, 0x8b]) {
-        let mut s = String::new();
-        flate2::read::GzDecoder::new(&raw[..])
-            .read_to_string(&mut s)
-            .map_err(|e| anyhow!("{}: bad gzip data: {e}", path.display()))?;
-        s
-    } else {
-        String::from_utf8(raw).map_err(|_| anyhow!("{}: not a text file (not UTF-8)", path.display()))?
-    };
+    let text = super::bench_scene::read_text(path)?;
     parse(&text).map_err(|e| anyhow!("{}: {e}", path.display()))
 }
 

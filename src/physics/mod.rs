@@ -45,6 +45,16 @@ impl Laws {
         self.critical_dt(m, z) * ((1.0 + a * a).sqrt() - a)
     }
 
+    /// The default scene's laws (MODEL.md) with damping `alpha` and unbreakable joints: the
+    /// laws of the measurement scenes (stability map, accuracy, bench).
+    pub fn unbreakable(alpha: f64) -> Laws {
+        Laws {
+            alpha,
+            fy: f64::INFINITY,
+            ..Laws::from_scene(&crate::scene::Scene::default())
+        }
+    }
+
     /// The laws of a scene.
     pub fn from_scene(s: &crate::scene::Scene) -> Laws {
         Laws {

@@ -20,20 +20,6 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-fn laws(alpha: f64) -> Laws {
-    Laws {
-        k: 1.0,
-        alpha,
-        gamma: 0.0,
-        kn: 1.0,
-        ks: 1.0,
-        fy: f64::INFINITY,
-        shear: true,
-        mu: 0.0,
-        v_reg: 1e-4,
-    }
-}
-
 /// Mean absolute relative restitution error of the impact at `dt` over 8 phases of the
 /// contact's start within a step (initial gaps 0.02 + k·0.0025 dt/0.1 … the error of one
 /// impact depends on where the contact begins inside a step); None when unstable.
@@ -59,7 +45,7 @@ pub fn impact(dt: f64, gap: f64) -> Option<f64> {
     let b = sys.particles.push([51.0 + 0.5 * gap, 50.0, 50.0], 1.0, Species::Silica, -1);
     sys.particles.vel[a] = [0.01, 0.0, 0.0];
     sys.particles.vel[b] = [-0.01, 0.0, 0.0];
-    let mut e = Engine::new(sys, laws(0.3), dt, 0.3, Drive::default(), u64::MAX);
+    let mut e = Engine::new(sys, Laws::unbreakable(0.3), dt, 0.3, Drive::default(), u64::MAX);
     e.prime();
     let steps = (20.0 / dt).ceil() as usize; // contact after about 1 T, lasting about 2.3 T
     for _ in 0..steps {
@@ -72,7 +58,7 @@ pub fn impact(dt: f64, gap: f64) -> Option<f64> {
 
 /// Positions of the cluster at t = 20 stepped at `dt` (None when unstable).
 pub fn block(dt: f64) -> Option<Vec<[f64; 3]>> {
-    let mut e = Engine::new(cluster(1.0, 11), laws(0.3), dt, 0.3, Drive::default(), u64::MAX);
+    let mut e = Engine::new(cluster(1.0, 11), Laws::unbreakable(0.3), dt, 0.3, Drive::default(), u64::MAX);
     e.prime();
     let k0 = e.kinetic();
     for _ in 0..(20.0 / dt).round() as usize {

@@ -64,17 +64,7 @@ pub fn cluster(r: f64, seed: u64) -> System {
 
 /// Whether `dt` is stable for the cluster of radius `r` under damping `alpha` and `scheme`.
 pub fn stable(r: f64, alpha: f64, scheme: Scheme, dt: f64) -> bool {
-    let laws = Laws {
-        k: 1.0,
-        alpha,
-        gamma: 0.0,
-        kn: 1.0,
-        ks: 1.0,
-        fy: f64::INFINITY,
-        shear: true,
-        mu: 0.0,
-        v_reg: 1e-4,
-    };
+    let laws = Laws::unbreakable(alpha);
     let mut e = Engine::new(cluster(r, 7), laws, dt, 0.3 * r, Drive::default(), u64::MAX);
     e.scheme = scheme;
     e.prime();
@@ -122,17 +112,7 @@ pub fn run(out: &Path, c: &Common) -> Result<()> {
             for &alpha in &alphas {
                 for &r in &radii {
                     let m = r * r * r;
-                    let laws = Laws {
-                        k: 1.0,
-                        alpha,
-                        gamma: 0.0,
-                        kn: 1.0,
-                        ks: 1.0,
-                        fy: f64::INFINITY,
-                        shear: true,
-                        mu: 0.0,
-                        v_reg: 1e-4,
-                    };
+                    let laws = Laws::unbreakable(alpha);
                     let est = laws.stability_limit(m, 12.0);
                     let dt = largest_stable(r, alpha, scheme, est);
                     let _ = writeln!(csv, "{name},{alpha},{r},{m},{dt:.5},{est:.5},{:.4}", dt / est);
