@@ -51,6 +51,17 @@ struct StepArgs {
     mcap: Option<PathBuf>,
 }
 
+/// Options of every export.
+#[derive(Args, Clone, Default)]
+struct ExportArgs {
+    /// Overwrite an existing output
+    #[arg(long)]
+    force: bool,
+    /// No messages
+    #[arg(long)]
+    quiet: bool,
+}
+
 /// What `export` writes.
 #[derive(Subcommand)]
 enum ExportCmd {
@@ -61,23 +72,15 @@ enum ExportCmd {
         /// Output MCAP file
         #[arg(short = 'o')]
         out: PathBuf,
-        /// Overwrite an existing output
-        #[arg(long)]
-        force: bool,
-        /// No messages
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        o: ExportArgs,
     },
     /// XDMF beside the snapshot (IN.xdmf), for ParaView
     Xdmf {
         /// Input snapshot
         input: PathBuf,
-        /// Overwrite an existing output
-        #[arg(long)]
-        force: bool,
-        /// No messages
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        o: ExportArgs,
     },
     /// A LAMMPS data file (atom_style bpm/sphere, intact joints as bonds)
     Lammps {
@@ -86,12 +89,8 @@ enum ExportCmd {
         /// Output data file
         #[arg(short = 'o')]
         out: PathBuf,
-        /// Overwrite an existing output
-        #[arg(long)]
-        force: bool,
-        /// No messages
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        o: ExportArgs,
     },
 }
 
@@ -356,9 +355,9 @@ fn main() {
         Cmd::Accuracy { out, threads, quiet } => stages::accuracy::run(&out, &plain(threads, false, quiet)),
         Cmd::Stability { out, threads, quiet } => stages::stability::run(&out, &plain(threads, false, quiet)),
         Cmd::Export { what } => match what {
-            ExportCmd::Mcap { input, out, force, quiet } => stages::export::mcap(&input, &out, &plain(0, force, quiet)),
-            ExportCmd::Xdmf { input, force, quiet } => stages::export::xdmf(&input, &plain(0, force, quiet)),
-            ExportCmd::Lammps { input, out, force, quiet } => stages::import::export(&input, &out, &plain(0, force, quiet)),
+            ExportCmd::Mcap { input, out, o } => stages::export::mcap(&input, &out, &plain(0, o.force, o.quiet)),
+            ExportCmd::Xdmf { input, o } => stages::export::xdmf(&input, &plain(0, o.force, o.quiet)),
+            ExportCmd::Lammps { input, out, o } => stages::import::export(&input, &out, &plain(0, o.force, o.quiet)),
         },
         Cmd::Import {
             what: ImportCmd::Lammps { data, out, c },
