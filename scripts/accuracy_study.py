@@ -117,14 +117,16 @@ def study_dt():
 
 
 def study_scatter():
-    """The chaotic noise floor: dt = 0.1 runs perturbed by a negligible adhesion (1e-15..)."""
+    """The chaotic noise floor: dt = 0.1 runs perturbed by a negligible adhesion (1e-15..),
+    stopped at the same tool travel, then at the same number of detached particles (100)."""
     base, _ = sample("base", SCENE)
     rows = []
-    for k, gamma in enumerate((1e-15, 2e-15, 3e-15, 4e-15)):
-        out = os.path.join(WORK, "base", f"twin{k}.h5")
-        s, sec, err = abrade_and_analyze(base, out, "--set", f"contact.adhesion={gamma}", "--until-time", TRAVEL / 1e-2)
-        rows.append({"adhesion": gamma, "seconds": round(sec, 2), **metrics(s)})
-        print(rows[-1])
+    for stop, arg in (("travel", ["--until-time", TRAVEL / 1e-2]), ("detached", ["--until-detached", 100])):
+        for k, gamma in enumerate((1e-15, 2e-15, 3e-15, 4e-15)):
+            out = os.path.join(WORK, "base", f"twin_{stop}{k}.h5")
+            s, sec, err = abrade_and_analyze(base, out, "--set", f"contact.adhesion={gamma}", *arg)
+            rows.append({"stop": stop, "adhesion": gamma, "seconds": round(sec, 2), **metrics(s)})
+            print(rows[-1])
     write("scatter.csv", rows)
 
 
@@ -228,7 +230,7 @@ def plot():
                 for r, x, y in zip(rs, xs, ys):
                     if k == "n_broken":
                         a.annotate(f"dt {r['dt']}", (x, y), fontsize=7)
-            tw = read("scatter.csv")
+            tw = [r for r in read("scatter.csv") if r.get("stop", "travel") == "travel"]
             if tw:
                 spread = max(abs(num(r["n_broken"]) - num(fine["n_broken"])) / num(fine["n_broken"]) for r in tw)
                 a.axhspan(0, spread, color="grey", alpha=0.2, label="twins' spread (N_bj), dt 0.1")
