@@ -3,6 +3,7 @@
 
     python scripts/accuracy_study.py base      # the LayerOfLittle sample: generate, sinter, compact
     python scripts/accuracy_study.py dt        # abrasion at dt/T from 0.02 upward
+    python scripts/accuracy_study.py dt_ensemble  # five perturbed twins per dt: mean and spread
     python scripts/accuracy_study.py scatter   # the chaotic noise floor: four negligibly perturbed twins
     python scripts/accuracy_study.py velocity  # V̄ from 3e-4 to 1e-1 over the same tool travel (20 R)
     python scripts/accuracy_study.py skin      # neighbour skin against speed (and bits)
@@ -130,6 +131,20 @@ def study_scatter():
     write("scatter.csv", rows)
 
 
+def study_dt_ensemble():
+    """Five negligibly perturbed twins per dt: the ensemble mean and spread of each metric."""
+    base, _ = sample("base", SCENE)
+    rows = []
+    for dt in (0.02, 0.05, 0.1, 0.15):
+        for k in range(1, 6):
+            out = os.path.join(WORK, "base", f"ens_dt{dt}_{k}.h5")
+            s, sec, err = abrade_and_analyze(base, out, "--set", f"integration.dt={dt}", "--set", f"contact.adhesion={k}e-15",
+                                             "--until-time", TRAVEL / 1e-2)
+            rows.append({"dt": dt, "twin": k, "seconds": round(sec, 2), **metrics(s)})
+            print(rows[-1])
+    write("dt_ensemble.csv", rows)
+
+
 def study_velocity():
     base, _ = sample("base", SCENE)
     rows = []
@@ -241,6 +256,27 @@ def plot():
             a.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(os.path.join(FIG, "accuracy_dt.png"), dpi=120)
+    ens = read("dt_ensemble.csv")
+    if ens:
+        fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+        dts = sorted({num(r["dt"]) for r in ens})
+        for a, k in zip(axes, ("n_broken", "ssd_thickness", "decay_length")):
+            mean, std = [], []
+            for dt in dts:
+                v = np.array([num(r[k]) for r in ens if num(r["dt"]) == dt])
+                v = v[np.isfinite(v)]
+                mean.append(v.mean() if len(v) else np.nan)
+                std.append(v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.nan)
+                a.plot([dt] * len(v), v, ".", color="grey")
+            a.errorbar(dts, mean, yerr=std, fmt="o-", capsize=3, label="mean ± standard error (5 twins)")
+            a.axvline(0.1, color="red", lw=0.8)
+            a.axvline(0.119, color="orange", lw=0.8, ls="--", label="stability estimate")
+            a.set_xlabel("dt / T")
+            a.set_title(k)
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"LayerOfLittle abrasion over {TRAVEL:g} R: five perturbed twins per dt")
+        fig.tight_layout()
+        fig.savefig(os.path.join(FIG, "accuracy_dt_ensemble.png"), dpi=120)
     vel = read("velocity.csv")
     if vel:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -298,10 +334,10 @@ def plot():
 
 def main():
     what = sys.argv[1] if len(sys.argv) > 1 else "all"
-    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "scatter": study_scatter, "velocity": study_velocity,
+    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "dt_ensemble": study_dt_ensemble, "scatter": study_scatter, "velocity": study_velocity,
              "skin": study_skin, "domain": study_domain, "plot": plot}
     if what == "all":
-        for k in ("base", "dt", "scatter", "velocity", "skin", "domain", "plot"):
+        for k in ("base", "dt", "dt_ensemble", "scatter", "velocity", "skin", "domain", "plot"):
             steps[k]()
     elif what in steps:
         steps[what]()
