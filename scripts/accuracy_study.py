@@ -8,6 +8,7 @@
     python scripts/accuracy_study.py velocity  # V̄ from 3e-4 to 1e-1 over the same tool travel (20 R)
     python scripts/accuracy_study.py skin      # neighbour skin against speed (and bits)
     python scripts/accuracy_study.py domain    # lx = ly in {16, 24, 32, 48} x two thicknesses
+    python scripts/accuracy_study.py twins     # perturbed twins for the velocity and domain charts
     python scripts/accuracy_study.py plot      # the PNGs from the CSVs
     python scripts/accuracy_study.py all
 
@@ -143,6 +144,30 @@ def study_dt_ensemble():
             rows.append({"dt": dt, "twin": k, "seconds": round(sec, 2), **metrics(s)})
             print(rows[-1])
     write("dt_ensemble.csv", rows)
+
+
+def study_twins():
+    """Perturbed twins for the velocity and domain charts: 3 per V̄ (1e-3 .. 1e-1) on the base
+    sample, 4 per domain size at thickness 16 (same samples as `domain`)."""
+    base, _ = sample("base", SCENE)
+    rows = []
+    for v in (1e-3, 3e-3, 1e-2, 3e-2, 1e-1):
+        for k in range(1, 4):
+            out = os.path.join(WORK, "base", f"vtwin{v}_{k}.h5")
+            s, sec, err = abrade_and_analyze(base, out, "--set", f"abrade.velocity={v}", "--set", f"contact.adhesion={k}e-15",
+                                             "--until-time", TRAVEL / v)
+            rows.append({"study": "velocity", "value": v, "twin": k, "seconds": round(sec, 2), **metrics(s)})
+            print(rows[-1])
+    for l in (16, 24, 32, 48):
+        c = os.path.join(WORK, f"L{l}_h16", "compact.h5")
+        if not os.path.exists(c):
+            continue
+        for k in range(1, 5):
+            out = os.path.join(WORK, f"L{l}_h16", f"twin{k}.h5")
+            s, sec, err = abrade_and_analyze(c, out, "--set", f"contact.adhesion={k}e-15", "--until-time", TRAVEL / 1e-2)
+            rows.append({"study": "domain", "value": l, "twin": k, "seconds": round(sec, 2), **metrics(s)})
+            print(rows[-1])
+    write("twins.csv", rows)
 
 
 def study_velocity():
@@ -283,6 +308,16 @@ def plot():
         v = [num(r["velocity"]) for r in vel]
         axes[0].loglog(v, [num(r["broken_per_travel"]) for r in vel], "o-", label="broken joints per R of travel")
         axes[0].loglog(v, [num(r["detached_per_travel"]) for r in vel], "s-", label="detached per R of travel")
+        tw = [r for r in read("twins.csv") if r["study"] == "velocity"]
+        if tw:
+            vs = sorted({num(r["value"]) for r in tw})
+            m, e = [], []
+            for x in vs:
+                y = np.array([num(r["n_broken"]) / TRAVEL for r in tw if num(r["value"]) == x]
+                             + [num(r["broken_per_travel"]) for r in vel if num(r["velocity"]) == x])
+                m.append(y.mean())
+                e.append(y.std(ddof=1) / np.sqrt(len(y)))
+            axes[0].errorbar(vs, m, yerr=e, fmt="D-", color="k", capsize=3, label="N_bj per R, mean ± s.e. of 4 twins")
         axes[0].axvline(1e-2, color="red", lw=0.8)
         axes[0].set_xlabel("V̄ (eq. 16: δ̄_o = V̄ ≪ 1)")
         axes[0].legend(fontsize=8)
@@ -319,6 +354,18 @@ def plot():
             for k in ("ssd_thickness", "decay_length", "roughness_thickness"):
                 axes[0].plot(l, [num(r[k]) for r in rs], style, label=f"{k}, h {thick}")
             axes[1].plot(l, [num(r["prepare_seconds"]) + num(r["abrade_seconds"]) for r in rs], style, label=f"h {thick}")
+        tw = [r for r in read("twins.csv") if r["study"] == "domain"]
+        if tw:
+            ls = sorted({num(r["value"]) for r in tw})
+            for k, c in (("ssd_thickness", "k"), ("decay_length", "tab:purple")):
+                m, e = [], []
+                for x in ls:
+                    y = np.array([num(r[k]) for r in tw if num(r["value"]) == x]
+                                 + [num(r[k]) for r in dom if num(r["l"]) == x and r["thickness"] == "16.0"])
+                    y = y[np.isfinite(y)]
+                    m.append(y.mean())
+                    e.append(y.std(ddof=1) / np.sqrt(len(y)))
+                axes[0].errorbar(ls, m, yerr=e, fmt="D-", color=c, capsize=3, label=f"{k}, h 16, mean ± s.e. of 5 twins")
         axes[0].set_xlabel("lx = ly (R)")
         axes[0].set_ylabel("R")
         axes[0].legend(fontsize=7)
@@ -334,10 +381,10 @@ def plot():
 
 def main():
     what = sys.argv[1] if len(sys.argv) > 1 else "all"
-    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "dt_ensemble": study_dt_ensemble, "scatter": study_scatter, "velocity": study_velocity,
+    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "dt_ensemble": study_dt_ensemble, "twins": study_twins, "scatter": study_scatter, "velocity": study_velocity,
              "skin": study_skin, "domain": study_domain, "plot": plot}
     if what == "all":
-        for k in ("base", "dt", "dt_ensemble", "scatter", "velocity", "skin", "domain", "plot"):
+        for k in ("base", "dt", "dt_ensemble", "scatter", "velocity", "skin", "domain", "twins", "plot"):
             steps[k]()
     elif what in steps:
         steps[what]()
