@@ -9,6 +9,7 @@
     python scripts/accuracy_study.py skin      # neighbour skin against speed (and bits)
     python scripts/accuracy_study.py domain    # lx = ly in {16, 24, 32, 48} x two thicknesses
     python scripts/accuracy_study.py twins     # perturbed twins for the velocity and domain charts
+    python scripts/accuracy_study.py more      # 32 x 32 at thickness 30 (the default) and V̄ = 3e-4 twins
     python scripts/accuracy_study.py plot      # the PNGs from the CSVs
     python scripts/accuracy_study.py all
 
@@ -168,6 +169,30 @@ def study_twins():
             rows.append({"study": "domain", "value": l, "twin": k, "seconds": round(sec, 2), **metrics(s)})
             print(rows[-1])
     write("twins.csv", rows)
+
+
+def study_more():
+    """The default's thickness (32 x 32 at 30 against 16, five twins each) and twins at the
+    nominal V̄ = 3e-4."""
+    rows = []
+    scene = json.loads(json.dumps(SCENE))
+    scene["domain"] = {"lx": 32.0, "ly": 32.0}
+    scene["silica"]["thickness"] = 30.0
+    scene["abrasive"]["grains"] = 39
+    c, prep = sample("L32_h30", scene)
+    for k in range(0, 5):
+        out = os.path.join(WORK, "L32_h30", f"twin{k}.h5")
+        s, sec, err = abrade_and_analyze(c, out, "--set", f"contact.adhesion={k}e-15", "--until-time", TRAVEL / 1e-2)
+        rows.append({"study": "thickness30", "value": 32, "twin": k, "seconds": round(sec + (prep if k == 0 else 0), 2), **metrics(s)})
+        print(rows[-1])
+    base, _ = sample("base", SCENE)
+    for k in range(1, 3):
+        out = os.path.join(WORK, "base", f"vtwin0.0003_{k}.h5")
+        s, sec, err = abrade_and_analyze(base, out, "--set", "abrade.velocity=3e-4", "--set", f"contact.adhesion={k}e-15",
+                                         "--until-time", TRAVEL / 3e-4)
+        rows.append({"study": "velocity", "value": 3e-4, "twin": k, "seconds": round(sec, 2), **metrics(s)})
+        print(rows[-1])
+    write("twins_more.csv", rows)
 
 
 def study_velocity():
@@ -381,10 +406,10 @@ def plot():
 
 def main():
     what = sys.argv[1] if len(sys.argv) > 1 else "all"
-    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "dt_ensemble": study_dt_ensemble, "twins": study_twins, "scatter": study_scatter, "velocity": study_velocity,
+    steps = {"base": lambda: print(sample("base", SCENE)), "dt": study_dt, "dt_ensemble": study_dt_ensemble, "twins": study_twins, "more": study_more, "scatter": study_scatter, "velocity": study_velocity,
              "skin": study_skin, "domain": study_domain, "plot": plot}
     if what == "all":
-        for k in ("base", "dt", "dt_ensemble", "scatter", "velocity", "skin", "domain", "twins", "plot"):
+        for k in ("base", "dt", "dt_ensemble", "scatter", "velocity", "skin", "domain", "twins", "more", "plot"):
             steps[k]()
     elif what in steps:
         steps[what]()
