@@ -333,7 +333,7 @@ def plot():
         v = [num(r["velocity"]) for r in vel]
         axes[0].loglog(v, [num(r["broken_per_travel"]) for r in vel], "o-", label="broken joints per R of travel")
         axes[0].loglog(v, [num(r["detached_per_travel"]) for r in vel], "s-", label="detached per R of travel")
-        tw = [r for r in read("twins.csv") if r["study"] == "velocity"]
+        tw = [r for r in read("twins.csv") + read("twins_more.csv") if r["study"] == "velocity"]
         if tw:
             vs = sorted({num(r["value"]) for r in tw})
             m, e = [], []
