@@ -51,6 +51,20 @@ struct StepArgs {
     mcap: Option<PathBuf>,
 }
 
+/// Options of the measurement commands (accuracy, stability).
+#[derive(Args, Clone)]
+struct StudyArgs {
+    /// Output CSV
+    #[arg(short = 'o')]
+    out: PathBuf,
+    /// Worker threads (default: all cores)
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// No progress lines
+    #[arg(long)]
+    quiet: bool,
+}
+
 /// Options of every export.
 #[derive(Args, Clone, Default)]
 struct ExportArgs {
@@ -214,27 +228,13 @@ enum Cmd {
     },
     /// Error against time step and cost on a two-sphere impact and a bonded block
     Accuracy {
-        /// Output CSV
-        #[arg(short = 'o')]
-        out: PathBuf,
-        /// Worker threads (default: all cores)
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// No progress lines
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        o: StudyArgs,
     },
     /// Measure the largest stable time step against damping and radius, for velocity Verlet and symplectic Euler
     Stability {
-        /// Output CSV
-        #[arg(short = 'o')]
-        out: PathBuf,
-        /// Worker threads (default: all cores)
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// No progress lines
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        o: StudyArgs,
     },
     /// Write a snapshot for other tools (Foxglove, ParaView)
     Export {
@@ -352,8 +352,8 @@ fn main() {
             stages::bench::run(&o, &c)
         }
         Cmd::Inspect { file } => stages::inspect::run(&file),
-        Cmd::Accuracy { out, threads, quiet } => stages::accuracy::run(&out, &plain(threads, false, quiet)),
-        Cmd::Stability { out, threads, quiet } => stages::stability::run(&out, &plain(threads, false, quiet)),
+        Cmd::Accuracy { o } => stages::accuracy::run(&o.out, &plain(o.threads, false, o.quiet)),
+        Cmd::Stability { o } => stages::stability::run(&o.out, &plain(o.threads, false, o.quiet)),
         Cmd::Export { what } => match what {
             ExportCmd::Mcap { input, out, o } => stages::export::mcap(&input, &out, &plain(0, o.force, o.quiet)),
             ExportCmd::Xdmf { input, o } => stages::export::xdmf(&input, &plain(0, o.force, o.quiet)),

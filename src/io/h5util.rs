@@ -109,14 +109,15 @@ impl Reader {
         })
     }
 
-    /// Reads a dataset of any rank as a flat vector; `shape` gives each extent (None: any).
+    /// Reads a dataset of any rank as a flat vector; `shape` gives each extent (None: any,
+    /// shown as N in the error).
     /// Returns the values and the actual shape.
     pub fn array<T: H5Type>(&self, name: &str, shape: &[Option<usize>]) -> Result<(Vec<T>, Vec<usize>)> {
         let ds = self.dataset(name)?;
         let found = ds.shape();
         let ok = found.len() == shape.len() && found.iter().zip(shape).all(|(&f, want)| want.is_none_or(|w| w == f));
         if !ok {
-            let want: Vec<String> = shape.iter().map(|w| w.map(|w| w.to_string()).unwrap_or("*".into())).collect();
+            let want: Vec<String> = shape.iter().map(|w| w.map(|w| w.to_string()).unwrap_or("N".into())).collect();
             bail!(
                 "{}: dataset {name}: expected shape [{}], found {found:?}",
                 self.path,
@@ -135,23 +136,7 @@ impl Reader {
 
     /// Reads an `[n][K]` dataset.
     pub fn rows<T: H5Type + Copy + Default, const K: usize>(&self, name: &str, n: Option<usize>) -> Result<Vec<[T; K]>> {
-        let ds = self.dataset(name)?;
-        let shape = ds.shape();
-        let ok = shape.len() == 2 && shape[1] == K && n.is_none_or(|n| shape[0] == n);
-        if !ok {
-            bail!(
-                "{}: dataset {name}: expected shape [{}, {K}], found {shape:?}",
-                self.path,
-                n.map(|n| n.to_string()).unwrap_or("N".into())
-            );
-        }
-        let flat = ds.read_raw::<T>().map_err(|e| {
-            anyhow!(
-                "{}: dataset {name}: expected {} values ({e})",
-                self.path,
-                std::any::type_name::<T>()
-            )
-        })?;
+        let (flat, _) = self.array::<T>(name, &[n, Some(K)])?;
         Ok(flat
             .chunks_exact(K)
             .map(|c| {
