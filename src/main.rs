@@ -164,15 +164,18 @@ enum Cmd {
         /// Output snapshot
         #[arg(short = 'o')]
         out: PathBuf,
-        /// Number of steps
-        #[arg(long, conflicts_with_all = ["until_time", "until_detached"])]
+        /// Number of steps (with --until-all: the most steps)
+        #[arg(long)]
         steps: Option<u64>,
-        /// Stop at this simulation time
-        #[arg(long, conflicts_with = "until_detached")]
+        /// Stop at this abrasion time
+        #[arg(long)]
         until_time: Option<f64>,
         /// Stop when this many particles are detached
         #[arg(long)]
         until_detached: Option<usize>,
+        /// Stop only when every --until-* condition holds (otherwise: at the first one met)
+        #[arg(long)]
+        until_all: bool,
         #[command(flatten)]
         c: CommonArgs,
         #[command(flatten)]
@@ -188,6 +191,12 @@ enum Cmd {
         /// Also write the summary JSON here
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Analyze the state where the abrasion first had this many detached particles
+        #[arg(long, conflicts_with = "at_time")]
+        at_detached: Option<usize>,
+        /// Analyze the state where the abrasion time first reached this value
+        #[arg(long)]
+        at_time: Option<f64>,
         #[command(flatten)]
         c: CommonArgs,
     },
@@ -204,6 +213,12 @@ enum Cmd {
         /// No progress bars
         #[arg(long)]
         quiet: bool,
+        /// Run only this seed of the pipeline's "seeds" (repeatable)
+        #[arg(long = "seed")]
+        seeds: Vec<u64>,
+        /// Samples (seeds) run at once, sharing the threads (default 1: one after another)
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
     },
     /// Measure the step loop's speed on the shared benchmark scene or generated blocks
     Bench {
@@ -304,6 +319,7 @@ fn main() {
             steps,
             until_time,
             until_detached,
+            until_all,
             c,
             st,
         } => stages::abrade::run(
@@ -313,22 +329,36 @@ fn main() {
                 steps,
                 until_time,
                 until_detached,
+                all: until_all,
             },
             &stepping(c, st),
         ),
-        Cmd::Analyze { input, out, json, c } => stages::analyze::run(&input, &out, json.as_deref(), &common(c)),
+        Cmd::Analyze {
+            input,
+            out,
+            json,
+            at_detached,
+            at_time,
+            c,
+        } => {
+            let at = stages::analyze::At::from_args(at_detached, at_time);
+            stages::analyze::run(&input, &out, json.as_deref(), at, &common(c))
+        }
         Cmd::Run {
             pipeline,
             workdir,
             threads,
             quiet,
+            seeds,
+            jobs,
         } => {
             let c = Common {
                 threads,
                 quiet,
                 ..Default::default()
             };
-            stages::run::run(&pipeline, workdir.as_deref(), &c)
+            let opts = stages::run::RunOptions { workdir, seeds, jobs };
+            stages::run::run(&pipeline, &opts, &c)
         }
         Cmd::Bench {
             scene,

@@ -5,12 +5,14 @@ pub mod events;
 pub mod frames;
 pub mod grains;
 pub mod joints;
+pub mod milestones;
 pub mod particles;
 pub mod walls;
 
 pub use events::{BreakEvents, Series, SeriesRow};
 pub use frames::{Cadence, Frames};
 pub use joints::Joints;
+pub use milestones::{Mark, Milestone, Milestones};
 pub use particles::{Particles, Species, Status};
 pub use walls::Walls;
 
@@ -39,6 +41,8 @@ pub struct System {
     pub series: Series,
     /// Trajectory frames.
     pub frames: Frames,
+    /// States kept where the abrasion first reached a detached count or a time.
+    pub milestones: Milestones,
 }
 
 impl Default for System {
@@ -55,6 +59,7 @@ impl Default for System {
             events: Default::default(),
             series: Default::default(),
             frames: Default::default(),
+            milestones: Default::default(),
         }
     }
 }

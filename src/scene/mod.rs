@@ -231,6 +231,13 @@ pub struct Output {
     /// At most this many frames are kept: beyond it, every other frame is dropped and the
     /// interval doubles (see `model::frames`).
     pub max_frames: usize,
+    /// `abrade` keeps the exact state (positions, statuses, walls) of the first step at which
+    /// the detached count N_d reaches each of these values, for `analyze --at-detached N`
+    /// (see `model::milestones`).
+    pub milestones_detached: Vec<usize>,
+    /// `abrade` keeps the exact state of the first step at which the abrasion time reaches
+    /// each of these values, for `analyze --at-time T`.
+    pub milestones_time: Vec<f64>,
 }
 
 /// Analysis definitions (§3.2, Fig. 9–10).
@@ -384,6 +391,8 @@ impl Default for Output {
             series_every: 200,
             frame_every: 1000,
             max_frames: 2000,
+            milestones_detached: vec![50, 100, 150, 200, 300],
+            milestones_time: vec![1e4, 2e4, 3e4, 5e4],
         }
     }
 }

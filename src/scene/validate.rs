@@ -216,6 +216,18 @@ pub fn validate(s: &Scene) -> Result<()> {
         s.output.max_frames.to_string(),
     );
     need(
+        s.output.milestones_detached.iter().all(|&n| n > 0),
+        "output.milestones_detached",
+        "counts of detached particles > 0",
+        format!("{:?}", s.output.milestones_detached),
+    );
+    need(
+        s.output.milestones_time.iter().all(|&t| t.is_finite() && t > 0.0),
+        "output.milestones_time",
+        "abrasion times > 0",
+        format!("{:?}", s.output.milestones_time),
+    );
+    need(
         s.compact.check_every > 0,
         "compact.check_every",
         "a number of steps > 0",

@@ -20,6 +20,24 @@ pub struct Stop {
     pub until_time: Option<f64>,
     /// Number of detached particles to reach.
     pub until_detached: Option<usize>,
+    /// Stop only when every `until_*` condition given holds (`--until-all`); `steps` then
+    /// caps the run.
+    pub all: bool,
+}
+
+impl Stop {
+    /// Whether the run stops now: `done` steps made by this command, abrasion time `t`
+    /// (plus half a step, so that a time is reached by the step nearest to it), `n_d` detached.
+    fn reached(&self, done: u64, t: f64, n_d: usize) -> bool {
+        let steps = self.steps.is_some_and(|m| done >= m);
+        let time = self.until_time.map(|u| t >= u);
+        let det = self.until_detached.map(|m| n_d >= m);
+        if self.all && (time.is_some() || det.is_some()) {
+            steps || (time.unwrap_or(true) && det.unwrap_or(true))
+        } else {
+            steps || time == Some(true) || det == Some(true)
+        }
+    }
 }
 
 /// `ssdem abrade IN.h5 -o OUT.h5 [--steps N | --until-time T | --until-detached N]`.
@@ -66,7 +84,9 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
         let total = match (stop.steps, stop.until_time) {
             (Some(n), _) => Some(n),
-            (None, Some(t)) => Some(done(&e) + ((t + t_start - e.sys.time) / s.integration.dt).ceil().max(0.0) as u64),
+            (None, Some(t)) if !stop.all || stop.until_detached.is_none() => {
+                Some(done(&e) + ((t + t_start - e.sys.time) / s.integration.dt).ceil().max(0.0) as u64)
+            }
             _ => None,
         };
         let bar = Progress::new("abrade", total, c.quiet);
@@ -75,13 +95,20 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         let mut steps = 0u64;
         let half_dt = 0.5 * s.integration.dt;
         loop {
-            if stop.steps.is_some_and(|m| done(&e) >= m)
-                || stop.until_time.is_some_and(|t| e.sys.time - t_start + half_dt >= t)
-                || stop.until_detached.is_some_and(|m| e.n_detached >= m)
-            {
+            if stop.reached(done(&e), e.sys.time - t_start + half_dt, e.n_detached) {
                 break;
             }
             e.step();
+            for mark in e.sys.milestones.due(
+                &s.output.milestones_detached,
+                &s.output.milestones_time,
+                e.n_detached,
+                e.sys.abrasion_time(),
+                half_dt,
+            ) {
+                e.sys.record_milestone(mark, e.n_detached, e.n_broken);
+                e.record_series();
+            }
             live.after_step(&e.sys)?;
             steps += 1;
             if ck.interrupted() {

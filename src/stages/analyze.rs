@@ -1,14 +1,108 @@
 //! `analyze` (§3.2): depth profiles, roughness and SSD thickness, the exponential decay of
 //! broken-joint density, written into the output snapshot (`/ssdem/analysis`) and, with
 //! `--json`, as the FORMAT.md summary.
+//!
+//! By default the final state is analysed. `--at-detached N` and `--at-time T` analyse the
+//! state where the abrasion first reached N_d = N or abrasion time T: exactly, from the
+//! milestone `abrade` kept for it (`output.milestones_detached`, `output.milestones_time`),
+//! or else, with a warning giving the lag, from the first trajectory frame at or after that
+//! point. The summary says which (`at`).
 
 use super::{check_output, load, Common};
 use crate::analysis::{detach, profiles};
+use crate::error::bail;
 use crate::error::{Context, Result};
 use crate::io::{self, snapshot::AnalysisData};
-use crate::model::joints;
+use crate::model::{joints, Mark, Milestone, System};
 use serde_json::json;
 use std::path::Path;
+
+/// Which state `analyze` looks at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum At {
+    /// The final state of the snapshot.
+    Final,
+    /// Where N_d first reached this count.
+    Detached(usize),
+    /// Where the abrasion time first reached this value.
+    Time(f64),
+}
+
+impl At {
+    /// From `--at-detached` and `--at-time` (at most one is given).
+    pub fn from_args(detached: Option<usize>, time: Option<f64>) -> At {
+        match (detached, time) {
+            (Some(n), _) => At::Detached(n),
+            (None, Some(t)) => At::Time(t),
+            _ => At::Final,
+        }
+    }
+}
+
+/// The state at `at` and a description of how it was found (the summary's `at`).
+fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>, serde_json::Value)> {
+    let mark = match at {
+        At::Final => return Ok((None, json!({"point": "final", "exact": true, "step": sys.step}))),
+        At::Detached(n) => Mark::Detached(n),
+        At::Time(t) => Mark::Time(t),
+    };
+    let fp = path.display();
+    if let Some(m) = sys.milestones.get(mark) {
+        let d = json!({"point": mark.label(), "exact": true, "source": "milestone", "step": m.step});
+        return Ok((Some(sys.at_milestone(m)), d));
+    }
+    let recorded: Vec<String> = sys.milestones.list.iter().map(|m| m.mark.label()).collect();
+    let t0 = sys.abrade_start.1;
+    // the first step known to satisfy the condition: from the series (or the final state)
+    let reached = |det: i64, time: f64| match mark {
+        Mark::Detached(n) => det >= n as i64,
+        Mark::Time(t) => sys.abrade_start.0 >= 0 && time - t0 + 0.5 * dt >= t,
+    };
+    let first = sys
+        .series
+        .iter()
+        .filter(|r| sys.abrade_start.0 >= 0 && r.step >= sys.abrade_start.0)
+        .find(|r| reached(r.detached, r.time))
+        .map(|r| r.step);
+    let Some(first) = first else {
+        bail!(
+            "{fp}: the abrasion never reached {} (final: N_d from the series {}, abrasion time {:.1}); milestones recorded: {:?}",
+            mark.label(),
+            sys.series.last().map_or(0, |r| r.detached),
+            sys.abrasion_time(),
+            recorded
+        );
+    };
+    let f = sys.frames.step.partition_point(|&s| s < first);
+    let (step, time, position, status) = if f < sys.frames.len() {
+        (
+            sys.frames.step[f],
+            sys.frames.time[f],
+            sys.frames.positions(f).to_vec(),
+            sys.frames.statuses(f).to_vec(),
+        )
+    } else {
+        (sys.step, sys.time, sys.particles.pos.clone(), sys.particles.status.clone())
+    };
+    eprintln!(
+        "analyze: warning: {fp} holds no milestone {} (recorded: {recorded:?}); the series first shows it at step {first}, and the nearest frame at or after it is step {step} ({} steps later). Add it to output.milestones_* before abrading for the exact state.",
+        mark.label(),
+        step - first
+    );
+    let m = Milestone {
+        mark,
+        step,
+        time,
+        n_detached: 0,
+        n_broken: 0,
+        upper_z: sys.walls.upper_z,
+        tool_x: sys.walls.tool_x,
+        position,
+        status,
+    };
+    let d = json!({"point": mark.label(), "exact": false, "source": "frame", "step": step, "first_step_in_series": first});
+    Ok((Some(sys.at_milestone(&m)), d))
+}
 
 /// Builds the summary JSON of a snapshot's state.
 pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles) {
@@ -71,12 +165,25 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
     (summary, pr)
 }
 
-/// `ssdem analyze IN.h5 -o OUT.h5 [--json SUMMARY.json]`.
-pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, c: &Common) -> Result<()> {
+/// `ssdem analyze IN.h5 -o OUT.h5 [--json SUMMARY.json] [--at-detached N | --at-time T]`.
+pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let inp = load(input, "analyze", c)?;
     let mut snap = inp.snap;
-    let (summary, pr) = summarize(&snap);
+    let (state, point) = select(&snap.sys, at, snap.scene.integration.dt, input)?;
+    let (mut summary, pr) = match state {
+        Some(sys) => {
+            let view = io::Snapshot {
+                sys,
+                scene: snap.scene.clone(),
+                provenance: snap.provenance.clone(),
+                analysis: None,
+            };
+            summarize(&view)
+        }
+        None => summarize(&snap),
+    };
+    summary["at"] = point;
     let text = serde_json::to_string_pretty(&summary).expect("json");
     snap.analysis = Some(AnalysisData {
         h: pr.h.clone(),
@@ -92,8 +199,9 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, c: &Common) -> Res
         })?;
     }
     eprintln!(
-        "analyze: abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; decay length {:.2} (R² {:.2}) -> {}",
-        snap.sys.abrasion_time(),
+        "analyze: {}abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; decay length {:.2} (R² {:.2}) -> {}",
+        if at == At::Final { String::new() } else { format!("{} (step {}): ", summary["at"]["point"].as_str().unwrap_or(""), summary["step"]) },
+        summary["abrasion_time"].as_f64().unwrap_or(f64::NAN),
         summary["n_detached"],
         summary["n_broken"],
         pr.n_cracks,

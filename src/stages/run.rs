@@ -18,6 +18,7 @@ use crate::io;
 use serde::Deserialize;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// One step of a pipeline.
 #[derive(Deserialize, Debug, Clone)]
@@ -42,9 +43,18 @@ pub struct StageSpec {
     /// abrade: `--until-detached`.
     #[serde(default)]
     pub until_detached: Option<usize>,
+    /// abrade: `--until-all`.
+    #[serde(default)]
+    pub until_all: bool,
     /// analyze: `--json`.
     #[serde(default)]
     pub json: Option<String>,
+    /// analyze: `--at-detached`.
+    #[serde(default)]
+    pub at_detached: Option<usize>,
+    /// analyze: `--at-time`.
+    #[serde(default)]
+    pub at_time: Option<f64>,
 }
 
 /// A pipeline document.
@@ -66,17 +76,42 @@ pub struct Pipeline {
     /// Path of the snapshot checker script run on every output (empty: none).
     #[serde(default)]
     pub check: String,
+    /// Independent samples: the stages run once per seed, in `WORKDIR/seed<k>`, with the
+    /// scene's `seed` set to k (empty: once, with the scene's seed, in `WORKDIR`).
+    #[serde(default)]
+    pub seeds: Vec<u64>,
     /// The stages, in order.
     pub stages: Vec<StageSpec>,
 }
 
+/// What `ssdem run` was asked for beyond the pipeline document.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Work directory overriding the pipeline's.
+    pub workdir: Option<PathBuf>,
+    /// Run only these of the pipeline's seeds (empty: all).
+    pub seeds: Vec<u64>,
+    /// Seeds run at once (each with its share of the threads); 0 or 1: one after another.
+    pub jobs: usize,
+}
+
 fn key(spec: &StageSpec, scene: &Value, parent_sha: &str) -> String {
     use sha2::{Digest, Sha256};
-    let doc = serde_json::json!({
+    let mut doc = serde_json::json!({
         "stage": spec.stage, "in": spec.input, "set": spec.set, "steps": spec.steps,
         "until_time": spec.until_time, "until_detached": spec.until_detached, "json": spec.json,
         "scene": scene, "parent": parent_sha, "version": crate::VERSION,
     });
+    // keys added later enter only when used, so that older work directories stay up to date
+    if spec.until_all {
+        doc["until_all"] = Value::Bool(true);
+    }
+    if let Some(n) = spec.at_detached {
+        doc["at_detached"] = n.into();
+    }
+    if let Some(t) = spec.at_time {
+        doc["at_time"] = t.into();
+    }
     Sha256::digest(doc.to_string().as_bytes())
         .iter()
         .map(|b| format!("{b:02x}"))
@@ -93,22 +128,126 @@ fn up_to_date(out: &Path, key: &str, extra: Option<&Path>) -> bool {
     }
 }
 
-/// `ssdem run PIPELINE.json [--workdir DIR]`.
-pub fn run(pipeline: &Path, workdir: Option<&Path>, base: &Common) -> Result<()> {
+/// `ssdem run PIPELINE.json [--workdir DIR] [--seed K ...] [--jobs J]`.
+pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     let text = std::fs::read_to_string(pipeline).with_context(|| format!("{}: cannot read", pipeline.display()))?;
     let pl: Pipeline = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
         .map_err(|e| anyhow!("{}: key {:?}: {}", pipeline.display(), e.path().to_string(), e.inner()))?;
-    let dir: PathBuf = workdir
-        .map(Path::to_path_buf)
+    let root: PathBuf = opts
+        .workdir
+        .clone()
         .or_else(|| pl.workdir.as_ref().map(PathBuf::from))
         .unwrap_or_else(|| PathBuf::from("work").join(pipeline.file_stem().unwrap_or_default()));
-    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create the work directory", dir.display()))?;
+    if let Some(k) = opts.seeds.iter().find(|k| !pl.seeds.contains(k)) {
+        bail!(
+            "{}: --seed {k}: expected one of the pipeline's seeds {:?}",
+            pipeline.display(),
+            pl.seeds
+        );
+    }
+    if !pl.scene.is_object() && !pl.scene.is_null() {
+        bail!(
+            "{}: key \"scene\": expected an object (a partial scene document)",
+            pipeline.display()
+        );
+    }
+    let started = std::time::Instant::now();
+    // (work directory, scene) of each sample
+    let runs: Vec<(PathBuf, Value)> = if pl.seeds.is_empty() {
+        vec![(root.clone(), pl.scene.clone())]
+    } else {
+        pl.seeds
+            .iter()
+            .filter(|k| opts.seeds.is_empty() || opts.seeds.contains(k))
+            .map(|&k| {
+                let mut scene = if pl.scene.is_null() {
+                    serde_json::json!({})
+                } else {
+                    pl.scene.clone()
+                };
+                scene["seed"] = k.into();
+                (root.join(format!("seed{k}")), scene)
+            })
+            .collect()
+    };
+    let jobs = opts.jobs.clamp(1, runs.len().max(1));
+    let mut outputs: Vec<PathBuf> = Vec::new();
+    if jobs == 1 {
+        for (dir, scene) in &runs {
+            outputs.extend(run_stages(pipeline, &pl, dir, scene, base, None)?);
+        }
+    } else {
+        let cores = if base.threads > 0 {
+            base.threads
+        } else {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        };
+        let c = Common {
+            quiet: true,
+            ..base.clone()
+        };
+        eprintln!("run: {} samples, {jobs} at a time, sharing {cores} thread(s)", runs.len());
+        let next = AtomicUsize::new(0);
+        let busy = AtomicUsize::new(jobs);
+        let share = Share { cores, busy: &busy };
+        let results: Vec<Result<Vec<PathBuf>>> = std::thread::scope(|sc| {
+            let workers: Vec<_> = (0..jobs)
+                .map(|_| {
+                    sc.spawn(|| {
+                        let mut done = Vec::new();
+                        loop {
+                            let k = next.fetch_add(1, Ordering::SeqCst);
+                            let Some((dir, scene)) = runs.get(k) else { break };
+                            done.push(run_stages(pipeline, &pl, dir, scene, &c, Some(&share)));
+                        }
+                        // the workers still busy take this one's threads at their next stage
+                        busy.fetch_sub(1, Ordering::SeqCst);
+                        done
+                    })
+                })
+                .collect();
+            workers.into_iter().flat_map(|w| w.join().expect("worker")).collect()
+        });
+        for r in results {
+            outputs.extend(r?);
+        }
+    }
+    if !pl.check.is_empty() {
+        let python = std::env::var("SSDEM_PYTHON").unwrap_or_else(|_| {
+            if Path::new(".venv/bin/python").exists() {
+                ".venv/bin/python".into()
+            } else {
+                "python3".into()
+            }
+        });
+        let status = std::process::Command::new(&python)
+            .arg(&pl.check)
+            .args(&outputs)
+            .status()
+            .with_context(|| format!("cannot start the checker {python} {}", pl.check))?;
+        if !status.success() {
+            bail!("the snapshot checker {} failed on the outputs in {}", pl.check, root.display());
+        }
+    }
+    eprintln!("run: done in {:.1} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The cores shared by the samples run at once: each stage takes its share among the workers
+/// still busy when it starts (results do not depend on the thread count).
+struct Share<'a> {
+    cores: usize,
+    busy: &'a AtomicUsize,
+}
+
+/// Runs the stages of `pl` for one sample in `dir`; returns the outputs.
+fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &Common, share: Option<&Share>) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the work directory", dir.display()))?;
     let scene_path = dir.join("scene.json");
-    let scene_text = serde_json::to_string_pretty(&pl.scene).expect("json");
+    let scene_text = serde_json::to_string_pretty(scene).expect("json");
     if std::fs::read_to_string(&scene_path).ok().as_deref() != Some(scene_text.as_str()) {
         io::atomic::write_atomically(&scene_path, |t| std::fs::write(t, &scene_text).context("cannot write scene.json"))?;
     }
-    let started = std::time::Instant::now();
     let mut outputs: Vec<PathBuf> = Vec::new();
     let mut last_json: Option<PathBuf> = None;
     for (k, spec) in pl.stages.iter().enumerate() {
@@ -120,12 +259,15 @@ pub fn run(pipeline: &Path, workdir: Option<&Path>, base: &Common) -> Result<()>
             }
             None => String::new(),
         };
-        let key = key(spec, &pl.scene, &parent_sha);
+        let key = key(spec, scene, &parent_sha);
         let json_path = spec.json.as_ref().map(|j| dir.join(j));
         if spec.json.is_some() {
             last_json = json_path.clone();
         }
         outputs.push(out.clone());
+        if let Some(parent) = out.parent() {
+            std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create the directory", parent.display()))?;
+        }
         if up_to_date(&out, &key, json_path.as_deref()) {
             eprintln!("run: {} is up to date ({})", out.display(), spec.stage);
             continue;
@@ -135,7 +277,11 @@ pub fn run(pipeline: &Path, workdir: Option<&Path>, base: &Common) -> Result<()>
             set: sets,
             force: true,
             pipeline_key: key,
-            threads: if base.threads > 0 { base.threads } else { pl.threads },
+            threads: match share {
+                Some(sh) => (sh.cores / sh.busy.load(Ordering::SeqCst).max(1)).max(1),
+                None if base.threads > 0 => base.threads,
+                None => pl.threads,
+            },
             quiet: base.quiet,
             ..Default::default()
         };
@@ -157,10 +303,14 @@ pub fn run(pipeline: &Path, workdir: Option<&Path>, base: &Common) -> Result<()>
                     steps: spec.steps,
                     until_time: spec.until_time,
                     until_detached: spec.until_detached,
+                    all: spec.until_all,
                 };
                 abrade::run(&inp()?, &out, stop, &c)?
             }
-            "analyze" => analyze::run(&inp()?, &out, json_path.as_deref(), &c)?,
+            "analyze" => {
+                let at = analyze::At::from_args(spec.at_detached, spec.at_time);
+                analyze::run(&inp()?, &out, json_path.as_deref(), at, &c)?
+            }
             other => bail!(
                 "{}: stage {k}: unknown stage {other:?} (expected generate, sinter, compact, abrade or analyze)",
                 pipeline.display()
@@ -185,23 +335,5 @@ pub fn run(pipeline: &Path, workdir: Option<&Path>, base: &Common) -> Result<()>
         println!("  SSD thickness         {:.2}", v["ssd_thickness"].as_f64().unwrap_or(f64::NAN));
         println!("  decay length          {}", v["decay_length"]);
     }
-    if !pl.check.is_empty() {
-        let python = std::env::var("SSDEM_PYTHON").unwrap_or_else(|_| {
-            if Path::new(".venv/bin/python").exists() {
-                ".venv/bin/python".into()
-            } else {
-                "python3".into()
-            }
-        });
-        let status = std::process::Command::new(&python)
-            .arg(&pl.check)
-            .args(&outputs)
-            .status()
-            .with_context(|| format!("cannot start the checker {python} {}", pl.check))?;
-        if !status.success() {
-            bail!("the snapshot checker {} failed on the outputs in {}", pl.check, dir.display());
-        }
-    }
-    eprintln!("run: done in {:.1} s", started.elapsed().as_secs_f64());
-    Ok(())
+    Ok(outputs)
 }

@@ -71,6 +71,17 @@ pub fn assert_same_state(a: &Path, b: &Path) {
         "trajectory frames"
     );
     assert!(bits3(&f.position) == bits3(&g.position), "trajectory frame positions");
+    let (m, n) = (&x.sys.milestones.list, &y.sys.milestones.list);
+    assert_eq!(m.len(), n.len(), "milestones");
+    for (u, v) in m.iter().zip(n) {
+        assert_eq!(
+            (u.mark, u.step, u.n_detached, u.n_broken),
+            (v.mark, v.step, v.n_detached, v.n_broken),
+            "milestone"
+        );
+        assert!(bits3(&u.position) == bits3(&v.position), "milestone positions");
+        assert_eq!(u.status, v.status, "milestone statuses");
+    }
 }
 
 /// The Python with the checkers' packages: SSDEM_PYTHON, else the project's .venv, else python3.

@@ -1,0 +1,129 @@
+//! `analyze --at-detached N` / `--at-time T` (issue 8): the milestone `abrade` keeps is the
+//! exact state where the run first reached the point, so analysing it equals analysing a run
+//! stopped there; milestones survive continuation; `--until-all` waits for every condition;
+//! a pipeline with `seeds` runs each sample in its own directory.
+
+mod common;
+use common::cli::*;
+
+fn summary(path: &std::path::Path) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("at");
+    v
+}
+
+#[test]
+fn a_milestone_is_the_state_where_the_run_first_reached_it() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let ms = ["--set", "output.milestones_detached=[5]", "--set", "output.milestones_time=[200]"];
+    // run A stops at N_d = 5; run B goes on to t = 1500 and N_d = 5, in two commands
+    ssdem(
+        &[
+            &["abrade", &c, "-o", &at(d, "a.h5"), "--until-detached", "5", "--quiet"][..],
+            &ms[..],
+        ]
+        .concat(),
+    );
+    let long = ["--until-detached", "5", "--until-time", "1500", "--until-all", "--quiet"];
+    ssdem(
+        &[
+            &["abrade", &c, "-o", &at(d, "b1.h5"), "--steps", "3000"][..],
+            &ms[..],
+            &["--quiet"][..],
+        ]
+        .concat(),
+    );
+    ssdem(&[&["abrade", &at(d, "b1.h5"), "-o", &at(d, "b.h5")][..], &long[..]].concat());
+    ssdem(&[&["abrade", &c, "-o", &at(d, "u.h5")][..], &ms[..], &long[..]].concat());
+    assert_same_state(&d.join("b.h5"), &d.join("u.h5"));
+    let b = ssdem::io::read(&d.join("b.h5")).unwrap();
+    assert!(
+        b.sys.abrasion_time() >= 1499.9 && b.sys.abrasion_time() < 1500.1,
+        "{}",
+        b.sys.abrasion_time()
+    );
+    let a = ssdem::io::read(&d.join("a.h5")).unwrap();
+    let m = b.sys.milestones.get(ssdem::model::Mark::Detached(5)).expect("milestone detached_5");
+    assert_eq!(m.step, a.sys.step, "the milestone is at the step where run A stopped");
+    ssdem(&["analyze", &at(d, "a.h5"), "-o", &at(d, "za.h5"), "--json", &at(d, "za.json")]);
+    ssdem(&[
+        "analyze",
+        &at(d, "b.h5"),
+        "-o",
+        &at(d, "zb.h5"),
+        "--json",
+        &at(d, "zb.json"),
+        "--at-detached",
+        "5",
+    ]);
+    assert_eq!(summary(&d.join("za.json")), summary(&d.join("zb.json")));
+    // --at-time: the same as a run stopped by --until-time
+    ssdem(&[&["abrade", &c, "-o", &at(d, "t.h5"), "--until-time", "200", "--quiet"][..], &ms[..]].concat());
+    ssdem(&["analyze", &at(d, "t.h5"), "-o", &at(d, "zt.h5"), "--json", &at(d, "zt.json")]);
+    ssdem(&[
+        "analyze",
+        &at(d, "b.h5"),
+        "-o",
+        &at(d, "zu.h5"),
+        "--json",
+        &at(d, "zu.json"),
+        "--at-time",
+        "200",
+    ]);
+    assert_eq!(summary(&d.join("zt.json")), summary(&d.join("zu.json")));
+    // a point never reached is a clear error; one without a milestone falls back to a frame
+    let err = ssdem_fails(&["analyze", &at(d, "b.h5"), "-o", &at(d, "zx.h5"), "--at-detached", "100000"]);
+    assert!(err.contains("never reached detached_100000"), "{err}");
+    let warn = ssdem(&[
+        "analyze",
+        &at(d, "b.h5"),
+        "-o",
+        &at(d, "zf.h5"),
+        "--json",
+        &at(d, "zf.json"),
+        "--at-time",
+        "700",
+    ]);
+    assert!(warn.contains("holds no milestone time_700"), "{warn}");
+    let f: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("zf.json")).unwrap()).unwrap();
+    assert_eq!(f["at"]["exact"], false);
+    assert!(f["abrasion_time"].as_f64().unwrap() >= 699.9, "{}", f["abrasion_time"]);
+}
+
+#[test]
+fn a_pipeline_with_seeds_runs_each_sample_in_its_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/tiny.json")).unwrap()).unwrap();
+    let pipeline = serde_json::json!({
+        "seeds": [1, 2],
+        "scene": scene,
+        "stages": [
+            {"stage": "generate", "out": "g.h5"},
+            {"stage": "sinter", "in": "g.h5", "out": "s.h5"},
+            {"stage": "compact", "in": "s.h5", "out": "case/c.h5"},
+            {"stage": "abrade", "in": "case/c.h5", "out": "case/a.h5", "until_time": 50.0, "until_detached": 1, "until_all": true},
+            {"stage": "analyze", "in": "case/a.h5", "out": "case/z.h5", "at_time": 50.0, "json": "case/z.json"}
+        ]
+    });
+    let p = d.join("p.json");
+    std::fs::write(&p, pipeline.to_string()).unwrap();
+    let w = at(d, "w");
+    ssdem(&["run", &p.display().to_string(), "--workdir", &w, "--jobs", "2", "--quiet"]);
+    let g1 = ssdem::io::read(&d.join("w/seed1/g.h5")).unwrap();
+    let g2 = ssdem::io::read(&d.join("w/seed2/g.h5")).unwrap();
+    assert_eq!((g1.scene.seed, g2.scene.seed), (1, 2));
+    assert_ne!(g1.sys.particles.pos, g2.sys.particles.pos, "independent samples");
+    for k in [1, 2] {
+        let z: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(format!("w/seed{k}/case/z.json"))).unwrap()).unwrap();
+        assert_eq!(z["at"]["point"], "time_50");
+    }
+    let again = ssdem(&["run", &p.display().to_string(), "--workdir", &w, "--seed", "2", "--quiet"]);
+    assert_eq!(again.matches("is up to date").count(), 5, "{again}");
+    let err = ssdem_fails(&["run", &p.display().to_string(), "--workdir", &w, "--seed", "3"]);
+    assert!(err.contains("--seed 3: expected one of the pipeline's seeds [1, 2]"), "{err}");
+}
