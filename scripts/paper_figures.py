@@ -1,0 +1,238 @@
+#!/usr/bin/env python3
+"""Figures 7-10 of Iordanoff et al. (2008) from the paper study's HDF5 files.
+
+Usage::
+
+    python3 scripts/paper_figures.py [WORKDIR] [--out DIR]
+
+WORKDIR (default ``work/paper``) holds ``seed<k>/<case>/abrade.h5`` (the
+``/ssdem/series``) and the analyze outputs ``at_detached_150.h5`` and
+``at_time_30000.h5`` (``/ssdem/analysis``), written by ``ssdem run
+pipelines/paper.json``. Every figure shows the ensemble over the seeds found:
+the mean as a line and the range (min to max) as a band. PNG files go to DIR
+(default ``docs/figures``):
+
+``paper_fig7.png``   N_d and N_bj against abrasion time, four cases.
+``paper_fig8.png``   N_bj against N_d, four cases, with the ideal line of slope
+                     5 (the paper's mean joints per particle) and of the
+                     sample's own joints per particle.
+``paper_fig9.png``   LayerOfLittle at abrasion time 3e4: attached-particle
+                     density (curve 1) and broken-joint density (curve 2)
+                     against height h, roughness part and SSD extent marked.
+``paper_fig10.png``  Broken-joint density against depth h, semi-log, four cases
+                     at N_d = 150.
+
+Only h5py, numpy, matplotlib (Agg) and the standard library are used.
+"""
+
+import argparse
+import json
+import os
+import sys
+
+import h5py
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+CASES = ["DiscreteBig", "LayerOfLittle", "DiscreteLittle", "LayerOfBig"]
+COLORS = {"DiscreteBig": "C3", "LayerOfLittle": "C0", "DiscreteLittle": "C2", "LayerOfBig": "C1"}
+DPI = 130
+AT_DETACHED = 150
+AT_TIME = 30000.0
+
+
+def seeds(work):
+    out = sorted(int(e[4:]) for e in os.listdir(work) if e.startswith("seed") and e[4:].isdigit())
+    if not out:
+        sys.exit(f"paper_figures: {work}: no seed<k> directories")
+    return out
+
+
+def series(path):
+    with h5py.File(path, "r") as f:
+        st = f["/ssdem/state"].attrs
+        s = f["/ssdem/series"]
+        keep = s["step"][...] >= int(st["abrade_start_step"])
+        t = s["time"][...][keep] - float(st["abrade_start_time"])
+        return t, s["detached"][...][keep].astype(float), s["broken"][...][keep].astype(float)
+
+
+def analysis(path):
+    with h5py.File(path, "r") as f:
+        a = f["/ssdem/analysis"]
+        summary = json.loads(a["summary"][()])
+        return {
+            "h": a["h"][...],
+            "particle": a["particle_density"][...],
+            "broken": a["broken_density"][...],
+            "crack": a["crack_density"][...],
+            "summary": summary,
+        }
+
+
+def band(ax, x, ys, color, label, log=False):
+    """Mean line and min-max band of curves ys (rows) sampled on x."""
+    ys = np.asarray(ys, dtype=float)
+    mean = np.nanmean(ys, axis=0)
+    lo, hi = np.nanmin(ys, axis=0), np.nanmax(ys, axis=0)
+    if log:
+        mean = np.where(mean > 0, mean, np.nan)
+        lo = np.where(lo > 0, lo, np.nan)
+    ax.fill_between(x, lo, hi, color=color, alpha=0.2, linewidth=0)
+    ax.plot(x, mean, color=color, label=label, linewidth=1.6)
+
+
+def runs(work, ks, case, name):
+    out = []
+    for k in ks:
+        p = os.path.join(work, f"seed{k}", case, name)
+        if os.path.exists(p):
+            out.append(p)
+    return out
+
+
+def fig7(work, ks, out):
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for case in CASES:
+        ser = [series(p) for p in runs(work, ks, case, "abrade.h5")]
+        if not ser:
+            continue
+        tmax = min(s[0][-1] for s in ser)
+        grid = np.linspace(0.0, tmax, 400)
+        nd = [np.interp(grid, t, d) for t, d, _ in ser]
+        nb = [np.interp(grid, t, b) for t, _, b in ser]
+        lab = f"{case} ({len(ser)} seeds)"
+        band(a1, grid, nd, COLORS[case], lab)
+        band(a2, grid, nb, COLORS[case], lab)
+    a1.set(xlabel="abrasion time t (T)", ylabel="detached particles N_d", title="Fig. 7: detachment")
+    a2.set(xlabel="abrasion time t (T)", ylabel="broken joints N_bj", title="Fig. 7: broken joints")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(out, "paper_fig7.png")
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def fig8(work, ks, out):
+    fig, ax = plt.subplots(figsize=(6.2, 4.6))
+    jpp = []
+    nmax = 0.0
+    for case in CASES:
+        ser = [series(p) for p in runs(work, ks, case, "abrade.h5")]
+        if not ser:
+            continue
+        top = min(d[-1] for _, d, _ in ser)
+        nmax = max(nmax, top)
+        grid = np.linspace(0.0, top, 200)
+        curves = []
+        for _, d, b in ser:
+            # N_d is non-decreasing; take the largest N_bj seen at each N_d
+            dd, first = np.unique(d, return_index=True)
+            last = np.r_[first[1:] - 1, len(d) - 1]
+            curves.append(np.interp(grid, dd, b[last]))
+        band(ax, grid, curves, COLORS[case], f"{case} ({len(ser)} seeds)")
+        for p in runs(work, ks, case, f"at_detached_{AT_DETACHED}.h5"):
+            jpp.append(analysis(p)["summary"]["joints_per_particle"])
+    x = np.linspace(0, nmax, 2)
+    ax.plot(x, 5 * x, "k--", linewidth=1, label="ideal, slope 5 (paper)")
+    if jpp:
+        j = float(np.mean(jpp))
+        ax.plot(x, j * x, "k:", linewidth=1, label=f"ideal, slope {j:.2f} (these samples)")
+    ax.set(xlabel="detached particles N_d", ylabel="broken joints N_bj", title="Fig. 8: broken joints against detachment")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(out, "paper_fig8.png")
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def common_grid(profiles):
+    n = max(len(p["h"]) for p in profiles)
+    ref = max(profiles, key=lambda p: len(p["h"]))["h"]
+
+    def pad(v):
+        return np.r_[v, np.full(n - len(v), np.nan)]
+
+    return ref, pad
+
+
+def fig9(work, ks, out, case="LayerOfLittle"):
+    prof = [analysis(p) for p in runs(work, ks, case, f"at_time_{AT_TIME:g}.h5")]
+    if not prof:
+        return None
+    h, pad = common_grid(prof)
+    fig, ax = plt.subplots(figsize=(7, 4.6))
+    band(ax, h, [pad(p["particle"]) for p in prof], "C0", "curve 1: attached silica particles per unit volume")
+    ax2 = ax.twinx()
+    band(ax2, h, [pad(p["broken"]) for p in prof], "C3", "curve 2: broken joints per unit volume")
+    rough = np.array([p["summary"]["roughness_thickness"] for p in prof])
+    ssd = np.array([p["summary"]["ssd_thickness"] for p in prof])
+    bulk = np.mean([p["summary"]["bulk_density"] for p in prof])
+    ax.axhline(bulk, color="C0", linestyle=":", linewidth=1)
+    ax.axvspan(0, rough.mean(), color="0.85", zorder=0, label=f"roughness part, {rough.mean():.1f} ± {rough.std(ddof=1) if len(rough) > 1 else 0:.1f}")
+    top = rough.mean() + ssd.mean()
+    ax.axvspan(rough.mean(), top, color="C3", alpha=0.07, zorder=0, label=f"SSD thickness, {ssd.mean():.1f} ± {ssd.std(ddof=1) if len(ssd) > 1 else 0:.1f}")
+    ax.set(xlabel="height h above the lowest attached silica centre (R)", ylabel="attached particles per R³",
+           title=f"Fig. 9: {case} at t = {AT_TIME:g} ({len(prof)} seeds; paper: bulk 0.15, roughness 4, SSD 14)")
+    ax2.set_ylabel("broken joints per R³", color="C3")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="center right")
+    ax.set_xlim(0, h[-1])
+    ax.title.set_fontsize(9)
+    fig.tight_layout()
+    path = os.path.join(out, "paper_fig9.png")
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def fig10(work, ks, out):
+    fig, ax = plt.subplots(figsize=(6.6, 4.6))
+    for case in CASES:
+        prof = [analysis(p) for p in runs(work, ks, case, f"at_detached_{AT_DETACHED}.h5")]
+        if not prof:
+            continue
+        h, pad = common_grid(prof)
+        lam = [p["summary"]["decay_length"] for p in prof if p["summary"]["decay_length"] is not None]
+        lab = f"{case}: decay length {np.mean(lam):.1f}" if lam else case
+        band(ax, h, [pad(p["broken"]) for p in prof], COLORS[case], lab, log=True)
+    ax.set_yscale("log")
+    ax.axvspan(5, 15, color="0.9", zorder=0, label="depths 5-15")
+    ax.set(xlabel="depth h (R)", ylabel="broken joints per R³", title=f"Fig. 10: damage against depth at N_d = {AT_DETACHED}")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(out, "paper_fig10.png")
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("work", nargs="?", default="work/paper")
+    ap.add_argument("--out", default="docs/figures")
+    ap.add_argument("--at-detached", type=int, default=150)
+    ap.add_argument("--at-time", type=float, default=30000.0)
+    a = ap.parse_args()
+    global AT_DETACHED, AT_TIME
+    AT_DETACHED, AT_TIME = a.at_detached, a.at_time
+    os.makedirs(a.out, exist_ok=True)
+    ks = seeds(a.work)
+    for f in (fig7, fig8, fig9, fig10):
+        p = f(a.work, ks, a.out)
+        if p:
+            print(p)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,308 @@
+#!/usr/bin/env python3
+"""Verdicts on the paper's seven findings, computed from the ensemble of runs.
+
+Usage::
+
+    python3 scripts/paper_verdicts.py [DATA] [--markdown docs/paper.md] [--figures docs/figures]
+
+DATA (default ``data/paper``) holds ``<case>/seed<k>.json`` written by
+scripts/paper_collect.py. For each of MODEL.md's seven findings the script
+prints the measured numbers, the criterion, and ``agree`` or ``disagree``.
+With ``--markdown`` it also writes the report (figures, verdict table, the
+numbers per case) to that file; docs/paper.md is generated this way, never
+typed.
+
+The criteria are fixed here, in code, before the results are read, and are not
+tuned to agree. The paper gives no numbers for most findings, so each is given
+a measurable form:
+
+1. Two regimes. The detachment rate over abrasion time 0-2e3 (first regime)
+   exceeds twice the rate over 1e4-3e4 (second) for every case in >= 4 of the
+   5 seeds; and the spread between cases (coefficient of variation of the four
+   case means) is smaller in the first regime than in the second ("the same
+   behaviour whatever the abrasive", then "rates set by the abrasive").
+2. DiscreteBig's second-regime detachment rate is the highest of the four in
+   >= 4 of 5 seeds, and the Discrete case of each size detaches faster than
+   the LayerOf case of that size in >= 4 of 5 seeds ("more abrasive density,
+   slower detachment").
+3. N_bj grows with N_d: Spearman's rank correlation of N_bj with N_d over
+   each run's series is >= 0.9 in every run.
+4. LayerOfLittle at abrasion time 3e4: ensemble means of bulk density within
+   10 % of 0.15, roughness thickness within 25 % of 4 and SSD thickness within
+   25 % of 14.
+5. Exponential decay at N_d = 150: the fit of ln(broken-joint density) against
+   depth over the sub-surface has a positive finite decay length and R² >= 0.8
+   in >= 4 of 5 seeds of every case.
+6. Big abrasive, 2-10x more damage at depths 5-15 (N_d = 150): the ratio of the
+   ensemble-mean broken joints per unit volume over 5 <= h < 15, big to little
+   at the same abrasive density (DiscreteBig/DiscreteLittle,
+   LayerOfBig/LayerOfLittle), lies in [2, 10] for both pairs.
+7. Density drives the detachment rate, size drives SSD: with main effects as
+   mean log ratios over the 2 x 2 design, |density effect| > |size effect| on
+   the second-regime detachment rate, and |size effect| > |density effect| on
+   the damage at depths 5-15 (N_d = 150).
+
+Only numpy and the standard library are used.
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+CASES = ["DiscreteBig", "LayerOfLittle", "DiscreteLittle", "LayerOfBig"]
+SIZE = {"DiscreteBig": "big", "LayerOfBig": "big", "DiscreteLittle": "little", "LayerOfLittle": "little"}
+DENSITY = {"DiscreteBig": "discrete", "DiscreteLittle": "discrete", "LayerOfBig": "layer", "LayerOfLittle": "layer"}
+MAJORITY = 4  # of 5 seeds
+
+
+def load(data):
+    runs = {c: [] for c in CASES}
+    for c in CASES:
+        d = os.path.join(data, c)
+        if not os.path.isdir(d):
+            continue
+        for name in sorted(os.listdir(d)):
+            if name.startswith("seed") and name.endswith(".json"):
+                with open(os.path.join(d, name)) as f:
+                    runs[c].append(json.load(f))
+    for c in CASES:
+        runs[c].sort(key=lambda r: r["seed"])
+    if not any(runs.values()):
+        sys.exit(f"paper_verdicts: {data}: no <case>/seed<k>.json (run scripts/paper_collect.py)")
+    return runs
+
+
+def mean_se(x):
+    x = np.asarray([v for v in x if v is not None and math.isfinite(v)], dtype=float)
+    if len(x) == 0:
+        return float("nan"), float("nan"), 0
+    se = x.std(ddof=1) / math.sqrt(len(x)) if len(x) > 1 else float("nan")
+    return float(x.mean()), float(se), len(x)
+
+
+def fmt(m, se, digits=3):
+    if not math.isfinite(m):
+        return "n/a"
+    if math.isfinite(se):
+        return f"{m:.{digits}g} ± {se:.{digits - 1}g}"
+    return f"{m:.{digits}g}"
+
+
+def spearman(x, y):
+    rx = np.argsort(np.argsort(x, kind="stable"), kind="stable").astype(float)
+    ry = np.argsort(np.argsort(y, kind="stable"), kind="stable").astype(float)
+    # average ranks for ties
+    def avg(v, r):
+        out = r.copy()
+        for val in np.unique(v):
+            m = v == val
+            out[m] = r[m].mean()
+        return out
+
+    rx, ry = avg(np.asarray(x), rx), avg(np.asarray(y), ry)
+    if rx.std() == 0 or ry.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def damage_5_15(summary):
+    p = summary["profiles"]
+    h = np.asarray(p["h"], dtype=float)
+    b = np.asarray(p["broken_density"], dtype=float)
+    m = (h >= 5) & (h < 15)
+    return float(b[m].mean()) if m.any() else float("nan")
+
+
+def by_seed(runs, case, f):
+    return {r["seed"]: f(r) for r in runs[case]}
+
+
+def verdicts(runs):
+    out = []
+    rate2 = {c: by_seed(runs, c, lambda r: r["rates"]["detach_second"]) for c in CASES}
+    rate1 = {c: by_seed(runs, c, lambda r: r["rates"]["detach_first"]) for c in CASES}
+    seeds = sorted({r["seed"] for c in CASES for r in runs[c]})
+
+    # 1. two regimes
+    lines, ok_cases = [], True
+    for c in CASES:
+        hits = [k for k in rate1[c] if rate1[c][k] is not None and rate2[c].get(k) is not None and rate1[c][k] > 2 * rate2[c][k]]
+        ratios = [rate1[c][k] / rate2[c][k] for k in rate1[c] if rate1[c][k] is not None and rate2[c].get(k) not in (None, 0)]
+        m, se, _ = mean_se(ratios)
+        lines.append(f"{c}: first {fmt(*mean_se(rate1[c].values())[:2])} /T, second {fmt(*mean_se(rate2[c].values())[:2])} /T, ratio {fmt(m, se)}, > 2 in {len(hits)} of {len(rate1[c])}")
+        ok_cases &= len(hits) >= min(MAJORITY, len(rate1[c])) and len(rate1[c]) > 0
+
+    def cv(rates):
+        means = [mean_se(rates[c].values())[0] for c in CASES if rates[c]]
+        means = [x for x in means if math.isfinite(x)]
+        return float(np.std(means) / np.mean(means)) if len(means) > 1 and np.mean(means) != 0 else float("nan")
+
+    cv1, cv2 = cv(rate1), cv(rate2)
+    lines.append(f"spread between cases (CV of the case means): first regime {cv1:.2f}, second {cv2:.2f}")
+    out.append((1, "Two regimes: a fast start whatever the abrasive, then rates set by the abrasive",
+                "first-regime rate > 2 × second in ≥ 4/5 seeds of every case, and CV between cases smaller in the first regime",
+                lines, ok_cases and cv1 < cv2))
+
+    # 2. DiscreteBig fastest; density slows detachment
+    top = 0
+    for k in seeds:
+        vals = {c: rate2[c].get(k) for c in CASES}
+        if all(v is not None for v in vals.values()) and max(vals, key=vals.get) == "DiscreteBig":
+            top += 1
+    pairs = []
+    for disc, lay in (("DiscreteBig", "LayerOfBig"), ("DiscreteLittle", "LayerOfLittle")):
+        n = sum(1 for k in seeds if rate2[disc].get(k) is not None and rate2[lay].get(k) is not None and rate2[disc][k] > rate2[lay][k])
+        pairs.append((disc, lay, n))
+    lines = [f"second-regime rates (N_d per T): " + ", ".join(f"{c} {fmt(*mean_se(rate2[c].values())[:2])}" for c in CASES),
+             f"DiscreteBig highest in {top} of {len(seeds)} seeds"]
+    lines += [f"{d} > {l} in {n} of {len(seeds)} seeds" for d, l, n in pairs]
+    t150 = ", ".join(f"{c} {fmt(*mean_se([r['rates']['time_to_detached'] for r in runs[c]])[:2])}" for c in CASES)
+    lines.append(f"abrasion time to N_d = 150: {t150}")
+    need = min(MAJORITY, len(seeds))
+    out.append((2, "DiscreteBig detaches fastest; more abrasive density, slower detachment",
+                "DiscreteBig's second-regime rate highest in ≥ 4/5 seeds, and Discrete > LayerOf at each size in ≥ 4/5 seeds",
+                lines, top >= need and all(n >= need for _, _, n in pairs)))
+
+    # 3. N_bj grows with N_d
+    rhos = []
+    for c in CASES:
+        for r in runs[c]:
+            s = r["series"]
+            rhos.append((c, r["seed"], spearman(np.array(s["detached"]), np.array(s["broken"]))))
+    worst = min(rhos, key=lambda x: x[2] if math.isfinite(x[2]) else -2)
+    ratio150 = ", ".join(
+        f"{c} {fmt(*mean_se([r['at_detached']['n_broken'] / max(1, r['at_detached']['n_detached']) for r in runs[c]])[:2])}"
+        for c in CASES)
+    jpp = mean_se([r["at_detached"]["joints_per_particle"] for c in CASES for r in runs[c]])
+    lines = [f"Spearman ρ(N_bj, N_d): min {worst[2]:.3f} ({worst[0]} seed {worst[1]}), median {np.median([x[2] for x in rhos]):.3f} over {len(rhos)} runs",
+             f"N_bj / N_d at N_d = 150: {ratio150} (ideal: joints per particle {fmt(*jpp[:2])}; paper 5)"]
+    out.append((3, "N_bj grows with N_d", "Spearman ρ ≥ 0.9 in every run", lines,
+                all(math.isfinite(x[2]) and x[2] >= 0.9 for x in rhos)))
+
+    # 4. LayerOfLittle numbers at t = 3e4
+    ll = [r["at_time"] for r in runs["LayerOfLittle"]]
+    bulk = mean_se([s["bulk_density"] for s in ll])
+    rough = mean_se([s["roughness_thickness"] for s in ll])
+    ssd = mean_se([s["ssd_thickness"] for s in ll])
+    lines = [f"LayerOfLittle, t = 3e4, {bulk[2]} seeds: bulk density {fmt(*bulk[:2])} (paper 0.15), roughness {fmt(*rough[:2])} (paper 4), SSD thickness {fmt(*ssd[:2])} (paper 14)"]
+    ok4 = abs(bulk[0] - 0.15) <= 0.015 and abs(rough[0] - 4) <= 1.0 and abs(ssd[0] - 14) <= 3.5
+    out.append((4, "Bulk density ≈ 0.15; roughness ≈ 4; SSD ≈ 14 (LayerOfLittle)",
+                "means within 10 % (bulk) and 25 % (roughness, SSD) of the paper's values", lines, ok4))
+
+    # 5. exponential decay
+    lines, ok5 = [], True
+    for c in CASES:
+        ss = [r["at_detached"] for r in runs[c]]
+        good = [s for s in ss if s["decay_length"] is not None and math.isfinite(s["decay_length"]) and s["decay_length"] > 0
+                and s["decay_fit_r2"] is not None and s["decay_fit_r2"] >= 0.8]
+        lam = mean_se([s["decay_length"] for s in ss if s["decay_length"] is not None])
+        r2 = mean_se([s["decay_fit_r2"] for s in ss if s["decay_fit_r2"] is not None])
+        lines.append(f"{c}: decay length {fmt(*lam[:2])}, R² {fmt(*r2[:2])}, fit good in {len(good)} of {len(ss)}")
+        ok5 &= len(ss) > 0 and len(good) >= min(MAJORITY, len(ss))
+    out.append((5, "Broken-joint density decays exponentially with depth",
+                "decay length > 0 and R² ≥ 0.8 in ≥ 4/5 seeds of every case (N_d = 150)", lines, ok5))
+
+    # 6. big abrasive: 2-10x more damage at depths 5-15
+    dmg = {c: mean_se([damage_5_15(r["at_detached"]) for r in runs[c]]) for c in CASES}
+    lines = ["broken joints per R³ over 5 ≤ h < 15 at N_d = 150: " + ", ".join(f"{c} {fmt(*dmg[c][:2])}" for c in CASES)]
+    ok6 = True
+    for big, little in (("DiscreteBig", "DiscreteLittle"), ("LayerOfBig", "LayerOfLittle")):
+        ratio = dmg[big][0] / dmg[little][0] if dmg[little][0] > 0 else float("inf")
+        lines.append(f"{big} / {little}: {ratio:.2f}")
+        ok6 &= 2.0 <= ratio <= 10.0
+    out.append((6, "Big abrasive: 2–10× more damage at depths 5–15", "both big/little ratios of the ensemble means in [2, 10]",
+                lines, ok6))
+
+    # 7. density drives detachment, size drives SSD
+    def effects(values):
+        v = {c: values[c] for c in CASES}
+        if any(not (math.isfinite(x) and x > 0) for x in v.values()):
+            return float("nan"), float("nan")
+        lg = {c: math.log(x) for c, x in v.items()}
+        density = 0.5 * ((lg["DiscreteBig"] - lg["LayerOfBig"]) + (lg["DiscreteLittle"] - lg["LayerOfLittle"]))
+        size = 0.5 * ((lg["DiscreteBig"] - lg["DiscreteLittle"]) + (lg["LayerOfBig"] - lg["LayerOfLittle"]))
+        return density, size
+
+    rd, rs = effects({c: mean_se(rate2[c].values())[0] for c in CASES})
+    dd, ds = effects({c: dmg[c][0] for c in CASES})
+    lines = [f"detachment rate (second regime): density effect {rd:+.2f}, size effect {rs:+.2f} (mean log ratios)",
+             f"damage at depths 5-15: density effect {dd:+.2f}, size effect {ds:+.2f}"]
+    out.append((7, "Abrasive density drives detachment rate; abrasive size drives SSD",
+                "|density| > |size| effect on the detachment rate, and |size| > |density| effect on the damage at 5–15",
+                lines, abs(rd) > abs(rs) and abs(ds) > abs(dd)))
+    return out
+
+
+def case_table(runs):
+    rows = ["| case | seeds | spheres | t to N_d = 150 | N_bj at N_d = 150 | SSD thickness (N_d = 150) | decay length (R²) | N_d at t = 3e4 | N_bj at t = 3e4 | roughness (t = 3e4) | SSD thickness (t = 3e4) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in CASES:
+        rs = runs[c]
+        if not rs:
+            continue
+        a = [r["at_detached"] for r in rs]
+        b = [r["at_time"] for r in rs]
+        rows.append("| " + " | ".join([
+            c, str(len(rs)), f"{int(np.mean([r['run']['n_spheres'] for r in rs]))}",
+            fmt(*mean_se([r["rates"]["time_to_detached"] for r in rs])[:2]),
+            fmt(*mean_se([s["n_broken"] for s in a])[:2]),
+            fmt(*mean_se([s["ssd_thickness"] for s in a])[:2]),
+            f"{fmt(*mean_se([s['decay_length'] for s in a if s['decay_length'] is not None])[:2])} ({fmt(*mean_se([s['decay_fit_r2'] for s in a if s['decay_fit_r2'] is not None])[:2], 2)})",
+            fmt(*mean_se([s["n_detached"] for s in b])[:2]),
+            fmt(*mean_se([s["n_broken"] for s in b])[:2]),
+            fmt(*mean_se([s["roughness_thickness"] for s in b])[:2]),
+            fmt(*mean_se([s["ssd_thickness"] for s in b])[:2]),
+        ]) + " |")
+    return rows
+
+
+def markdown(runs, vs, figures, path, intro):
+    rel = os.path.relpath(figures, os.path.dirname(os.path.abspath(path)) or ".")
+    n_agree = sum(1 for v in vs if v[4])
+    lines = ["# Reproducing Iordanoff et al. (2008): the four abrasive cases", "",
+             "*Generated by `scripts/paper_verdicts.py --markdown docs/paper.md` from `data/paper/`; do not edit by hand.*", ""]
+    if intro:
+        lines += [open(intro).read().rstrip(), ""]
+    lines += [f"## Verdicts: {n_agree} of {len(vs)} findings agree", "",
+              "| # | the paper's finding | criterion (fixed before the runs) | measured | verdict |", "|---|---|---|---|---|"]
+    for num, finding, crit, ls, ok in vs:
+        lines.append(f"| {num} | {finding} | {crit} | {'<br>'.join(ls)} | **{'agree' if ok else 'disagree'}** |")
+    lines += ["", "## Numbers per case (mean ± standard error over the seeds)", ""] + case_table(runs)
+    lines += ["", "## Figures (mean line, min–max band over the seeds)", ""]
+    for name, cap in (("paper_fig7.png", "Fig. 7: N_d and N_bj against abrasion time"),
+                      ("paper_fig8.png", "Fig. 8: N_bj against N_d, with the ideal slope"),
+                      ("paper_fig9.png", "Fig. 9: LayerOfLittle depth profiles at t = 3e4"),
+                      ("paper_fig10.png", "Fig. 10: broken-joint density against depth at N_d = 150")):
+        lines += [f"![{cap}]({rel}/{name})", "", f"*{cap}.*", ""]
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write("\n".join(lines).rstrip() + "\n")
+    os.replace(tmp, path)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("data", nargs="?", default="data/paper")
+    ap.add_argument("--markdown")
+    ap.add_argument("--figures", default="docs/figures")
+    ap.add_argument("--intro", help="a Markdown file placed before the verdicts (setup, cost, discussion)")
+    a = ap.parse_args()
+    runs = load(a.data)
+    vs = verdicts(runs)
+    for num, finding, crit, ls, ok in vs:
+        print(f"{num}. {finding}")
+        for l in ls:
+            print(f"   measured: {l}")
+        print(f"   criterion: {crit}")
+        print(f"   verdict: {'agree' if ok else 'disagree'}")
+    if a.markdown:
+        markdown(runs, vs, a.figures, a.markdown, a.intro)
+        print(a.markdown)
+
+
+if __name__ == "__main__":
+    main()
