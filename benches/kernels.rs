@@ -1,0 +1,111 @@
+//! Criterion benches of the step loop's kernels, on a generated bonded FCC block of about
+//! 10,000 spheres (`stages::bench::fcc_block`, 5.5 joints per sphere) on one thread:
+//! the joint law (eq. 18-21) and the contact law (eq. 1-3) per call, the joint and contact
+//! kernels over the whole block (contacts over its neighbour pairs as if unbonded), the
+//! Verlet-list build, and a whole step.
+//! Run with `cargo bench --bench kernels`; `ssdem bench` gives the particle-steps/s figures.
+
+use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use nalgebra::Vector3;
+use ssdem::engine::forces::{self, JointSlot, TorqueSlot};
+use ssdem::engine::Engine;
+use ssdem::neighbors::verlet::{Exclusions, VerletList};
+use ssdem::physics::{contact, joint, Laws};
+use ssdem::scene::Scene;
+use ssdem::stages::bench;
+
+fn laws() -> Laws {
+    Laws {
+        fy: f64::INFINITY,
+        ..Laws::from_scene(&Scene::default())
+    }
+}
+
+fn one_thread<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool").install(f)
+}
+
+fn laws_per_call(c: &mut Criterion) {
+    let l = laws();
+    let q = [1.0, 0.0, 0.0, 0.0];
+    let (ai, aj) = ([0.98, 0.0, 0.0], [-1.0, 0.0, 0.0]);
+    let mut g = c.benchmark_group("law");
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("joint (traction, shear, torques)", |b| {
+        b.iter(|| {
+            let geo = joint::JointGeometry {
+                d: black_box(Vector3::new(1.99, 0.01, -0.02)),
+                qi: &q,
+                qj: &q,
+                anchor_i: &ai,
+                anchor_j: &aj,
+                rest: 1.98,
+            };
+            black_box(joint::evaluate(&l, &geo, true))
+        })
+    });
+    g.bench_function("contact (repulsion, damping)", |b| {
+        b.iter(|| {
+            contact::force_on_i(
+                &l,
+                black_box(&Vector3::new(1.9, 0.1, 0.0)),
+                1.0,
+                1.0,
+                black_box(&Vector3::new(-1e-3, 0.0, 0.0)),
+                4.19,
+                4.19,
+            )
+        })
+    });
+    g.finish();
+}
+
+fn kernels(c: &mut Criterion) {
+    let block = bench::fcc_block(10_000, 1);
+    let (sys, drive) = bench::build(&block);
+    let n = sys.particles.len();
+    let l = laws();
+    let mut g = c.benchmark_group("kernel (FCC block, 1 thread)");
+    g.sample_size(20);
+    // joints
+    let mut joints = sys.joints.clone();
+    let mut slots = vec![JointSlot::default(); joints.len()];
+    let mut newly = vec![0u8; joints.len()];
+    g.throughput(Throughput::Elements(joints.len() as u64));
+    g.bench_function(format!("joints ({} joints)", joints.len()), |b| {
+        b.iter(|| one_thread(|| forces::joints_kernel(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly)))
+    });
+    // neighbour list
+    let p = &sys.particles;
+    let active = vec![true; n];
+    let excl = Exclusions::new(p.status.clone(), &sys.joints.pairs);
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function(format!("Verlet list build ({n} spheres, skin 0.3)"), |b| {
+        b.iter_batched(
+            || VerletList::new(0.3),
+            |mut nl| one_thread(|| nl.build(&p.pos, &p.radius, &active, &excl, sys.lx, sys.ly)),
+            BatchSize::LargeInput,
+        )
+    });
+    // contacts: the block's joints would exclude every close pair, so the list is built as if
+    // unbonded (all neighbour pairs within the skin are candidates)
+    let unbonded = Exclusions::new(p.status.clone(), &[]);
+    let mut nl = VerletList::new(0.3);
+    nl.build(&p.pos, &p.radius, &active, &unbonded, sys.lx, sys.ly);
+    assert!(nl.pairs.len() > n, "the contact bench needs candidate pairs");
+    let mut cs = vec![[0.0; 3]; nl.pairs.len()];
+    let mut ts: Vec<TorqueSlot> = vec![[0.0; 4]; nl.pairs.len()];
+    g.throughput(Throughput::Elements(nl.pairs.len().max(1) as u64));
+    g.bench_function(format!("contacts ({} candidate pairs)", nl.pairs.len()), |b| {
+        b.iter(|| one_thread(|| forces::contacts_kernel(&l, p, &nl.pairs, sys.lx, sys.ly, &mut cs, &mut ts)))
+    });
+    // a whole step
+    let mut e = Engine::new(sys.clone(), l, 0.1, 0.3, drive, u64::MAX);
+    e.prime();
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function(format!("step ({n} spheres)"), |b| b.iter(|| one_thread(|| e.step())));
+    g.finish();
+}
+
+criterion_group!(benches, laws_per_call, kernels);
+criterion_main!(benches);
