@@ -1,6 +1,9 @@
-//! `run PIPELINE.json [--workdir DIR]`: takes a scene through a list of stages, skipping the
-//! stages whose output is up to date (same stage, arguments and scene, made from the same
-//! parent bytes), then prints a summary and runs the snapshot checker on every output.
+//! `run PIPELINE.json [--workdir DIR] [--seed K ...] [--jobs J]`: takes a scene through a list
+//! of stages, skipping the stages whose output is up to date (same stage, arguments and scene,
+//! made from the same parent bytes), then prints a summary and runs the snapshot checker on
+//! every output. An interrupted run (Ctrl-C, SIGTERM, a crash) is resumed by running it again:
+//! finished stages are skipped and the interrupted one goes on from its checkpoint. With
+//! `"seeds"` the stages run once per independent sample, `--jobs` of them at a time.
 //!
 //! Pipeline document:
 //! ```json
@@ -276,6 +279,8 @@ fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &
         let mut c = Common {
             set: sets,
             force: true,
+            // an interrupted stage goes on from its checkpoint, to the same bits
+            resume: true,
             pipeline_key: key,
             threads: match share {
                 Some(sh) => (sh.cores / sh.busy.load(Ordering::SeqCst).max(1)).max(1),
