@@ -32,8 +32,11 @@ pub struct Rate {
     pub steps: u64,
     /// Wall seconds of the timed loop.
     pub seconds: f64,
-    /// Peak resident bytes per particle (whole process).
+    /// Peak resident bytes per particle (whole process, set-up included).
     pub bytes_per_particle: f64,
+    /// Peak resident bytes per particle while stepping (the peak is reset after the set-up,
+    /// whose scene and temporaries are freed first; Linux only, else 0).
+    pub stepping_bytes_per_particle: f64,
 }
 
 impl Rate {
@@ -186,10 +189,17 @@ pub fn peak_rss() -> f64 {
         .unwrap_or(0.0)
 }
 
+/// Resets the peak resident set to the current one (Linux `clear_refs` 5); false if it cannot.
+fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
 /// Steps a benchmark scene under the laws, time step, scheme and switches of `scene` (joints
-/// unbreakable); only the loop is timed.
-pub fn measure(b: &BenchScene, steps: u64, scene: &Scene) -> Rate {
-    let (sys, drive) = build(b);
+/// unbreakable); only the loop is timed. The scene is consumed so that the memory measured
+/// while stepping is the engine's.
+pub fn measure(b: BenchScene, steps: u64, scene: &Scene) -> Rate {
+    let (sys, drive) = build(&b);
+    drop(b);
     let laws = Laws {
         fy: f64::INFINITY,
         ..Laws::from_scene(scene)
@@ -199,17 +209,21 @@ pub fn measure(b: &BenchScene, steps: u64, scene: &Scene) -> Rate {
     e.scheme = crate::engine::Scheme::from_name(&scene.integration.scheme).unwrap_or(crate::engine::Scheme::Verlet);
     e.rotation = scene.integration.rotation;
     e.prime();
+    let setup_peak = peak_rss();
+    let reset = reset_peak_rss();
     let t = Instant::now();
     for _ in 0..steps {
         e.step();
     }
     let seconds = t.elapsed().as_secs_f64();
+    let stepping = if reset { peak_rss() } else { 0.0 };
     Rate {
         particles: n,
         joints: nj,
         steps,
         seconds,
-        bytes_per_particle: peak_rss() / n as f64,
+        bytes_per_particle: setup_peak.max(peak_rss()) / n as f64,
+        stepping_bytes_per_particle: stepping / n as f64,
     }
 }
 
@@ -246,6 +260,7 @@ fn print_rate(label: &str, r: &Rate, threads: usize) {
     );
     println!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
     println!("peak bytes per particle: {:.0}", r.bytes_per_particle);
+    println!("peak bytes per particle while stepping: {:.0}", r.stepping_bytes_per_particle);
 }
 
 /// `ssdem bench [--scene FILE] [--scale] [--terms] [--steps S] [--set KEY=VALUE]`.
@@ -269,7 +284,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
             let steps = o.steps.unwrap_or(5000);
             if o.terms {
                 for (label, sets) in TERMS {
-                    let r = measure(&b, steps, &laws_of(sets)?);
+                    let r = measure(b.clone(), steps, &laws_of(sets)?);
                     println!(
                         "terms {:<48} particle-steps/s: {:.4e}  ({} steps, {threads} threads, {:.2} s)",
                         label,
@@ -279,22 +294,23 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
                     );
                 }
             } else {
-                print_rate(&path.display().to_string(), &measure(&b, steps, &base), threads);
+                print_rate(&path.display().to_string(), &measure(b, steps, &base), threads);
             }
         }
         if o.scale {
             for &n in &[10_000usize, 100_000, 1_000_000] {
                 let b = fcc_block(n, 1);
                 let s = o.steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
-                let r = measure(&b, s, &base);
+                let r = measure(b, s, &base);
                 println!(
-                    "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0}",
+                    "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0} (while stepping: {:.0})",
                     r.particles,
                     r.joints,
                     r.steps,
                     threads,
                     r.particle_steps_per_s(),
-                    r.bytes_per_particle
+                    r.bytes_per_particle,
+                    r.stepping_bytes_per_particle
                 );
             }
         }
