@@ -19,7 +19,7 @@ case and seed, ``DIR/<case>/seed<k>.json`` (default ``data/paper``) gets:
   scripts/paper_verdicts.py judges (first regime: abrasion time 0 to
   ``FIRST_END``; second: ``SECOND_START`` to ``SECOND_END``), by least squares
   on the series rows in each window, and the abrasion time at which N_d first
-  reached ``detached_point``;
+  reached ``detached_point`` and, in ``time_to``, each of ``THRESHOLDS``;
 - ``run``: steps, final abrasion time, final N_d and N_bj, the spheres, the
   compaction's last steps, and the snapshot's provenance command.
 
@@ -41,6 +41,13 @@ FIRST_END = 2000.0
 SECOND_START = 10000.0
 SECOND_END = 30000.0
 MAX_ROWS = 600
+THRESHOLDS = [25, 50, 100, 150, 200, 300, 1000]
+
+
+def first_time(t, nd, q):
+    """Abrasion time of the first series row with N_d >= q (None if never)."""
+    i = np.nonzero(nd >= q)[0]
+    return float(t[i[0]]) if len(i) else None
 
 
 def slope(t, y, lo, hi):
@@ -106,6 +113,7 @@ def collect(work, out, at_d, at_t):
                 "broken_first": slope(t, nb, 0.0, FIRST_END),
                 "broken_second": slope(t, nb, SECOND_START, SECOND_END),
                 "time_to_detached": float(t[reached[0]]) if len(reached) else None,
+                "time_to": {str(q): first_time(t, nd, q) for q in THRESHOLDS},
             }
             stride = max(1, int(np.ceil(len(t) / MAX_ROWS)))
             idx = np.unique(np.r_[np.arange(0, len(t), stride), len(t) - 1])

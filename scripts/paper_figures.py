@@ -12,13 +12,15 @@ pipelines/paper.json``. Every figure shows the ensemble over the seeds found:
 the mean as a line and the range (min to max) as a band. PNG files go to DIR
 (default ``docs/figures``):
 
-``paper_fig7.png``   N_d and N_bj against abrasion time, four cases.
+``paper_fig7.png``   N_d and N_bj against abrasion time, four cases: the whole
+                     run, and (below) up to the time every run reached N_d = 300.
 ``paper_fig8.png``   N_bj against N_d, four cases, with the ideal line of slope
                      5 (the paper's mean joints per particle) and of the
                      sample's own joints per particle.
-``paper_fig9.png``   LayerOfLittle at abrasion time 3e4: attached-particle
-                     density (curve 1) and broken-joint density (curve 2)
-                     against height h, roughness part and SSD extent marked.
+``paper_fig9.png``   LayerOfLittle at abrasion time 3e4 (left) and at N_d = 150
+                     (right): attached-particle density (curve 1) and
+                     broken-joint density (curve 2) against height h, roughness
+                     part and SSD extent marked.
 ``paper_fig10.png``  Broken-joint density against depth h, semi-log, four cases
                      at N_d = 150.
 
@@ -86,6 +88,7 @@ def band(ax, x, ys, color, label, log=False):
 
 
 def runs(work, ks, case, name):
+    """The existing files `name` of `case` over the seeds ks."""
     out = []
     for k in ks:
         p = os.path.join(work, f"seed{k}", case, name)
@@ -94,24 +97,36 @@ def runs(work, ks, case, name):
     return out
 
 
-def fig7(work, ks, out):
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for case in CASES:
-        ser = [series(p) for p in runs(work, ks, case, "abrade.h5")]
-        if not ser:
-            continue
-        tmax = min(s[0][-1] for s in ser)
-        grid = np.linspace(0.0, tmax, 400)
-        nd = [np.interp(grid, t, d) for t, d, _ in ser]
-        nb = [np.interp(grid, t, b) for t, _, b in ser]
-        lab = f"{case} ({len(ser)} seeds)"
-        band(a1, grid, nd, COLORS[case], lab)
-        band(a2, grid, nb, COLORS[case], lab)
-    a1.set(xlabel="abrasion time t (T)", ylabel="detached particles N_d", title="Fig. 7: detachment")
-    a2.set(xlabel="abrasion time t (T)", ylabel="broken joints N_bj", title="Fig. 7: broken joints")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8)
+def fig7(work, ks, out, zoom_nd=300):
+    """Top: the whole run. Bottom: up to the time the slowest run reached N_d = zoom_nd."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    data = {c: [series(p) for p in runs(work, ks, case=c, name="abrade.h5")] for c in CASES}
+    reach = [t[np.argmax(d >= zoom_nd)] for ser in data.values() for t, d, _ in ser if (d >= zoom_nd).any()]
+    t_zoom = max(reach) if reach else None
+    for row, tmax_cap in ((0, None), (1, t_zoom)):
+        a1, a2 = axes[row]
+        for case in CASES:
+            ser = data[case]
+            if not ser:
+                continue
+            tmax = min(s[0][-1] for s in ser)
+            if tmax_cap is not None:
+                tmax = min(tmax, tmax_cap)
+            grid = np.linspace(0.0, tmax, 400)
+            nd = [np.interp(grid, t, d) for t, d, _ in ser]
+            nb = [np.interp(grid, t, b) for t, _, b in ser]
+            lab = f"{case} ({len(ser)} seeds)"
+            band(a1, grid, nd, COLORS[case], lab)
+            band(a2, grid, nb, COLORS[case], lab)
+        part = "whole run" if tmax_cap is None else f"until every run has N_d ≥ {zoom_nd}"
+        a1.set(xlabel="abrasion time t (T)", ylabel="detached particles N_d", title=f"Fig. 7: detachment ({part})")
+        a2.set(xlabel="abrasion time t (T)", ylabel="broken joints N_bj", title=f"Fig. 7: broken joints ({part})")
+        if tmax_cap is not None:
+            a1.axhline(150, color="k", linestyle=":", linewidth=1, label="N_d = 150 (Fig. 10)")
+            a1.set_ylim(0, zoom_nd * 1.6)
+        for a in (a1, a2):
+            a.grid(alpha=0.3)
+            a.legend(fontsize=8)
     fig.tight_layout()
     path = os.path.join(out, "paper_fig7.png")
     fig.savefig(path, dpi=DPI)
@@ -164,30 +179,40 @@ def common_grid(profiles):
     return ref, pad
 
 
-def fig9(work, ks, out, case="LayerOfLittle"):
-    prof = [analysis(p) for p in runs(work, ks, case, f"at_time_{AT_TIME:g}.h5")]
-    if not prof:
-        return None
+def profile_panel(ax, prof, title):
+    """Curves 1 and 2 of Fig. 9 with the roughness part and the SSD extent, on ax."""
     h, pad = common_grid(prof)
-    fig, ax = plt.subplots(figsize=(7, 4.6))
     band(ax, h, [pad(p["particle"]) for p in prof], "C0", "curve 1: attached silica particles per unit volume")
     ax2 = ax.twinx()
     band(ax2, h, [pad(p["broken"]) for p in prof], "C3", "curve 2: broken joints per unit volume")
     rough = np.array([p["summary"]["roughness_thickness"] for p in prof])
     ssd = np.array([p["summary"]["ssd_thickness"] for p in prof])
     bulk = np.mean([p["summary"]["bulk_density"] for p in prof])
+    sd = (lambda x: x.std(ddof=1)) if len(prof) > 1 else (lambda x: 0.0)
     ax.axhline(bulk, color="C0", linestyle=":", linewidth=1)
-    ax.axvspan(0, rough.mean(), color="0.85", zorder=0, label=f"roughness part, {rough.mean():.1f} ± {rough.std(ddof=1) if len(rough) > 1 else 0:.1f}")
+    ax.axvspan(0, rough.mean(), color="0.85", zorder=0, label=f"roughness part, {rough.mean():.1f} ± {sd(rough):.1f}")
     top = rough.mean() + ssd.mean()
-    ax.axvspan(rough.mean(), top, color="C3", alpha=0.07, zorder=0, label=f"SSD thickness, {ssd.mean():.1f} ± {ssd.std(ddof=1) if len(ssd) > 1 else 0:.1f}")
-    ax.set(xlabel="height h above the lowest attached silica centre (R)", ylabel="attached particles per R³",
-           title=f"Fig. 9: {case} at t = {AT_TIME:g} ({len(prof)} seeds; paper: bulk 0.15, roughness 4, SSD 14)")
+    ax.axvspan(rough.mean(), top, color="C3", alpha=0.07, zorder=0, label=f"SSD thickness, {ssd.mean():.1f} ± {sd(ssd):.1f}")
+    ax.set(xlabel="height h above the lowest attached silica centre (R)", ylabel="attached particles per R³", title=title)
     ax2.set_ylabel("broken joints per R³", color="C3")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="center right")
-    ax.set_xlim(0, h[-1])
+    ax.set_xlim(0, max(h[-1], 1.0))
     ax.title.set_fontsize(9)
+
+
+def fig9(work, ks, out, case="LayerOfLittle"):
+    """Left: the paper's point, t = AT_TIME. Right: the same profiles at N_d = AT_DETACHED."""
+    at_t = [analysis(p) for p in runs(work, ks, case, f"at_time_{AT_TIME:g}.h5")]
+    at_d = [analysis(p) for p in runs(work, ks, case, f"at_detached_{AT_DETACHED}.h5")]
+    if not at_t and not at_d:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8))
+    if at_t:
+        profile_panel(axes[0], at_t, f"Fig. 9: {case} at t = {AT_TIME:g} ({len(at_t)} seeds; paper: bulk 0.15, roughness 4, SSD 14)")
+    if at_d:
+        profile_panel(axes[1], at_d, f"{case} at N_d = {AT_DETACHED} ({len(at_d)} seeds)")
     fig.tight_layout()
     path = os.path.join(out, "paper_fig9.png")
     fig.savefig(path, dpi=DPI)
@@ -208,6 +233,7 @@ def fig10(work, ks, out):
     ax.set_yscale("log")
     ax.axvspan(5, 15, color="0.9", zorder=0, label="depths 5-15")
     ax.set(xlabel="depth h (R)", ylabel="broken joints per R³", title=f"Fig. 10: damage against depth at N_d = {AT_DETACHED}")
+    ax.set_xlim(0, 20)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
