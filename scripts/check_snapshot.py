@@ -53,6 +53,9 @@ Invariants
     detached <= N; kinetic >= 0.
   * Provenance: stage equals /ssdem stage; parent_sha256 is "" when parent
     is "", otherwise 64 hex digits.
+  * Optional /ssdem/milestones (abrade): kind 0 or 1, detached-count
+    milestones at or above their count, steps after the start of abrasion,
+    at or before the state's step and non-decreasing, statuses in {0,1,2}.
   * Optional /ssdem/analysis (stage analyze): h, particle_density and
     broken_density are 1-D of one length, finite and >= 0.
 """
@@ -129,6 +132,15 @@ DATASETS = [
 
 ANALYSIS_DATASETS = _many(ANALYSIS, "h particle_density broken_density", "num", ("H",))
 
+MILESTONES = "/ssdem/milestones"
+MILESTONE_DATASETS = [
+    *_many(MILESTONES, "kind", "u1", ("K",)),
+    *_many(MILESTONES, "value time upper_z tool_x", "f8", ("K",)),
+    *_many(MILESTONES, "step n_detached n_broken", "i8", ("K",)),
+    *_many(MILESTONES, "position", "f8", ("K", "N", 3)),
+    *_many(MILESTONES, "status", "u1", ("K", "N")),
+]
+
 # Datasets too large to load whole: checked block by block.
 LAZY = {POS + "/value"}
 
@@ -148,6 +160,7 @@ ATTRS = [
     (BOX, "boundary", "strlist"),
     (STATE, "step", "i8"),
     (STATE, "time", "f8"),
+    (STATE, "abrade_start_step", "i8"),
     *[(WALLS, name, "float") for name in "upper_z upper_vz upper_mass tool_x tool_vx".split()],
     *[(PROV, name, "str") for name in "stage parent parent_sha256 command version".split()],
 ]
@@ -714,6 +727,35 @@ def check_analysis(ctx):
             report(ctx, path, ~(arr >= 0), "values not >= 0", arr)
 
 
+def check_milestones(ctx):
+    """Optional milestones (states kept where the abrasion first reached an N_d or a time):
+    kinds 0 or 1, counts reached, steps within the abrasion, statuses valid."""
+    if ctx.node(MILESTONES, quiet=True) is None:
+        return
+    load_datasets(ctx, MILESTONE_DATASETS)
+    kind, value = ctx.get(MILESTONES + "/kind"), ctx.get(MILESTONES + "/value")
+    step, nd = ctx.get(MILESTONES + "/step"), ctx.get(MILESTONES + "/n_detached")
+    status = ctx.get(MILESTONES + "/status")
+    if kind is not None:
+        report(ctx, MILESTONES + "/kind", ~np.isin(kind, (0, 1)), "values not in {0,1}", kind)
+    if kind is not None and value is not None and nd is not None:
+        report(ctx, MILESTONES + "/n_detached", (kind == 0) & (nd < value),
+               "detached-count milestones below their count", nd)
+        report(ctx, MILESTONES + "/value", ~(value > 0), "values not > 0", value)
+    if step is not None:
+        last = ctx.attr(STATE, "step")
+        start = ctx.attr(STATE, "abrade_start_step")
+        if last is not None:
+            report(ctx, MILESTONES + "/step", step > last, "steps after the state's step", step)
+        if start is not None:
+            report(ctx, MILESTONES + "/step", step <= start, "steps not after the start of abrasion", step)
+        if len(step) > 1:
+            report(ctx, MILESTONES + "/step", np.diff(step) < 0, "steps decreasing", step[1:])
+    if status is not None:
+        report(ctx, MILESTONES + "/status", ~np.isin(status, (0, 1, 2)).all(axis=1),
+               "rows with statuses not in {0,1,2}")
+
+
 def load_snapshot_datasets(ctx):
     """Layout of every dataset in DATASETS (loads what passes)."""
     load_datasets(ctx, DATASETS)
@@ -722,7 +764,7 @@ def load_snapshot_datasets(ctx):
 CHECKS = (
     read_attrs, check_header_attrs, load_snapshot_datasets, check_box,
     check_particles, check_state, check_trajectory, check_joints, check_events, check_series,
-    check_config, check_provenance, check_units, check_analysis,
+    check_config, check_provenance, check_units, check_analysis, check_milestones,
 )
 
 

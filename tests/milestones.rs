@@ -73,6 +73,25 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
         "200",
     ]);
     assert_eq!(summary(&d.join("zt.json")), summary(&d.join("zu.json")));
+    // the h5py checker knows the milestones and refuses a broken one
+    let ok = script("check_snapshot.py", &[&at(d, "b.h5")]);
+    assert!(ok.starts_with("OK"), "{ok}");
+    let bad = d.join("bad.h5");
+    std::fs::copy(d.join("b.h5"), &bad).unwrap();
+    {
+        let f = hdf5::File::open_rw(&bad).unwrap();
+        let ds = f.dataset("/ssdem/milestones/kind").unwrap();
+        let mut k: Vec<u8> = ds.read_raw().unwrap();
+        k[0] = 3;
+        ds.write_raw(&k).unwrap();
+    }
+    let out = std::process::Command::new(python())
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_snapshot.py"))
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(!out.status.success() && text.contains("/ssdem/milestones/kind"), "{text}");
     // a point never reached is a clear error; one without a milestone falls back to a frame
     let err = ssdem_fails(&["analyze", &at(d, "b.h5"), "-o", &at(d, "zx.h5"), "--at-detached", "100000"]);
     assert!(err.contains("never reached detached_100000"), "{err}");
