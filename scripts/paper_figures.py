@@ -75,6 +75,15 @@ def analysis(path):
         }
 
 
+def save(fig, out, name):
+    """Lays out, writes and closes fig as out/name; returns the path."""
+    fig.tight_layout()
+    path = os.path.join(out, name)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
 def band(ax, x, ys, color, label, log=False):
     """Mean line and min-max band of curves ys (rows) sampled on x."""
     ys = np.asarray(ys, dtype=float)
@@ -127,11 +136,7 @@ def fig7(work, ks, out, zoom_nd=300):
         for a in (a1, a2):
             a.grid(alpha=0.3)
             a.legend(fontsize=8)
-    fig.tight_layout()
-    path = os.path.join(out, "paper_fig7.png")
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return save(fig, out, "paper_fig7.png")
 
 
 def fig8(work, ks, out):
@@ -162,11 +167,7 @@ def fig8(work, ks, out):
     ax.set(xlabel="detached particles N_d", ylabel="broken joints N_bj", title="Fig. 8: broken joints against detachment")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = os.path.join(out, "paper_fig8.png")
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return save(fig, out, "paper_fig8.png")
 
 
 def common_grid(profiles):
@@ -213,11 +214,7 @@ def fig9(work, ks, out, case="LayerOfLittle"):
         profile_panel(axes[0], at_t, f"Fig. 9: {case} at t = {AT_TIME:g} ({len(at_t)} seeds; paper: bulk 0.15, roughness 4, SSD 14)")
     if at_d:
         profile_panel(axes[1], at_d, f"{case} at N_d = {AT_DETACHED} ({len(at_d)} seeds)")
-    fig.tight_layout()
-    path = os.path.join(out, "paper_fig9.png")
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return save(fig, out, "paper_fig9.png")
 
 
 def fig10(work, ks, out):
@@ -236,11 +233,7 @@ def fig10(work, ks, out):
     ax.set_xlim(0, 20)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = os.path.join(out, "paper_fig10.png")
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return save(fig, out, "paper_fig10.png")
 
 
 def main():

@@ -12,6 +12,12 @@ fn summary(path: &std::path::Path) -> serde_json::Value {
     v
 }
 
+/// `analyze IN -o NAME.h5 --json NAME.json EXTRA...` in `d`; returns the output.
+fn analyze_at(d: &std::path::Path, input: &str, name: &str, extra: &[&str]) -> String {
+    let (out, json) = (at(d, &format!("{name}.h5")), at(d, &format!("{name}.json")));
+    ssdem(&[&["analyze", &at(d, input), "-o", &out, "--json", &json][..], extra].concat())
+}
+
 #[test]
 fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     let (dir, c) = tiny_chain();
@@ -47,31 +53,13 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     let a = ssdem::io::read(&d.join("a.h5")).unwrap();
     let m = b.sys.milestones.get(ssdem::model::Mark::Detached(5)).expect("milestone detached_5");
     assert_eq!(m.step, a.sys.step, "the milestone is at the step where run A stopped");
-    ssdem(&["analyze", &at(d, "a.h5"), "-o", &at(d, "za.h5"), "--json", &at(d, "za.json")]);
-    ssdem(&[
-        "analyze",
-        &at(d, "b.h5"),
-        "-o",
-        &at(d, "zb.h5"),
-        "--json",
-        &at(d, "zb.json"),
-        "--at-detached",
-        "5",
-    ]);
+    analyze_at(d, "a.h5", "za", &[]);
+    analyze_at(d, "b.h5", "zb", &["--at-detached", "5"]);
     assert_eq!(summary(&d.join("za.json")), summary(&d.join("zb.json")));
     // --at-time: the same as a run stopped by --until-time
     ssdem(&[&["abrade", &c, "-o", &at(d, "t.h5"), "--until-time", "200", "--quiet"][..], &ms[..]].concat());
-    ssdem(&["analyze", &at(d, "t.h5"), "-o", &at(d, "zt.h5"), "--json", &at(d, "zt.json")]);
-    ssdem(&[
-        "analyze",
-        &at(d, "b.h5"),
-        "-o",
-        &at(d, "zu.h5"),
-        "--json",
-        &at(d, "zu.json"),
-        "--at-time",
-        "200",
-    ]);
+    analyze_at(d, "t.h5", "zt", &[]);
+    analyze_at(d, "b.h5", "zu", &["--at-time", "200"]);
     assert_eq!(summary(&d.join("zt.json")), summary(&d.join("zu.json")));
     // the h5py checker knows the milestones and refuses a broken one
     let ok = script("check_snapshot.py", &[&at(d, "b.h5")]);
@@ -95,16 +83,7 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     // a point never reached is a clear error; one without a milestone falls back to a frame
     let err = ssdem_fails(&["analyze", &at(d, "b.h5"), "-o", &at(d, "zx.h5"), "--at-detached", "100000"]);
     assert!(err.contains("never reached detached_100000"), "{err}");
-    let warn = ssdem(&[
-        "analyze",
-        &at(d, "b.h5"),
-        "-o",
-        &at(d, "zf.h5"),
-        "--json",
-        &at(d, "zf.json"),
-        "--at-time",
-        "700",
-    ]);
+    let warn = analyze_at(d, "b.h5", "zf", &["--at-time", "700"]);
     assert!(warn.contains("holds no milestone time_700"), "{warn}");
     let f: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("zf.json")).unwrap()).unwrap();
     assert_eq!(f["at"]["exact"], false);
