@@ -109,7 +109,30 @@ fn a_pipeline_with_seeds_runs_each_sample_in_its_directory() {
     });
     let p = d.join("p.json");
     std::fs::write(&p, pipeline.to_string()).unwrap();
+    // a failing stage (a point never reached) stops only what depends on it
+    let mut failing = pipeline.clone();
+    let stages = failing["stages"].as_array_mut().unwrap();
+    stages.insert(
+        4,
+        serde_json::json!({"stage": "analyze", "in": "case/a.h5", "out": "case/bad.h5", "at_detached": 100000}),
+    );
+    stages.insert(
+        5,
+        serde_json::json!({"stage": "analyze", "in": "case/bad.h5", "out": "case/worse.h5"}),
+    );
+    let pf = d.join("failing.json");
+    std::fs::write(&pf, failing.to_string()).unwrap();
     let w = at(d, "w");
+    let err = ssdem_fails(&["run", &pf.display().to_string(), "--workdir", &w, "--jobs", "2", "--quiet"]);
+    assert_eq!(
+        err.matches("never reached detached_100000").count(),
+        4,
+        "both seeds, reported and summarised:\n{err}"
+    );
+    assert!(err.contains("worse.h5 skipped: its input"), "{err}");
+    for k in [1, 2] {
+        assert!(d.join(format!("w/seed{k}/case/z.json")).exists(), "the independent stage ran");
+    }
     ssdem(&["run", &p.display().to_string(), "--workdir", &w, "--jobs", "2", "--quiet"]);
     let g1 = ssdem::io::read(&d.join("w/seed1/g.h5")).unwrap();
     let g2 = ssdem::io::read(&d.join("w/seed2/g.h5")).unwrap();

@@ -175,9 +175,10 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     };
     let jobs = opts.jobs.clamp(1, runs.len().max(1));
     let mut outputs: Vec<PathBuf> = Vec::new();
+    let mut results: Vec<Result<Vec<PathBuf>>> = Vec::new();
     if jobs == 1 {
         for (dir, scene) in &runs {
-            outputs.extend(run_stages(pipeline, &pl, dir, scene, base, None)?);
+            results.push(run_stages(pipeline, &pl, dir, scene, base, None));
         }
     } else {
         let cores = if base.threads > 0 {
@@ -193,7 +194,7 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
         let next = AtomicUsize::new(0);
         let busy = AtomicUsize::new(jobs);
         let share = Share { cores, busy: &busy };
-        let results: Vec<Result<Vec<PathBuf>>> = std::thread::scope(|sc| {
+        results = std::thread::scope(|sc| {
             let workers: Vec<_> = (0..jobs)
                 .map(|_| {
                     sc.spawn(|| {
@@ -211,9 +212,17 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
                 .collect();
             workers.into_iter().flat_map(|w| w.join().expect("worker")).collect()
         });
-        for r in results {
-            outputs.extend(r?);
+    }
+    // every sample runs; the failures of all of them are reported together
+    let mut errors = Vec::new();
+    for r in results {
+        match r {
+            Ok(o) => outputs.extend(o),
+            Err(e) => errors.push(format!("{e:#}")),
         }
+    }
+    if !errors.is_empty() {
+        bail!("{}: {}", pipeline.display(), errors.join("\n"));
     }
     if !pl.check.is_empty() {
         let python = std::env::var("SSDEM_PYTHON").unwrap_or_else(|_| {
@@ -253,78 +262,44 @@ fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &
     }
     let mut outputs: Vec<PathBuf> = Vec::new();
     let mut last_json: Option<PathBuf> = None;
+    // outputs that failed, or could not be made because their input failed
+    let mut failed: Vec<PathBuf> = Vec::new();
+    let mut errors: Vec<String> = Vec::new();
     for (k, spec) in pl.stages.iter().enumerate() {
         let out = dir.join(&spec.out);
         let input = spec.input.as_ref().map(|i| dir.join(i));
-        let parent_sha = match &input {
-            Some(p) => {
-                io::snapshot::sha256(p).with_context(|| format!("{}: stage {k} ({}) needs its input", pipeline.display(), spec.stage))?
-            }
-            None => String::new(),
-        };
-        let key = key(spec, scene, &parent_sha);
-        let json_path = spec.json.as_ref().map(|j| dir.join(j));
-        if spec.json.is_some() {
-            last_json = json_path.clone();
-        }
-        outputs.push(out.clone());
-        if let Some(parent) = out.parent() {
-            std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create the directory", parent.display()))?;
-        }
-        if up_to_date(&out, &key, json_path.as_deref()) {
-            eprintln!("run: {} is up to date ({})", out.display(), spec.stage);
+        if let Some(i) = input.as_ref().filter(|i| failed.contains(i)) {
+            eprintln!("run: {} skipped: its input {} failed", out.display(), i.display());
+            failed.push(out);
             continue;
         }
-        let sets: Vec<String> = spec.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
-        let mut c = Common {
-            set: sets,
-            force: true,
-            // an interrupted stage goes on from its checkpoint, to the same bits
-            resume: true,
-            pipeline_key: key,
-            threads: match share {
-                Some(sh) => (sh.cores / sh.busy.load(Ordering::SeqCst).max(1)).max(1),
-                None if base.threads > 0 => base.threads,
-                None => pl.threads,
-            },
-            quiet: base.quiet,
-            ..Default::default()
-        };
-        let inp = || {
-            input
-                .clone()
-                .ok_or_else(|| anyhow!("{}: stage {k} ({}) needs \"in\"", pipeline.display(), spec.stage))
-        };
-        c.command = format!("ssdem run {} (stage {k}: {})", pipeline.display(), spec.stage);
-        match spec.stage.as_str() {
-            "generate" => {
-                c.config = vec![scene_path.clone()];
-                generate::run(&out, &c)?
+        match run_stage(pipeline, pl, dir, scene, base, share, k, spec, &out, input.as_deref()) {
+            Ok(json) => {
+                outputs.push(out);
+                if json.is_some() {
+                    last_json = json;
+                }
             }
-            "sinter" => sinter::run(&inp()?, &out, &c)?,
-            "compact" => compact::run(&inp()?, &out, &c)?,
-            "abrade" => {
-                let stop = abrade::Stop {
-                    steps: spec.steps,
-                    until_time: spec.until_time,
-                    until_detached: spec.until_detached,
-                    all: spec.until_all,
-                };
-                abrade::run(&inp()?, &out, stop, &c)?
+            Err(e) => {
+                eprintln!("run: {} failed: {e:#}", out.display());
+                errors.push(format!("{}: {e:#}", out.display()));
+                failed.push(out);
             }
-            "analyze" => {
-                let at = analyze::At::from_args(spec.at_detached, spec.at_time);
-                analyze::run(&inp()?, &out, json_path.as_deref(), at, &c)?
-            }
-            other => bail!(
-                "{}: stage {k}: unknown stage {other:?} (expected generate, sinter, compact, abrade or analyze)",
-                pipeline.display()
-            ),
         }
     }
-    if let Some(j) = last_json {
-        let v: Value = serde_json::from_str(&std::fs::read_to_string(&j)?)?;
+    if !errors.is_empty() {
+        bail!(
+            "{} stage(s) failed in {} (the others ran):\n  {}",
+            errors.len(),
+            dir.display(),
+            errors.join("\n  ")
+        );
+    }
+    if let Some(v) = last_json.and_then(|j| {
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(&j).ok()?).ok()?;
         println!("summary ({}):", j.display());
+        Some(v)
+    }) {
         println!(
             "  joints per particle   {:.3}",
             v["joints_per_particle"].as_f64().unwrap_or(f64::NAN)
@@ -341,4 +316,83 @@ fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &
         println!("  decay length          {}", v["decay_length"]);
     }
     Ok(outputs)
+}
+
+/// Runs stage `k` of the pipeline into `out` unless it is up to date; returns its summary
+/// JSON path, if any.
+#[allow(clippy::too_many_arguments)]
+fn run_stage(
+    pipeline: &Path,
+    pl: &Pipeline,
+    dir: &Path,
+    scene: &Value,
+    base: &Common,
+    share: Option<&Share>,
+    k: usize,
+    spec: &StageSpec,
+    out: &Path,
+    input: Option<&Path>,
+) -> Result<Option<PathBuf>> {
+    let parent_sha = match &input {
+        Some(p) => {
+            io::snapshot::sha256(p).with_context(|| format!("{}: stage {k} ({}) needs its input", pipeline.display(), spec.stage))?
+        }
+        None => String::new(),
+    };
+    let key = key(spec, scene, &parent_sha);
+    let json_path = spec.json.as_ref().map(|j| dir.join(j));
+    if let Some(parent) = out.parent() {
+        std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create the directory", parent.display()))?;
+    }
+    if up_to_date(out, &key, json_path.as_deref()) {
+        eprintln!("run: {} is up to date ({})", out.display(), spec.stage);
+        return Ok(json_path);
+    }
+    let sets: Vec<String> = spec.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    let mut c = Common {
+        set: sets,
+        force: true,
+        // an interrupted stage goes on from its checkpoint, to the same bits
+        resume: true,
+        pipeline_key: key,
+        threads: match share {
+            Some(sh) => (sh.cores / sh.busy.load(Ordering::SeqCst).max(1)).max(1),
+            None if base.threads > 0 => base.threads,
+            None => pl.threads,
+        },
+        quiet: base.quiet,
+        ..Default::default()
+    };
+    let inp = || {
+        input
+            .map(Path::to_path_buf)
+            .ok_or_else(|| anyhow!("{}: stage {k} ({}) needs \"in\"", pipeline.display(), spec.stage))
+    };
+    c.command = format!("ssdem run {} (stage {k}: {})", pipeline.display(), spec.stage);
+    match spec.stage.as_str() {
+        "generate" => {
+            c.config = vec![dir.join("scene.json")];
+            generate::run(out, &c)?
+        }
+        "sinter" => sinter::run(&inp()?, out, &c)?,
+        "compact" => compact::run(&inp()?, out, &c)?,
+        "abrade" => {
+            let stop = abrade::Stop {
+                steps: spec.steps,
+                until_time: spec.until_time,
+                until_detached: spec.until_detached,
+                all: spec.until_all,
+            };
+            abrade::run(&inp()?, out, stop, &c)?
+        }
+        "analyze" => {
+            let at = analyze::At::from_args(spec.at_detached, spec.at_time);
+            analyze::run(&inp()?, out, json_path.as_deref(), at, &c)?
+        }
+        other => bail!(
+            "{}: stage {k}: unknown stage {other:?} (expected generate, sinter, compact, abrade or analyze)",
+            pipeline.display()
+        ),
+    }
+    Ok(json_path)
 }
