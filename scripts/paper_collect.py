@@ -20,8 +20,13 @@ case and seed, ``DIR/<case>/seed<k>.json`` (default ``data/paper``) gets:
   ``FIRST_END``; second: ``SECOND_START`` to ``SECOND_END``), by least squares
   on the series rows in each window, and the abrasion time at which N_d first
   reached ``detached_point`` and, in ``time_to``, each of ``THRESHOLDS``;
-- ``run``: steps, final abrasion time, final N_d and N_bj, the spheres, the
-  compaction's last steps, and the snapshot's provenance command.
+- ``run``: steps, final abrasion time, final N_d and N_bj, the spheres, and the
+  snapshot's provenance command; ``blew_up`` (step, abrasion time) when the
+  abrasion stopped on a numerical blow-up. Such a run has no ``abrade.h5`` but
+  an ``abrade.blowup.h5`` whose milestones are exact states from before the
+  blow-up: they are analysed with ``ssdem analyze --at-*`` into
+  ``at_*.from_blowup.{h5,json}``, and ``at_time`` is null when the blow-up came
+  first.
 
 The windows are fixed here, before any result is seen, and are the same for
 every case: the paper gives no numbers for its two regimes.
@@ -31,6 +36,7 @@ Only h5py, numpy and the standard library are used.
 import argparse
 import json
 import os
+import subprocess
 import sys
 
 import h5py
@@ -86,7 +92,7 @@ def series_of(path):
     return t, d, b, final
 
 
-def collect(work, out, at_d, at_t):
+def collect(work, out, at_d, at_t, ssdem):
     written = 0
     seeds = sorted(
         int(e[4:]) for e in os.listdir(work) if e.startswith("seed") and e[4:].isdigit()
@@ -97,11 +103,34 @@ def collect(work, out, at_d, at_t):
         for k in seeds:
             d = os.path.join(work, f"seed{k}", case)
             need = [os.path.join(d, x) for x in ("abrade.h5", f"at_detached_{at_d}.json", f"at_time_{at_t:g}.json")]
-            missing = [p for p in need if not os.path.exists(p)]
-            if missing:
-                print(f"paper_collect: seed {k} {case}: missing {', '.join(missing)}; skipped", file=sys.stderr)
+            blown = os.path.join(d, "abrade.blowup.h5")
+            blew_up = None
+            if not os.path.exists(need[0]) and os.path.exists(blown):
+                # the abrasion blew up: keep what it reached before (its milestones are exact)
+                need[0] = blown
+                with h5py.File(blown, "r") as f:
+                    st = f["/ssdem/state"].attrs
+                    blew_up = {"step": int(st["step"]),
+                               "abrasion_time": float(st["time"]) - float(st["abrade_start_time"])}
+                for name, flag, value in ((f"at_detached_{at_d}", "--at-detached", str(at_d)),
+                                          (f"at_time_{at_t:g}", "--at-time", f"{at_t:g}")):
+                    js = os.path.join(d, name + ".from_blowup.json")
+                    h5 = os.path.join(d, name + ".from_blowup.h5")
+                    if flag == "--at-time" and blew_up["abrasion_time"] < at_t:
+                        continue  # the blow-up came first
+                    if not os.path.exists(js):
+                        r = subprocess.run([ssdem, "analyze", blown, "-o", h5, "--json", js, flag, value, "--force"],
+                                           capture_output=True, text=True)
+                        if r.returncode != 0:
+                            print(f"paper_collect: seed {k} {case}: {r.stderr.strip()}", file=sys.stderr)
+                    need[1 if flag == "--at-detached" else 2] = js
+                print(f"paper_collect: seed {k} {case}: the abrasion blew up at abrasion time "
+                      f"{blew_up['abrasion_time']:.0f}; kept what it reached before", file=sys.stderr)
+            if not os.path.exists(need[0]) or not os.path.exists(need[1]):
+                print(f"paper_collect: seed {k} {case}: missing {need[0]} or {need[1]}; skipped", file=sys.stderr)
                 continue
             t, nd, nb, final = series_of(need[0])
+            final["blew_up"] = blew_up
             final["n_detached"] = int(nd[-1])
             final["n_broken"] = int(nb[-1])
             reached = np.nonzero(nd >= at_d)[0]
@@ -123,7 +152,7 @@ def collect(work, out, at_d, at_t):
                 "detached_point": at_d,
                 "time_point": at_t,
                 "at_detached": json.load(open(need[1])),
-                "at_time": json.load(open(need[2])),
+                "at_time": json.load(open(need[2])) if os.path.exists(need[2]) else None,
                 "series": {
                     "abrasion_time": [round(float(x), 3) for x in t[idx]],
                     "detached": [int(x) for x in nd[idx]],
@@ -151,8 +180,9 @@ def main():
     ap.add_argument("--out", default="data/paper")
     ap.add_argument("--at-detached", type=int, default=150, help="the N_d of the analysis (at_detached_N.json)")
     ap.add_argument("--at-time", type=float, default=30000.0, help="the abrasion time of the analysis (at_time_T.json)")
+    ap.add_argument("--ssdem", default="target/release/ssdem", help="the binary that analyses a blown-up run's milestones")
     a = ap.parse_args()
-    collect(a.work, a.out, a.at_detached, a.at_time)
+    collect(a.work, a.out, a.at_detached, a.at_time, a.ssdem)
 
 
 if __name__ == "__main__":

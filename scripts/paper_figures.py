@@ -97,12 +97,17 @@ def band(ax, x, ys, color, label, log=False):
 
 
 def runs(work, ks, case, name):
-    """The existing files `name` of `case` over the seeds ks."""
+    """The existing files `name` of `case` over the seeds ks; for a run that blew up,
+    abrade.blowup.h5 and the analyses of its milestones (NAME.from_blowup.h5)."""
     out = []
     for k in ks:
         p = os.path.join(work, f"seed{k}", case, name)
+        stem, ext = os.path.splitext(p)
+        alt = os.path.join(os.path.dirname(p), "abrade.blowup.h5") if name == "abrade.h5" else stem + ".from_blowup" + ext
         if os.path.exists(p):
             out.append(p)
+        elif os.path.exists(alt):
+            out.append(alt)
     return out
 
 

@@ -206,7 +206,7 @@ def verdicts(runs, progress=False):
                 all(math.isfinite(x[2]) and x[2] >= 0.9 for x in rhos)))
 
     # 4. LayerOfLittle numbers at t = 3e4
-    ll = [r["at_time"] for r in runs["LayerOfLittle"]]
+    ll = [r["at_time"] for r in runs["LayerOfLittle"] if r["at_time"] is not None]
     bulk = mean_se([s["bulk_density"] for s in ll])
     rough = mean_se([s["roughness_thickness"] for s in ll])
     ssd = mean_se([s["ssd_thickness"] for s in ll])
@@ -270,7 +270,7 @@ def case_table(runs):
         if not rs:
             continue
         a = [r["at_detached"] for r in rs]
-        b = [r["at_time"] for r in rs]
+        b = [r["at_time"] for r in rs if r["at_time"] is not None]
         rows.append("| " + " | ".join([
             c, str(len(rs)), f"{int(np.mean([r['run']['n_spheres'] for r in rs]))}",
             fmt(*mean_se([r["rates"]["time_to_detached"] for r in rs])[:2]),
