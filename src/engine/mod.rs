@@ -101,6 +101,8 @@ pub struct Engine {
     pub attached: Vec<bool>,
     /// Detached silica particles N_d.
     pub n_detached: usize,
+    /// Spheres that take part in the step (not removed).
+    pub n_active: usize,
     /// Broken joints N_bj.
     pub n_broken: usize,
     /// Σ F_z on the upper-wall layer at the last evaluation.
@@ -138,6 +140,7 @@ impl Engine {
             tool: Vec::new(),
             attached: Vec::new(),
             n_detached: 0,
+            n_active: 0,
             n_broken: sys.joints.n_broken(),
             layer_force_z: 0.0,
             tool_force: [0.0; 3],
@@ -195,6 +198,7 @@ impl Engine {
             self.removable[i] = self.drive.recirculate && p.species[i] == Species::Silica as u8 && !self.attached[i];
             self.active[i] = p.status[i] != Status::Removed as u8;
         }
+        self.n_active = self.active.iter().filter(|&&a| a).count();
     }
 
     /// Sums of the last evaluation's forces over the layer and the tool (fixed order), and

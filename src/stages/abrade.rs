@@ -91,14 +91,16 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         };
         let bar = Progress::new("abrade", total, c.quiet);
         let (d0, b0, t0) = (e.n_detached, e.n_broken, e.sys.time);
-        let n = e.sys.particles.len();
         let mut steps = 0u64;
+        // spheres removed from the domain take no part: the rate counts the active ones
+        let mut particle_steps = 0f64;
         let half_dt = 0.5 * s.integration.dt;
         loop {
             if stop.reached(done(&e), e.sys.time - t_start + half_dt, e.n_detached) {
                 break;
             }
             e.step();
+            particle_steps += e.n_active as f64;
             for mark in e.sys.milestones.due(
                 &s.output.milestones_detached,
                 &s.output.milestones_time,
@@ -140,7 +142,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             e.n_detached - d0,
             e.n_broken,
             e.n_broken - b0,
-            super::rate(steps as f64 * n as f64, wall),
+            super::rate(particle_steps, wall),
             out.display()
         );
         save(out, &e, &s, prov)?;
