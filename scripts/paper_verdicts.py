@@ -285,10 +285,15 @@ def case_table(runs):
     return rows
 
 
+def cell(text):
+    """Text for a Markdown table cell (a literal | would end the cell)."""
+    return text.replace("|", "\\|")
+
+
 def verdict_table(vs):
     rows = ["| # | the paper's finding | criterion | measured | verdict |", "|---|---|---|---|---|"]
     for num, finding, crit, ls, ok in vs:
-        rows.append(f"| {num} | {finding} | {crit} | {'<br>'.join(ls)} | **{'agree' if ok else 'disagree'}** |")
+        rows.append(f"| {num} | {cell(finding)} | {cell(crit)} | {cell('<br>'.join(ls))} | **{'agree' if ok else 'disagree'}** |")
     return rows
 
 
