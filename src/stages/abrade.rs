@@ -1,6 +1,8 @@
 //! `abrade` (§3): the tool moves along +x at V̄, the upper wall is pushed by P̄·A; joints
-//! break and particles detach. Stops on `--steps`, `--until-time` or `--until-detached`
-//! (default: `abrade.steps`). A continuation (`abrade` on an `abrade` output) carries on
+//! break and particles detach. Stops at the first of `--steps`, `--until-time` and
+//! `--until-detached` met, or with `--until-all` when every `--until-*` holds (default:
+//! `abrade.steps`). After each step it records the milestones due (see
+//! [`crate::model::milestones`]). A continuation (`abrade` on an `abrade` output) carries on
 //! exactly where its input stopped. Checkpoints (see [`super::checkpoint`]) make a killed or
 //! interrupted run resumable with `--resume`, with the same final bits.
 
@@ -40,7 +42,7 @@ impl Stop {
     }
 }
 
-/// `ssdem abrade IN.h5 -o OUT.h5 [--steps N | --until-time T | --until-detached N]`.
+/// `ssdem abrade IN.h5 -o OUT.h5 [--steps N] [--until-time T] [--until-detached N] [--until-all]`.
 pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let inp = load(input, "abrade", c)?;
