@@ -148,3 +148,31 @@ fn a_pipeline_with_seeds_runs_each_sample_in_its_directory() {
     let err = ssdem_fails(&["run", &p.display().to_string(), "--workdir", &w, "--seed", "3"]);
     assert!(err.contains("--seed 3: expected one of the pipeline's seeds [1, 2]"), "{err}");
 }
+
+#[test]
+fn a_blow_up_in_a_pipeline_is_recorded_and_not_retried() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/tiny.json")).unwrap()).unwrap();
+    let pipeline = serde_json::json!({
+        "scene": scene,
+        "stages": [
+            {"stage": "generate", "out": "g.h5"},
+            {"stage": "sinter", "in": "g.h5", "out": "s.h5"},
+            {"stage": "compact", "in": "s.h5", "out": "c.h5"},
+            {"stage": "abrade", "in": "c.h5", "out": "a.h5", "steps": 2000, "set": {"integration.dt": 3.0}},
+            {"stage": "abrade", "in": "c.h5", "out": "b.h5", "steps": 200}
+        ]
+    });
+    let p = d.join("p.json");
+    std::fs::write(&p, pipeline.to_string()).unwrap();
+    let w = at(d, "w");
+    let args = ["run", &p.display().to_string(), "--workdir", &w, "--quiet"];
+    let first = ssdem_fails(&args);
+    assert!(first.contains("numerical blow-up"), "{first}");
+    assert!(d.join("w/a.failed.json").exists() && d.join("w/b.h5").exists(), "{first}");
+    let again = ssdem_fails(&args);
+    assert!(again.contains("failed before with the same inputs, not retried"), "{again}");
+    assert_eq!(again.matches("is up to date").count(), 4, "{again}");
+}

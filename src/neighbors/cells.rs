@@ -32,7 +32,10 @@ impl CellGrid {
         }
         let nx = ((lx / min_size).floor() as usize).max(1);
         let ny = ((ly / min_size).floor() as usize).max(1);
-        let nz = (((zhi - zlo) / min_size).floor() as usize).max(1);
+        // at most about two cells per particle: a sphere flung far away by an instability (caught
+        // by the health check within a few steps) must not make the grid huge
+        let nz_max = ((2 * active.len() + 8) / (nx * ny)).max(1);
+        let nz = (((zhi - zlo) / min_size).floor() as usize).clamp(1, nz_max);
         let size = [lx / nx as f64, ly / ny as f64, ((zhi - zlo) / nz as f64).max(min_size)];
         let mut grid = CellGrid {
             n: [nx, ny, nz],

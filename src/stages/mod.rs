@@ -174,15 +174,29 @@ pub fn check_blow_up(stage: &str, out: &Path, e: &Engine, scene: &Scene, prov: &
     if let Some(cause) = e.blow_up() {
         let diag = diagnostic_path(out);
         save(&diag, e, scene, prov.clone())?;
-        bail!(
+        return Err(BlowUp(format!(
             "{stage}: numerical blow-up: {cause}; the state is in {}; the critical time step (stability limit) of the lightest sphere is about {:.3} (integration.dt = {}); lower integration.dt",
             diag.display(),
             regime::evaluate(stage, scene, &e.sys).limit,
             scene.integration.dt
-        );
+        ))
+        .into());
     }
     Ok(())
 }
+
+/// The error of a stepping stage stopped by a numerical blow-up: deterministic, so the same
+/// command on the same input fails the same way (`run` records it and does not retry).
+#[derive(Debug)]
+pub struct BlowUp(pub String);
+
+impl std::fmt::Display for BlowUp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BlowUp {}
 
 /// Steps between two blow-up checks of a stepping stage.
 pub const HEALTH_EVERY: u64 = 50;

@@ -348,6 +348,66 @@ fn run_stage(
         eprintln!("run: {} is up to date ({})", out.display(), spec.stage);
         return Ok(json_path);
     }
+    let record = failure_path(out);
+    if let Some(cause) = failed_before(&record, &key) {
+        bail!(
+            "failed before with the same inputs, not retried (remove {} to retry): {cause}",
+            record.display()
+        );
+    }
+    let result = run_command(
+        pipeline,
+        pl,
+        dir,
+        base,
+        share,
+        k,
+        spec,
+        out,
+        input,
+        key.clone(),
+        json_path.as_deref(),
+    );
+    if let Err(e) = &result {
+        if e.downcast_ref::<super::BlowUp>().is_some() {
+            let doc = serde_json::json!({"key": key, "error": format!("{e:#}")});
+            io::atomic::write_atomically(&record, |t| {
+                std::fs::write(t, doc.to_string()).with_context(|| format!("{}: cannot write", record.display()))
+            })?;
+        }
+    } else if record.exists() {
+        std::fs::remove_file(&record).with_context(|| format!("{}: cannot remove", record.display()))?;
+    }
+    result.map(|()| json_path)
+}
+
+/// Where `run` records a deterministic failure of the stage making `out` (`OUT.failed.json`).
+fn failure_path(out: &Path) -> PathBuf {
+    let stem = out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    out.with_file_name(format!("{stem}.failed.json"))
+}
+
+/// The recorded failure of the same stage with the same key, if any.
+fn failed_before(record: &Path, key: &str) -> Option<String> {
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(record).ok()?).ok()?;
+    (v["key"].as_str() == Some(key)).then(|| v["error"].as_str().unwrap_or("").to_string())
+}
+
+/// Runs the command of stage `k` (not up to date) with the pipeline `key`.
+#[allow(clippy::too_many_arguments)]
+fn run_command(
+    pipeline: &Path,
+    pl: &Pipeline,
+    dir: &Path,
+    base: &Common,
+    share: Option<&Share>,
+    k: usize,
+    spec: &StageSpec,
+    out: &Path,
+    input: Option<&Path>,
+    key: String,
+    json_path: Option<&Path>,
+) -> Result<()> {
     let sets: Vec<String> = spec.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
     let mut c = Common {
         set: sets,
@@ -394,5 +454,5 @@ fn run_stage(
             pipeline.display()
         ),
     }
-    Ok(json_path)
+    Ok(())
 }
