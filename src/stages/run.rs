@@ -447,7 +447,7 @@ fn run_command(
         }
         "analyze" => {
             let at = analyze::At::from_args(spec.at_detached, spec.at_time);
-            analyze::run(&inp()?, out, json_path.as_deref(), at, &c)?
+            analyze::run(&inp()?, out, json_path, at, &c)?
         }
         other => bail!(
             "{}: stage {k}: unknown stage {other:?} (expected generate, sinter, compact, abrade or analyze)",
