@@ -14,9 +14,10 @@ the mean as a line and the range (min to max) as a band. PNG files go to DIR
 
 ``paper_fig7.png``   N_d and N_bj against abrasion time, four cases: the whole
                      run, and (below) up to the time every run reached N_d = 300.
-``paper_fig8.png``   N_bj against N_d, four cases, with the ideal line of slope
-                     5 (the paper's mean joints per particle) and of the
-                     sample's own joints per particle.
+``paper_fig8.png``   N_bj against N_d, four cases (whole run, and N_d <= 300),
+                     with the ideal line of slope 5 (the paper's mean joints
+                     per particle), the sample's own joints per particle, and
+                     half of it (every joint of the sample broken).
 ``paper_fig9.png``   LayerOfLittle at abrasion time 3e4 (left) and at N_d = 150
                      (right): attached-particle density (curve 1) and
                      broken-joint density (curve 2) against height h, roughness
@@ -144,34 +145,40 @@ def fig7(work, ks, out, zoom_nd=300):
     return save(fig, out, "paper_fig7.png")
 
 
-def fig8(work, ks, out):
-    fig, ax = plt.subplots(figsize=(6.2, 4.6))
-    jpp = []
-    nmax = 0.0
-    for case in CASES:
-        ser = [series(p) for p in runs(work, ks, case, "abrade.h5")]
-        if not ser:
-            continue
-        top = min(d[-1] for _, d, _ in ser)
-        nmax = max(nmax, top)
-        grid = np.linspace(0.0, top, 200)
-        curves = []
-        for _, d, b in ser:
-            # N_d is non-decreasing; take the largest N_bj seen at each N_d
-            dd, first = np.unique(d, return_index=True)
-            last = np.r_[first[1:] - 1, len(d) - 1]
-            curves.append(np.interp(grid, dd, b[last]))
-        band(ax, grid, curves, COLORS[case], f"{case} ({len(ser)} seeds)")
-        for p in runs(work, ks, case, f"at_detached_{AT_DETACHED}.h5"):
-            jpp.append(analysis(p)["summary"]["joints_per_particle"])
-    x = np.linspace(0, nmax, 2)
-    ax.plot(x, 5 * x, "k--", linewidth=1, label="ideal, slope 5 (paper)")
-    if jpp:
-        j = float(np.mean(jpp))
-        ax.plot(x, j * x, "k:", linewidth=1, label=f"ideal, slope {j:.2f} (these samples)")
-    ax.set(xlabel="detached particles N_d", ylabel="broken joints N_bj", title="Fig. 8: broken joints against detachment")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+def fig8(work, ks, out, zoom_nd=300):
+    """Left: the whole run; right: up to N_d = zoom_nd, where the paper compares the cases."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    data = {c: [series(p) for p in runs(work, ks, c, "abrade.h5")] for c in CASES}
+    jpp = [analysis(p)["summary"]["joints_per_particle"] for c in CASES
+           for p in runs(work, ks, c, f"at_detached_{AT_DETACHED}.h5")]
+    for ax, cap in ((axes[0], None), (axes[1], zoom_nd)):
+        nmax = 0.0
+        for case in CASES:
+            ser = data[case]
+            if not ser:
+                continue
+            top = min(d[-1] for _, d, _ in ser)
+            if cap is not None:
+                top = min(top, cap)
+            nmax = max(nmax, top)
+            grid = np.linspace(0.0, top, 200)
+            curves = []
+            for _, d, b in ser:
+                # N_d is non-decreasing; take the largest N_bj seen at each N_d
+                dd, first = np.unique(d, return_index=True)
+                last = np.r_[first[1:] - 1, len(d) - 1]
+                curves.append(np.interp(grid, dd, b[last]))
+            band(ax, grid, curves, COLORS[case], f"{case} ({len(ser)} seeds)")
+        x = np.linspace(0, nmax, 2)
+        ax.plot(x, 5 * x, "k--", linewidth=1, label="ideal, slope 5 (paper)")
+        if jpp:
+            j = float(np.mean(jpp))
+            ax.plot(x, j * x, "k:", linewidth=1, label=f"slope {j:.2f} (these samples' joints per particle)")
+            ax.plot(x, 0.5 * j * x, "k-.", linewidth=1, label=f"slope {0.5 * j:.2f} (every joint of the sample broken)")
+        part = "whole run" if cap is None else f"N_d ≤ {cap}"
+        ax.set(xlabel="detached particles N_d", ylabel="broken joints N_bj", title=f"Fig. 8: broken joints against detachment ({part})")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
     return save(fig, out, "paper_fig8.png")
 
 
