@@ -1,7 +1,8 @@
 //! The paper study's tooling end to end on a miniature of `pipelines/paper.json`
 //! (`tests/scenes/paper-tiny.json`: two seeds, the four cases on 12 × 12 × 8): the pipeline
 //! with `--jobs 2`, then `paper_collect.py`, `paper_figures.py` and `paper_verdicts.py`, whose
-//! report must hold a verdict for each of the seven findings and the four figures.
+//! report must hold a verdict for each of the seven findings (and the three supplementary
+//! ones) and the four figures.
 
 mod common;
 use common::cli::*;
@@ -34,8 +35,10 @@ fn the_paper_scripts_run_on_a_miniature_study() {
     }
     let md = at(d, "paper.md");
     let said = script("paper_verdicts.py", &[&data, "--markdown", &md, "--figures", &figs]);
-    assert_eq!(said.matches("verdict: ").count(), 7, "{said}");
+    // the seven fixed verdicts, then the three supplementary ones (1b, 2b, 7b)
+    assert_eq!(said.matches("verdict: ").count(), 10, "{said}");
+    assert!(said.contains("\n7b. "), "{said}");
     let text = std::fs::read_to_string(&md).unwrap();
-    assert!(text.contains("findings agree"), "{text}");
+    assert!(text.contains("findings agree") && text.contains("Supplementary verdicts"), "{text}");
     assert_eq!(text.matches("![Fig.").count(), 4, "{text}");
 }
