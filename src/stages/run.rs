@@ -260,6 +260,14 @@ fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &
     if std::fs::read_to_string(&scene_path).ok().as_deref() != Some(scene_text.as_str()) {
         io::atomic::write_atomically(&scene_path, |t| std::fs::write(t, &scene_text).context("cannot write scene.json"))?;
     }
+    let sample = Sample {
+        pipeline,
+        pl,
+        dir,
+        scene,
+        base,
+        share,
+    };
     let mut outputs: Vec<PathBuf> = Vec::new();
     let mut last_json: Option<PathBuf> = None;
     // outputs that failed, or could not be made because their input failed
@@ -273,7 +281,13 @@ fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &
             failed.push(out);
             continue;
         }
-        match run_stage(pipeline, pl, dir, scene, base, share, k, spec, &out, input.as_deref()) {
+        let stage = Stage {
+            k,
+            spec,
+            out: &out,
+            input: input.as_deref(),
+        };
+        match run_stage(&sample, &stage) {
             Ok(json) => {
                 outputs.push(out);
                 if json.is_some() {
@@ -318,21 +332,31 @@ fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &
     Ok(outputs)
 }
 
-/// Runs stage `k` of the pipeline into `out` unless it is up to date; returns its summary
-/// JSON path, if any.
-#[allow(clippy::too_many_arguments)]
-fn run_stage(
-    pipeline: &Path,
-    pl: &Pipeline,
-    dir: &Path,
-    scene: &Value,
-    base: &Common,
-    share: Option<&Share>,
+/// One sample of a pipeline: where its stages run and with what.
+#[derive(Clone, Copy)]
+struct Sample<'a> {
+    pipeline: &'a Path,
+    pl: &'a Pipeline,
+    dir: &'a Path,
+    scene: &'a Value,
+    base: &'a Common,
+    share: Option<&'a Share<'a>>,
+}
+
+/// One stage of a sample: its index, specification, output and input.
+#[derive(Clone, Copy)]
+struct Stage<'a> {
     k: usize,
-    spec: &StageSpec,
-    out: &Path,
-    input: Option<&Path>,
-) -> Result<Option<PathBuf>> {
+    spec: &'a StageSpec,
+    out: &'a Path,
+    input: Option<&'a Path>,
+}
+
+/// Runs a stage into its output unless it is up to date; returns its summary JSON path, if
+/// any.
+fn run_stage(sample: &Sample, stage: &Stage) -> Result<Option<PathBuf>> {
+    let Sample { pipeline, dir, scene, .. } = *sample;
+    let Stage { k, spec, out, input } = *stage;
     let parent_sha = match &input {
         Some(p) => {
             io::snapshot::sha256(p).with_context(|| format!("{}: stage {k} ({}) needs its input", pipeline.display(), spec.stage))?
@@ -355,19 +379,7 @@ fn run_stage(
             record.display()
         );
     }
-    let result = run_command(
-        pipeline,
-        pl,
-        dir,
-        base,
-        share,
-        k,
-        spec,
-        out,
-        input,
-        key.clone(),
-        json_path.as_deref(),
-    );
+    let result = run_command(sample, stage, key.clone(), json_path.as_deref());
     if let Err(e) = &result {
         if e.downcast_ref::<super::BlowUp>().is_some() {
             let doc = serde_json::json!({"key": key, "error": format!("{e:#}")});
@@ -393,21 +405,17 @@ fn failed_before(record: &Path, key: &str) -> Option<String> {
     (v["key"].as_str() == Some(key)).then(|| v["error"].as_str().unwrap_or("").to_string())
 }
 
-/// Runs the command of stage `k` (not up to date) with the pipeline `key`.
-#[allow(clippy::too_many_arguments)]
-fn run_command(
-    pipeline: &Path,
-    pl: &Pipeline,
-    dir: &Path,
-    base: &Common,
-    share: Option<&Share>,
-    k: usize,
-    spec: &StageSpec,
-    out: &Path,
-    input: Option<&Path>,
-    key: String,
-    json_path: Option<&Path>,
-) -> Result<()> {
+/// Runs the command of a stage (not up to date) with the pipeline `key`.
+fn run_command(sample: &Sample, stage: &Stage, key: String, json_path: Option<&Path>) -> Result<()> {
+    let Sample {
+        pipeline,
+        pl,
+        dir,
+        base,
+        share,
+        ..
+    } = *sample;
+    let Stage { k, spec, out, input } = *stage;
     let sets: Vec<String> = spec.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
     let mut c = Common {
         set: sets,
