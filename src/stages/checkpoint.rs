@@ -18,8 +18,7 @@ pub const DEFAULT_INTERVAL: Duration = Duration::from_secs(300);
 
 /// The checkpoint file of an output.
 pub fn path_for(out: &Path) -> PathBuf {
-    let stem = out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-    out.with_file_name(format!("{stem}.ckpt.h5"))
+    super::beside(out, "ckpt.h5")
 }
 
 /// Identity of a command for `--resume`: the stage, its input's bytes, its stop condition and

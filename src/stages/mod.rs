@@ -203,8 +203,14 @@ pub const HEALTH_EVERY: u64 = 50;
 
 /// Where a stage writes the state it had when it stopped on a numerical blow-up.
 pub fn diagnostic_path(out: &Path) -> PathBuf {
+    beside(out, "blowup.h5")
+}
+
+/// A file next to an output, named after its stem: `beside("a/abrade.h5", "ckpt.h5")` is
+/// `a/abrade.ckpt.h5` (checkpoints, blow-up states, failure records).
+pub fn beside(out: &Path, suffix: &str) -> PathBuf {
     let stem = out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-    out.with_file_name(format!("{stem}.blowup.h5"))
+    out.with_file_name(format!("{stem}.{suffix}"))
 }
 
 /// Formats a rate.

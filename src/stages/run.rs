@@ -395,8 +395,7 @@ fn run_stage(sample: &Sample, stage: &Stage) -> Result<Option<PathBuf>> {
 
 /// Where `run` records a deterministic failure of the stage making `out` (`OUT.failed.json`).
 fn failure_path(out: &Path) -> PathBuf {
-    let stem = out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-    out.with_file_name(format!("{stem}.failed.json"))
+    super::beside(out, "failed.json")
 }
 
 /// The recorded failure of the same stage with the same key, if any.
