@@ -40,7 +40,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-CASES = ["DiscreteBig", "LayerOfLittle", "DiscreteLittle", "LayerOfBig"]
+from paper_collect import CASES, series_of  # noqa: E402  (scripts/, beside this file)
+
 COLORS = {"DiscreteBig": "C3", "LayerOfLittle": "C0", "DiscreteLittle": "C2", "LayerOfBig": "C1"}
 DPI = 130
 AT_DETACHED = 150
@@ -55,12 +56,9 @@ def seeds(work):
 
 
 def series(path):
-    with h5py.File(path, "r") as f:
-        st = f["/ssdem/state"].attrs
-        s = f["/ssdem/series"]
-        keep = s["step"][...] >= int(st["abrade_start_step"])
-        t = s["time"][...][keep] - float(st["abrade_start_time"])
-        return t, s["detached"][...][keep].astype(float), s["broken"][...][keep].astype(float)
+    """Abrasion time, N_d and N_bj of a run (the rows from the start of abrasion on)."""
+    t, d, b, _ = series_of(path)
+    return t, d.astype(float), b.astype(float)
 
 
 def analysis(path):
