@@ -21,8 +21,11 @@ fn laws() -> Laws {
     }
 }
 
+/// Runs `f` in a one-thread pool, built once (building a pool per iteration would be timed).
 fn one_thread<R: Send>(f: impl FnOnce() -> R + Send) -> R {
-    rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool").install(f)
+    static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
+    POOL.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool"))
+        .install(f)
 }
 
 fn laws_per_call(c: &mut Criterion) {
@@ -75,6 +78,12 @@ fn kernels(c: &mut Criterion) {
     g.bench_function(format!("joints ({} joints)", joints.len()), |b| {
         b.iter(|| one_thread(|| forces::joints_kernel(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly)))
     });
+    g.bench_function(format!("joints, scalar path only ({} joints)", joints.len()), |b| {
+        b.iter(|| {
+            one_thread(|| forces::joints_kernel_with(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly, false))
+        })
+    });
+
     // neighbour list
     let p = &sys.particles;
     let active = vec![true; n];

@@ -9,6 +9,8 @@
 //! A contact pair out of reach contributes nothing (an exact +0), so a longer list changes
 //! no bit.
 
+#[cfg(target_arch = "x86_64")]
+use super::lanes;
 use crate::math::{a, separation, v, Vector3, V3};
 use crate::model::{joints, Particles, Status};
 use crate::physics::{contact, joint, walls, Laws};
@@ -48,6 +50,8 @@ fn inert(p: &Particles, i: usize, j: usize) -> bool {
 
 /// Evaluates every joint into `slots`; intact silica joints that reach the yield force are
 /// marked broken at `step` and flagged in `newly`. Returns the number of new breaks.
+/// On a processor with AVX2, blocks of four joints of one kind go through [`super::lanes`],
+/// which gives the scalar path's bits.
 #[allow(clippy::too_many_arguments)]
 pub fn joints_kernel(
     laws: &Laws,
@@ -59,11 +63,34 @@ pub fn joints_kernel(
     slots: &mut [JointSlot],
     newly: &mut [u8],
 ) -> usize {
-    let pairs = &j.pairs;
+    joints_kernel_with(laws, p, j, step, lx, ly, slots, newly, true)
+}
+
+/// [`joints_kernel`] with the four-lane path allowed (`lanes`) or only the scalar one (the
+/// reference the lanes are tested and benched against).
+#[allow(clippy::too_many_arguments)]
+pub fn joints_kernel_with(
+    laws: &Laws,
+    p: &Particles,
+    j: &mut joints::Joints,
+    step: i64,
+    lx: f64,
+    ly: f64,
+    slots: &mut [JointSlot],
+    newly: &mut [u8],
+    lanes: bool,
+) -> usize {
+    let t = Table {
+        pairs: &j.pairs,
+        anchor_i: &j.anchor_i,
+        anchor_j: &j.anchor_j,
+        rest_length: &j.rest_length,
+    };
     let kind = &j.kind;
-    let ai = &j.anchor_i;
-    let aj = &j.anchor_j;
-    let rest = &j.rest_length;
+    #[cfg(target_arch = "x86_64")]
+    let lanes = lanes && std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let lanes = lanes && false;
     slots
         .par_chunks_mut(CHUNK)
         .zip(newly.par_chunks_mut(CHUNK))
@@ -71,49 +98,149 @@ pub fn joints_kernel(
         .zip(j.broken_step.par_chunks_mut(CHUNK))
         .enumerate()
         .map(|(c, (((slot, new), broken), bstep))| {
-            let mut breaks = 0;
-            for k in 0..slot.len() {
-                let b = c * CHUNK + k;
-                let [i, m] = pairs[b];
-                let (i, m) = (i as usize, m as usize);
-                if inert(p, i, m) {
-                    slot[k] = JointSlot::default();
-                    continue;
-                }
-                let d = separation(&p.pos[i], &p.pos[m], lx, ly);
-                let mut f = Vector3::zeros();
-                let mut out = JointSlot::default();
-                if broken[k] == 0 {
-                    let g = joint::JointGeometry {
-                        d,
-                        qi: &p.quat[i],
-                        qj: &p.quat[m],
-                        anchor_i: &ai[b],
-                        anchor_j: &aj[b],
-                        rest: rest[b],
-                    };
-                    let r = joint::evaluate(laws, &g, kind[b] == joints::SILICA);
-                    if r.broke {
-                        broken[k] = 1;
-                        bstep[k] = step;
-                        new[k] = 1;
-                        breaks += 1;
-                    } else {
-                        f = r.f_i;
-                        out.ti = a(&r.t_i);
-                        out.tj = a(&r.t_j);
-                    }
-                }
-                let vrel = v(&p.vel[m]) - v(&p.vel[i]);
-                if let Some(fc) = contact::force_on_i(laws, &d, p.radius[i], p.radius[m], &vrel, p.mass[i], p.mass[m]) {
-                    f += fc;
-                }
-                out.f = a(&f);
-                slot[k] = out;
+            let mut ch = JointChunk {
+                b0: c * CHUNK,
+                slot,
+                new,
+                broken,
+                bstep,
+            };
+            #[cfg(target_arch = "x86_64")]
+            if lanes {
+                // SAFETY: the processor has AVX2 (checked above)
+                return unsafe { joint_chunk_avx2(laws, p, t, kind, step, lx, ly, &mut ch) };
             }
-            breaks
+            joint_chunk(laws, p, t, kind, step, lx, ly, &mut ch, false)
         })
         .sum()
+}
+
+/// The read-only columns of the joint table that the kernel needs.
+#[derive(Clone, Copy)]
+pub struct Table<'a> {
+    /// Particle pairs (i, j).
+    pub pairs: &'a [[u32; 2]],
+    /// Action points on i (body frame).
+    pub anchor_i: &'a [V3],
+    /// Action points on j (body frame).
+    pub anchor_j: &'a [V3],
+    /// Stress-free lengths.
+    pub rest_length: &'a [f64],
+}
+
+/// One chunk of the joint table's mutable columns and its output slots.
+struct JointChunk<'a> {
+    b0: usize,
+    slot: &'a mut [JointSlot],
+    new: &'a mut [u8],
+    broken: &'a mut [u8],
+    bstep: &'a mut [i64],
+}
+
+/// [`joint_chunk`] with the lanes, compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn joint_chunk_avx2(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx: f64, ly: f64, ch: &mut JointChunk) -> usize {
+    joint_chunk(laws, p, t, kind, step, lx, ly, ch, true)
+}
+
+/// Evaluates one chunk: blocks of one kind by lanes (when `lanes`), the rest one by one.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx: f64, ly: f64, ch: &mut JointChunk, lanes: bool) -> usize {
+    let mut breaks = 0;
+    let len = ch.slot.len();
+    let mut mark = |ch: &mut JointChunk, k: usize| {
+        ch.broken[k] = 1;
+        ch.bstep[k] = step;
+        ch.new[k] = 1;
+        breaks += 1;
+    };
+    let mut k = 0;
+    while k < len {
+        let b = ch.b0 + k;
+        #[cfg(target_arch = "x86_64")]
+        if lanes && k + lanes::W <= len && kind[b + 1..b + lanes::W].iter().all(|&x| x == kind[b]) {
+            let silica = kind[b] == joints::SILICA;
+            // SAFETY: only reached from joint_chunk_avx2, on a processor with AVX2
+            let broke = unsafe {
+                lanes::block(
+                    laws,
+                    p,
+                    t,
+                    b,
+                    &ch.broken[k..k + lanes::W],
+                    lx,
+                    ly,
+                    silica,
+                    &mut ch.slot[k..k + lanes::W],
+                )
+            };
+            if let Some(broke) = broke {
+                for (l, &br) in broke.iter().enumerate() {
+                    if br {
+                        mark(ch, k + l);
+                    }
+                }
+                k += lanes::W;
+                continue;
+            }
+        }
+        let _ = lanes;
+        if joint_one(laws, p, t, b, kind[b], lx, ly, ch.broken[k] == 0, &mut ch.slot[k]) {
+            mark(ch, k);
+        }
+        k += 1;
+    }
+    breaks
+}
+
+/// The scalar path for joint `b` (intact or not) into `slot`; returns whether it broke now.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn joint_one(laws: &Laws, p: &Particles, t: Table, b: usize, kind: u8, lx: f64, ly: f64, intact: bool, slot: &mut JointSlot) -> bool {
+    let [i, m] = t.pairs[b];
+    let (i, m) = (i as usize, m as usize);
+    if inert(p, i, m) {
+        *slot = JointSlot::default();
+        return false;
+    }
+    let d = separation(&p.pos[i], &p.pos[m], lx, ly);
+    // one length and direction for both laws (as each would compute them)
+    let d2 = d.norm_squared();
+    let dist = d2.sqrt();
+    let n = d / dist;
+    let mut f = Vector3::zeros();
+    let mut out = JointSlot::default();
+    let mut broke = false;
+    if intact {
+        let g = joint::JointGeometry {
+            d,
+            qi: &p.quat[i],
+            qj: &p.quat[m],
+            anchor_i: &t.anchor_i[b],
+            anchor_j: &t.anchor_j[b],
+            rest: t.rest_length[b],
+        };
+        let r = joint::evaluate_at(laws, &g, kind == joints::SILICA, dist, &n);
+        if r.broke {
+            broke = true;
+        } else {
+            f = r.f_i;
+            out.ti = a(&r.t_i);
+            out.tj = a(&r.t_j);
+        }
+    }
+    let sum = p.radius[i] + p.radius[m];
+    if d2 < sum * sum && dist != 0.0 {
+        // contact::force_on_i, on the geometry above
+        let vrel = v(&p.vel[m]) - v(&p.vel[i]);
+        f += contact::overlapping_on_i(laws, sum - dist, &n, &vrel, p.mass[i], p.mass[m]);
+    }
+    out.f = a(&f);
+    *slot = out;
+    broke
 }
 
 /// Evaluates every candidate contact pair into `slots` (force on i; zero out of reach).

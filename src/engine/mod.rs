@@ -7,6 +7,7 @@
 //! exact.
 
 pub mod forces;
+mod lanes;
 
 use crate::analysis::detach;
 use crate::integrate;

@@ -24,15 +24,21 @@ pub fn force_on_i(laws: &Laws, d: &Vector3<f64>, ri: f64, rj: f64, vrel: &Vector
         return None; // coincident centres: no direction (never reached in a sane state)
     }
     let n = d / dist;
-    let delta = sum - dist;
+    Some(overlapping_on_i(laws, sum - dist, &n, vrel, mi, mj))
+}
+
+/// The force on i of a pair known to overlap by `delta` along the unit vector `n` (i to j):
+/// the tail of [`force_on_i`], for a caller that has the pair's geometry already.
+#[inline(always)]
+pub fn overlapping_on_i(laws: &Laws, delta: f64, n: &Vector3<f64>, vrel: &Vector3<f64>, mi: f64, mj: f64) -> Vector3<f64> {
     let mut f = -laws.k * delta + laws.gamma;
     if laws.alpha != 0.0 {
         // damping off (α = 0) costs nothing
-        let vn = vrel.dot(&n);
+        let vn = vrel.dot(n);
         let mij = mi * mj / (mi + mj);
         f += 2.0 * laws.alpha * (laws.k * mij).sqrt() * vn;
     }
-    Some(n * f)
+    n * f
 }
 
 /// A contact with Coulomb friction (an extension of the paper's frictionless law, used when

@@ -56,7 +56,15 @@ pub struct JointGeometry<'a> {
 #[inline(always)]
 pub fn evaluate(laws: &Laws, g: &JointGeometry, breakable: bool) -> JointForce {
     let dist = g.d.norm();
-    let n = g.d / dist;
+    evaluate_at(laws, g, breakable, dist, &(g.d / dist))
+}
+
+/// [`evaluate`] given the length `dist = |d|` and the direction `n = d / dist` already
+/// computed (the kernel shares them with the contact law of the same pair; the values, and
+/// so the result, are the same bits).
+#[inline(always)]
+pub fn evaluate_at(laws: &Laws, g: &JointGeometry, breakable: bool, dist: f64, n: &Vector3<f64>) -> JointForce {
+    let n = *n;
     let delta_nt = dist - g.rest;
     let normal = if delta_nt > 0.0 { laws.kn * delta_nt } else { 0.0 };
     let mut out = JointForce {

@@ -22,7 +22,7 @@ use rand::{Rng, SeedableRng};
 use std::time::Instant;
 
 /// The measured rate of one run.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Rate {
     /// Particles.
     pub particles: usize,
@@ -37,6 +37,9 @@ pub struct Rate {
     /// Peak resident bytes per particle while stepping (the peak is reset after the set-up,
     /// whose scene and temporaries are freed first; Linux only, else 0).
     pub stepping_bytes_per_particle: f64,
+    /// SHA-256 of the final state's bits (positions, velocities, orientations, angular
+    /// velocities, forces, torques): equal digests mean a change moved no bit.
+    pub digest: String,
 }
 
 impl Rate {
@@ -217,7 +220,9 @@ pub fn measure(b: BenchScene, steps: u64, scene: &Scene) -> Rate {
     }
     let seconds = t.elapsed().as_secs_f64();
     let stepping = if reset { peak_rss() } else { 0.0 };
+    let digest = state_digest(&e.sys.particles);
     Rate {
+        digest,
         particles: n,
         joints: nj,
         steps,
@@ -253,6 +258,21 @@ pub const TERMS: &[(&str, &[&str])] = &[
     ("symplectic Euler", &["integration.scheme=\"euler\""]),
 ];
 
+/// SHA-256 (hex) of the bits of every sphere's dynamic state and last forces.
+pub fn state_digest(p: &crate::model::Particles) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    for arr in [&p.pos, &p.vel, &p.omega, &p.force, &p.torque] {
+        for x in arr.iter().flatten() {
+            h.update(x.to_bits().to_le_bytes());
+        }
+    }
+    for x in p.quat.iter().flatten() {
+        h.update(x.to_bits().to_le_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
 fn print_rate(label: &str, r: &Rate, threads: usize) {
     println!(
         "bench {label}: {} particles, {} joints, {} steps, {threads} threads, {:.2} s",
@@ -261,6 +281,7 @@ fn print_rate(label: &str, r: &Rate, threads: usize) {
     println!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
     println!("peak bytes per particle: {:.0}", r.bytes_per_particle);
     println!("peak bytes per particle while stepping: {:.0}", r.stepping_bytes_per_particle);
+    println!("state digest: {}", &r.digest[..16]);
 }
 
 /// `ssdem bench [--scene FILE] [--scale] [--terms] [--steps S] [--set KEY=VALUE]`.

@@ -1,0 +1,473 @@
+//! The joint kernel four joints at a time, in AVX2 registers, bit for bit the same as the
+//! scalar path of [`super::forces`] (the joint law [`crate::physics::joint::evaluate_at`]
+//! followed by the contact law [`crate::physics::contact::overlapping_on_i`]).
+//!
+//! Every lane performs exactly the scalar sequence of IEEE-754 operations: additions,
+//! products, quotients and square roots, each correctly rounded, in the same order with the
+//! same operands; sign flips as sign flips; branches become selects between values both
+//! computed. Rust never fuses a product and a sum, so the width of the registers is the only
+//! difference, and a joint's result does not depend on which path evaluated it. The test
+//! below checks the equality on random joints (broken, breaking, inert, abrasive, across the
+//! periodic boundary), and the bench's state digest checks it on the shared 8k scene.
+//!
+//! Blocks whose four joints are of one kind take this path on a processor with AVX2; mixed
+//! blocks, the tail of a chunk, and other processors take the scalar path.
+
+#![cfg(target_arch = "x86_64")]
+
+use super::forces::{JointSlot, Table};
+use crate::math::V3;
+use crate::model::{Particles, Status};
+use crate::physics::Laws;
+use std::arch::x86_64::*;
+
+/// Lanes per block.
+pub const W: usize = 4;
+
+type F = __m256d;
+
+#[derive(Clone, Copy)]
+struct V {
+    x: F,
+    y: F,
+    z: F,
+}
+
+#[target_feature(enable = "avx2")]
+#[inline]
+fn splat(x: f64) -> F {
+    _mm256_set1_pd(x)
+}
+
+#[target_feature(enable = "avx2")]
+#[inline]
+fn add(a: F, b: F) -> F {
+    _mm256_add_pd(a, b)
+}
+
+#[target_feature(enable = "avx2")]
+#[inline]
+fn sub(a: F, b: F) -> F {
+    _mm256_sub_pd(a, b)
+}
+
+#[target_feature(enable = "avx2")]
+#[inline]
+fn mul(a: F, b: F) -> F {
+    _mm256_mul_pd(a, b)
+}
+
+#[target_feature(enable = "avx2")]
+#[inline]
+fn div(a: F, b: F) -> F {
+    _mm256_div_pd(a, b)
+}
+
+/// −a: flips the sign bit, as scalar negation does.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn neg(a: F) -> F {
+    _mm256_xor_pd(a, splat(-0.0))
+}
+
+/// `if m { a } else { b }` lane by lane (m from a comparison: all ones or all zeros).
+#[target_feature(enable = "avx2")]
+#[inline]
+fn select(m: F, a: F, b: F) -> F {
+    _mm256_blendv_pd(b, a, m)
+}
+
+/// A mask from four booleans.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn mask(b: [bool; W]) -> F {
+    let m = |x: bool| if x { -1i64 } else { 0 };
+    _mm256_castsi256_pd(_mm256_set_epi64x(m(b[3]), m(b[2]), m(b[1]), m(b[0])))
+}
+
+impl V {
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn zero() -> V {
+        let z = _mm256_setzero_pd();
+        V { x: z, y: z, z }
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn add(self, o: V) -> V {
+        V {
+            x: add(self.x, o.x),
+            y: add(self.y, o.y),
+            z: add(self.z, o.z),
+        }
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn sub(self, o: V) -> V {
+        V {
+            x: sub(self.x, o.x),
+            y: sub(self.y, o.y),
+            z: sub(self.z, o.z),
+        }
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn neg(self) -> V {
+        V {
+            x: neg(self.x),
+            y: neg(self.y),
+            z: neg(self.z),
+        }
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn scale(self, s: F) -> V {
+        V {
+            x: mul(self.x, s),
+            y: mul(self.y, s),
+            z: mul(self.z, s),
+        }
+    }
+    /// nalgebra's order: (x·x' + y·y') + z·z'.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn dot(self, o: V) -> F {
+        add(add(mul(self.x, o.x), mul(self.y, o.y)), mul(self.z, o.z))
+    }
+    /// nalgebra's cross product, term for term.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn cross(self, b: V) -> V {
+        V {
+            x: sub(mul(self.y, b.z), mul(self.z, b.y)),
+            y: sub(mul(self.z, b.x), mul(self.x, b.z)),
+            z: sub(mul(self.x, b.y), mul(self.y, b.x)),
+        }
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn select(m: F, a: V, b: V) -> V {
+        V {
+            x: select(m, a.x, b.x),
+            y: select(m, a.y, b.y),
+            z: select(m, a.z, b.z),
+        }
+    }
+}
+
+/// Four values `base[k[l] + c]`, loaded one by one (on the processors measured, faster than
+/// the AVX2 gather instruction).
+///
+/// # Safety
+/// Every `k[l] + c` lies inside the allocation that `base` starts.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn gather(base: *const f64, k: &[usize; W], c: usize) -> F {
+    // SAFETY: the caller guarantees the offsets are in bounds
+    let at = |l: usize| unsafe { *base.add(k[l] + c) };
+    _mm256_set_pd(at(3), at(2), at(1), at(0))
+}
+
+/// The 3-vectors `a[i]` of four particles or joints, `k` holding 3·i.
+///
+/// # Safety
+/// Every index is below `a.len()`.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn load3(a: &[V3], k: &[usize; W]) -> V {
+    let b = a.as_ptr() as *const f64;
+    // SAFETY: the caller guarantees the indices
+    unsafe {
+        V {
+            x: gather(b, k, 0),
+            y: gather(b, k, 1),
+            z: gather(b, k, 2),
+        }
+    }
+}
+
+/// nalgebra's `UnitQuaternion × Vector3`: t = 2·(q_v × r), then (t·w + q_v × t) + r.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn rotate(qw: F, qv: V, r: V) -> V {
+    let t = qv.cross(r).scale(splat(2.0));
+    let c = qv.cross(t);
+    t.scale(qw).add(c).add(r)
+}
+
+/// [`crate::math::min_image`] lane by lane (its two branches as selects).
+#[target_feature(enable = "avx2")]
+#[inline]
+fn min_image(d: F, l: f64) -> F {
+    let h = 0.5 * l;
+    let (hv, lv) = (splat(h), splat(l));
+    let above = _mm256_cmp_pd::<_CMP_GT_OQ>(d, hv);
+    let below = _mm256_cmp_pd::<_CMP_LT_OQ>(d, splat(-h));
+    select(above, sub(d, lv), select(below, add(d, lv), d))
+}
+
+/// The four lanes of a register.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn lanes(a: F) -> [f64; W] {
+    let mut out = [0.0; W];
+    // SAFETY: `out` holds four f64
+    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), a) };
+    out
+}
+
+/// The block of joints `b0 .. b0 + W`, all silica (`silica`) or all abrasive, whose broken
+/// flags are `broken`, into `slot` (W slots). Returns the lanes that broke in this
+/// evaluation, or `None` (nothing written) when a pair index is out of range, for the scalar
+/// path to report.
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn block(
+    laws: &Laws,
+    p: &Particles,
+    j: Table,
+    b0: usize,
+    broken: &[u8],
+    lx: f64,
+    ly: f64,
+    silica: bool,
+    slot: &mut [JointSlot],
+) -> Option<[bool; W]> {
+    let pr = &j.pairs[b0..b0 + W];
+    let n_p = p.len();
+    if pr.iter().any(|&[i, m]| i as usize >= n_p || m as usize >= n_p) || p.quat.len() < n_p || p.vel.len() < n_p {
+        return None;
+    }
+    let ii: [usize; W] = [pr[0][0] as usize, pr[1][0] as usize, pr[2][0] as usize, pr[3][0] as usize];
+    let mm: [usize; W] = [pr[0][1] as usize, pr[1][1] as usize, pr[2][1] as usize, pr[3][1] as usize];
+    let idx = |k: [usize; W], s: usize| k.map(|x| x * s);
+    let (i3, m3, i4, m4) = (idx(ii, 3), idx(mm, 3), idx(ii, 4), idx(mm, 4));
+    let inert = |l: usize| {
+        let (si, sj) = (p.status[ii[l]], p.status[mm[l]]);
+        si == Status::Removed as u8 || sj == Status::Removed as u8 || (si == Status::Layer as u8 && sj == Status::Layer as u8)
+    };
+    let inert = [inert(0), inert(1), inert(2), inert(3)];
+    let intact = [broken[0] == 0, broken[1] == 0, broken[2] == 0, broken[3] == 0];
+    // SAFETY: every index was checked against the particle count above, and the joint
+    // indices b0 .. b0 + W against the table by the slice `pr`
+    let (xi, xj) = unsafe { (load3(&p.pos, &i3), load3(&p.pos, &m3)) };
+    let d = V {
+        x: min_image(sub(xj.x, xi.x), lx),
+        y: min_image(sub(xj.y, xi.y), ly),
+        z: sub(xj.z, xi.z),
+    };
+    // one length and direction for both laws, as the scalar path
+    let zero = _mm256_setzero_pd();
+    let d2 = add(zero, d.dot(d)); // nalgebra's norm_squared starts from 0
+    let dist = _mm256_sqrt_pd(d2);
+    let n = V {
+        x: div(d.x, dist),
+        y: div(d.y, dist),
+        z: div(d.z, dist),
+    };
+    // the joint law (physics::joint::evaluate_at)
+    // SAFETY: the slice holds the W lengths
+    let rest = unsafe { _mm256_loadu_pd(j.rest_length[b0..b0 + W].as_ptr()) };
+    let delta_nt = sub(dist, rest);
+    let normal = select(_mm256_cmp_pd::<_CMP_GT_OQ>(delta_nt, zero), mul(splat(laws.kn), delta_nt), zero);
+    let mut f_i = n.scale(normal);
+    let mut t_i = V::zero();
+    let mut t_j = V::zero();
+    if laws.shear && laws.ks != 0.0 {
+        let q = p.quat.as_ptr() as *const f64;
+        // SAFETY: as above (quat has one [f64; 4] per particle)
+        let (qiw, qiv, qjw, qjv, ai, aj) = unsafe {
+            let jidx = [0, 3, 6, 9];
+            (
+                gather(q, &i4, 0),
+                V {
+                    x: gather(q, &i4, 1),
+                    y: gather(q, &i4, 2),
+                    z: gather(q, &i4, 3),
+                },
+                gather(q, &m4, 0),
+                V {
+                    x: gather(q, &m4, 1),
+                    y: gather(q, &m4, 2),
+                    z: gather(q, &m4, 3),
+                },
+                load3(&j.anchor_i[b0..b0 + W], &jidx),
+                load3(&j.anchor_j[b0..b0 + W], &jidx),
+            )
+        };
+        let ri = rotate(qiw, qiv, ai);
+        let rj = d.add(rotate(qjw, qjv, aj));
+        let s = rj.sub(ri);
+        let ks = splat(laws.ks);
+        if silica {
+            let ds = s.sub(n.scale(s.dot(n)));
+            let fs = ds.scale(ks);
+            let c = ri.add(rj).scale(splat(0.5));
+            t_i = c.cross(fs);
+            t_j = c.sub(d).cross(fs.neg());
+            f_i = f_i.add(fs);
+        } else {
+            let fs = s.scale(ks);
+            t_i = ri.cross(fs);
+            t_j = rj.sub(d).cross(fs.neg());
+            f_i = f_i.add(fs);
+        }
+    }
+    let yielded = lanes(_mm256_cmp_pd::<_CMP_GE_OQ>(normal, splat(laws.fy)));
+    let broke: [bool; W] = std::array::from_fn(|l| silica && !inert[l] && intact[l] && yielded[l].to_bits() != 0);
+    // what the joint adds: nothing once broken (before or now)
+    let keep = mask(std::array::from_fn(|l| intact[l] && !broke[l]));
+    let mut f = V::select(keep, f_i, V::zero());
+    t_i = V::select(keep, t_i, V::zero());
+    t_j = V::select(keep, t_j, V::zero());
+    // the contact law where the pair overlaps (d2 < (R_i + R_j)² and d ≠ 0)
+    let rad = p.radius.as_ptr();
+    // SAFETY: as above
+    let sum = unsafe { add(gather(rad, &ii, 0), gather(rad, &mm, 0)) };
+    let touching = _mm256_and_pd(
+        _mm256_cmp_pd::<_CMP_LT_OQ>(d2, mul(sum, sum)),
+        _mm256_cmp_pd::<_CMP_NEQ_OQ>(dist, zero),
+    );
+    if _mm256_movemask_pd(touching) != 0 {
+        let delta = sub(sum, dist);
+        let mut fc = add(mul(neg(splat(laws.k)), delta), splat(laws.gamma));
+        if laws.alpha != 0.0 {
+            // SAFETY: as above
+            let (vi, vj, mi, mj) = unsafe {
+                let ms = p.mass.as_ptr();
+                (load3(&p.vel, &i3), load3(&p.vel, &m3), gather(ms, &ii, 0), gather(ms, &mm, 0))
+            };
+            let vn = vj.sub(vi).dot(n);
+            let mij = div(mul(mi, mj), add(mi, mj));
+            let damp = mul(mul(mul(splat(2.0), splat(laws.alpha)), _mm256_sqrt_pd(mul(splat(laws.k), mij))), vn);
+            fc = add(fc, damp);
+        }
+        f = V::select(touching, f.add(n.scale(fc)), f);
+    }
+    let (fx, fy, fz) = (lanes(f.x), lanes(f.y), lanes(f.z));
+    let (tix, tiy, tiz) = (lanes(t_i.x), lanes(t_i.y), lanes(t_i.z));
+    let (tjx, tjy, tjz) = (lanes(t_j.x), lanes(t_j.y), lanes(t_j.z));
+    for l in 0..W {
+        slot[l] = if inert[l] {
+            JointSlot::default()
+        } else {
+            JointSlot {
+                f: [fx[l], fy[l], fz[l]],
+                ti: [tix[l], tiy[l], tiz[l]],
+                tj: [tjx[l], tjy[l], tjz[l]],
+            }
+        };
+    }
+    Some(broke)
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::engine::forces::{self, JointSlot};
+    use crate::math::{q_store, wrap};
+    use crate::model::{joints, Particles, Species, Status};
+    use crate::physics::{joint, Laws};
+    use nalgebra::{UnitQuaternion, Vector3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Random bonded pairs near contact (overlapping or stretched), random orientations,
+    /// velocities and masses; some broken, some inert (removed, or two layer spheres), some
+    /// abrasive (in whole blocks and alone), some across the periodic boundary.
+    fn scene(seed: u64, n: usize) -> (Particles, joints::Joints) {
+        let mut r = ChaCha8Rng::seed_from_u64(seed);
+        let mut p = Particles::default();
+        let mut j = joints::Joints::default();
+        for k in 0..n {
+            let x = [r.gen_range(0.0..10.0), r.gen_range(0.0..10.0), r.gen_range(0.0..5.0)];
+            let ra = r.gen_range(0.7..1.3);
+            let i0 = p.push(x, ra, Species::Silica, -1);
+            let dir = Vector3::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0)).normalize();
+            let rb = r.gen_range(0.7..1.3);
+            let gap = r.gen_range(-0.05..0.002);
+            let mut y = [0.0; 3];
+            for c in 0..3 {
+                y[c] = x[c] + dir[c] * (ra + rb + gap);
+            }
+            wrap(&mut y[0], 10.0);
+            wrap(&mut y[1], 10.0);
+            let i1 = p.push(y, rb, Species::Silica, -1);
+            for i in [i0, i1] {
+                let (a, b, c) = (r.gen_range(-3.0..3.0), r.gen_range(-1.5..1.5), r.gen_range(-3.0..3.0));
+                p.quat[i] = q_store(&UnitQuaternion::from_euler_angles(a, b, c));
+                p.vel[i] = [r.gen_range(-0.01..0.01), r.gen_range(-0.01..0.01), r.gen_range(-0.01..0.01)];
+                p.mass[i] *= r.gen_range(0.5..2.0);
+            }
+            if k % 13 == 5 {
+                p.status[i0] = Status::Removed as u8;
+            }
+            if k % 17 == 3 {
+                p.status[i0] = Status::Layer as u8;
+                p.status[i1] = Status::Layer as u8;
+            }
+            let kind = if (k / 8) % 5 == 4 || k % 23 == 0 {
+                joints::ABRASIVE
+            } else {
+                joints::SILICA
+            };
+            // anchors made in a slightly different geometry: shear and torques from the start
+            let n0 = dir + Vector3::new(r.gen_range(-0.1..0.1), r.gen_range(-0.1..0.1), 0.0);
+            let (ai, aj) = joint::anchors(&n0.normalize(), ra, rb, &p.quat[i0], &p.quat[i1]);
+            j.push(i0, i1, kind, ai, aj, ra + rb + r.gen_range(-0.01..0.0));
+            if k % 11 == 7 {
+                let b = j.len() - 1;
+                j.broken[b] = 1;
+                j.broken_step[b] = 3;
+            }
+        }
+        (p, j)
+    }
+
+    fn laws(alpha: f64, gamma: f64, shear: bool) -> Laws {
+        Laws {
+            k: 1.0,
+            alpha,
+            gamma,
+            kn: 1.0,
+            ks: 0.7,
+            fy: 2e-3,
+            shear,
+            mu: 0.0,
+            v_reg: 1e-4,
+        }
+    }
+
+    fn bits(s: &[JointSlot]) -> Vec<u64> {
+        s.iter()
+            .flat_map(|x| x.f.iter().chain(&x.ti).chain(&x.tj).map(|v| v.to_bits()))
+            .collect()
+    }
+
+    #[test]
+    fn lanes_equal_the_scalar_path_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 here: the lanes are never used");
+            return;
+        }
+        for (seed, l) in [(1, laws(0.3, 0.0, true)), (2, laws(0.0, 1e-4, true)), (3, laws(0.3, 0.0, false))] {
+            let (p, j0) = scene(seed, 2_001);
+            let n = j0.len();
+            let run = |lanes: bool| {
+                let mut j = j0.clone();
+                let mut slots = vec![JointSlot::default(); n];
+                let mut newly = vec![0u8; n];
+                let breaks = forces::joints_kernel_with(&l, &p, &mut j, 9, 10.0, 10.0, &mut slots, &mut newly, lanes);
+                (breaks, slots, newly, j.broken, j.broken_step)
+            };
+            let (a, b) = (run(false), run(true));
+            assert!(a.0 > 10, "some joints break ({})", a.0);
+            let torqued = a.1.iter().filter(|s| s.ti != [0.0; 3]).count();
+            assert!(if l.shear { torqued > n / 2 } else { torqued == 0 }, "{torqued} torques");
+            assert!(a.1.iter().filter(|s| s.f != [0.0; 3]).count() > n / 2);
+            assert_eq!(a.0, b.0);
+            assert_eq!(bits(&a.1), bits(&b.1), "seed {seed}");
+            assert_eq!((a.2, a.3, a.4), (b.2, b.3, b.4));
+        }
+    }
+}
