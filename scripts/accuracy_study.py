@@ -38,7 +38,8 @@ TRAVEL = 20.0  # tool travel of the dt and skin runs, in R
 SCENE = {
     "seed": 11,
     "domain": {"lx": 24.0, "ly": 24.0},
-    "silica": {"thickness": 16.0},
+    # the committed data/accuracy runs numbered the spheres in insertion order
+    "silica": {"thickness": 16.0, "order": "insertion"},
     "abrasive": {"grains": 22, "sphere_diameter": 2.0, "spheres_per_grain": 4},
     "abrade": {"pressure": 7e-6, "velocity": 1e-2},
     "sinter": {"drag": 0.1},

@@ -77,6 +77,20 @@ pub struct Silica {
     /// Spheres whose centres lie within this distance of the top move with the upper wall
     /// (choice: 2 R).
     pub top_layer: f64,
+    /// How `generate` numbers the spheres: `"morton"` (the default) along a Morton curve of
+    /// cells one mean diameter wide, so that neighbours sit close in memory, or
+    /// `"insertion"`, in the order random sequential addition placed them (what every
+    /// sample before this key was made with, and what a document without the key means).
+    /// Numbering changes the order of the force sums, so the two give different bits.
+    #[serde(default = "Silica::insertion")]
+    pub order: String,
+}
+
+impl Silica {
+    /// The order that a document without `silica.order` was generated in.
+    fn insertion() -> String {
+        "insertion".into()
+    }
 }
 
 /// Contact law parameters (eq. 1–5).
@@ -288,6 +302,7 @@ impl Default for Silica {
             packing: 0.65,
             loose_packing: 0.25,
             top_layer: 2.0,
+            order: "morton".into(),
         }
     }
 }

@@ -61,6 +61,12 @@ pub fn validate(s: &Scene) -> Result<()> {
         s.silica.loose_packing.to_string(),
     );
     need(
+        matches!(s.silica.order.as_str(), "morton" | "insertion"),
+        "silica.order",
+        "\"morton\" or \"insertion\"",
+        format!("{:?}", s.silica.order),
+    );
+    need(
         pos(s.silica.top_layer),
         "silica.top_layer",
         "a length > 0",
