@@ -104,3 +104,32 @@ fn skin_does_not_change_a_bit() {
     ]);
     assert_same_state(&d.join("k1.h5"), &d.join("k2.h5"));
 }
+
+/// The kernels' bits do not move between versions unless a change means them to: a bonded
+/// block with breaking joints, stepped 200 times, must end in the state recorded here (the
+/// SHA-256 of every position, velocity, orientation, angular velocity, force and torque).
+/// The processor's instruction set does not enter: the AVX2 lanes and the scalar path give
+/// the same bits. A change that moves bits on purpose updates the digest and says so.
+#[test]
+fn the_kernels_keep_their_bits_across_versions() {
+    use ssdem::engine::Engine;
+    use ssdem::physics::Laws;
+    use ssdem::scene::Scene;
+    use ssdem::stages::bench;
+    let (sys, drive) = bench::build(&bench::fcc_block(3_000, 2));
+    let laws = Laws {
+        fy: 2e-4,
+        ..Laws::from_scene(&Scene::default())
+    };
+    let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);
+    e.prime();
+    for _ in 0..200 {
+        e.step();
+    }
+    assert!(e.n_broken > 20, "{} joints broke", e.n_broken);
+    assert_eq!(
+        (bench::state_digest(&e.sys.particles).as_str(), e.n_broken),
+        ("5d6b1a149b19617c973543291c6b2fbb8f166145341dfd2036bd6345177793b0", 2744),
+        "the kernels' bits moved"
+    );
+}
