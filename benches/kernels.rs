@@ -76,12 +76,10 @@ fn kernels(c: &mut Criterion) {
     let mut newly = vec![0u8; joints.len()];
     g.throughput(Throughput::Elements(joints.len() as u64));
     g.bench_function(format!("joints ({} joints)", joints.len()), |b| {
-        b.iter(|| one_thread(|| forces::joints_kernel(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly)))
+        b.iter(|| one_thread(|| forces::joints_kernel(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly, true)))
     });
     g.bench_function(format!("joints, scalar path only ({} joints)", joints.len()), |b| {
-        b.iter(|| {
-            one_thread(|| forces::joints_kernel_with(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly, false))
-        })
+        b.iter(|| one_thread(|| forces::joints_kernel(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly, false)))
     });
 
     // neighbour list

@@ -50,26 +50,11 @@ fn inert(p: &Particles, i: usize, j: usize) -> bool {
 
 /// Evaluates every joint into `slots`; intact silica joints that reach the yield force are
 /// marked broken at `step` and flagged in `newly`. Returns the number of new breaks.
-/// On a processor with AVX2, blocks of four joints of one kind go through [`super::lanes`],
-/// which gives the scalar path's bits.
+/// With `lanes`, on a processor with AVX2, blocks of four joints of one kind go through
+/// [`super::lanes`], which gives the scalar path's bits; without, every joint takes the
+/// scalar path (the reference the lanes are tested and benched against).
 #[allow(clippy::too_many_arguments)]
 pub fn joints_kernel(
-    laws: &Laws,
-    p: &Particles,
-    j: &mut joints::Joints,
-    step: i64,
-    lx: f64,
-    ly: f64,
-    slots: &mut [JointSlot],
-    newly: &mut [u8],
-) -> usize {
-    joints_kernel_with(laws, p, j, step, lx, ly, slots, newly, true)
-}
-
-/// [`joints_kernel`] with the four-lane path allowed (`lanes`) or only the scalar one (the
-/// reference the lanes are tested and benched against).
-#[allow(clippy::too_many_arguments)]
-pub fn joints_kernel_with(
     laws: &Laws,
     p: &Particles,
     j: &mut joints::Joints,
@@ -87,10 +72,7 @@ pub fn joints_kernel_with(
         rest_length: &j.rest_length,
     };
     let kind = &j.kind;
-    #[cfg(target_arch = "x86_64")]
-    let lanes = lanes && std::arch::is_x86_feature_detected!("avx2");
-    #[cfg(not(target_arch = "x86_64"))]
-    let lanes = lanes && false;
+    let lanes = lanes && lanes_available();
     slots
         .par_chunks_mut(CHUNK)
         .zip(newly.par_chunks_mut(CHUNK))
@@ -126,6 +108,14 @@ pub struct Table<'a> {
     pub anchor_j: &'a [V3],
     /// Stress-free lengths.
     pub rest_length: &'a [f64],
+}
+
+/// Whether the processor can run the four-lane path (AVX2).
+pub fn lanes_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    return false;
 }
 
 /// One chunk of the joint table's mutable columns and its output slots.

@@ -39,29 +39,19 @@ fn splat(x: f64) -> F {
     _mm256_set1_pd(x)
 }
 
-#[target_feature(enable = "avx2")]
-#[inline]
-fn add(a: F, b: F) -> F {
-    _mm256_add_pd(a, b)
+macro_rules! binary {
+    ($name:ident, $intrinsic:ident) => {
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        fn $name(a: F, b: F) -> F {
+            $intrinsic(a, b)
+        }
+    };
 }
-
-#[target_feature(enable = "avx2")]
-#[inline]
-fn sub(a: F, b: F) -> F {
-    _mm256_sub_pd(a, b)
-}
-
-#[target_feature(enable = "avx2")]
-#[inline]
-fn mul(a: F, b: F) -> F {
-    _mm256_mul_pd(a, b)
-}
-
-#[target_feature(enable = "avx2")]
-#[inline]
-fn div(a: F, b: F) -> F {
-    _mm256_div_pd(a, b)
-}
+binary!(add, _mm256_add_pd);
+binary!(sub, _mm256_sub_pd);
+binary!(mul, _mm256_mul_pd);
+binary!(div, _mm256_div_pd);
 
 /// −a: flips the sign bit, as scalar negation does.
 #[target_feature(enable = "avx2")]
@@ -457,7 +447,7 @@ mod tests {
                 let mut j = j0.clone();
                 let mut slots = vec![JointSlot::default(); n];
                 let mut newly = vec![0u8; n];
-                let breaks = forces::joints_kernel_with(&l, &p, &mut j, 9, 10.0, 10.0, &mut slots, &mut newly, lanes);
+                let breaks = forces::joints_kernel(&l, &p, &mut j, 9, 10.0, 10.0, &mut slots, &mut newly, lanes);
                 (breaks, slots, newly, j.broken, j.broken_step)
             };
             let (a, b) = (run(false), run(true));

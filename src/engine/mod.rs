@@ -258,6 +258,7 @@ impl Engine {
             ly,
             &mut self.jslots,
             &mut self.jnew,
+            true,
         );
         forces::contacts_kernel(
             &self.laws,

@@ -1,0 +1,117 @@
+#!/usr/bin/env python3
+"""Domain-size convergence (issue 5, item 1d): is 32 x 32 within 10 % of 48 x 48?
+
+Reads the LayerOfLittle analyses at the same damage state per area (N_d = 150 per
+1024 R², the paper's Fig. 10 point) from
+  - data/paper/LayerOfLittle/seed*.json        (the paper study, 32 x 32 x 30, seeds 1-5)
+  - work/domain32/seed*/at_detached_150.json  (pipelines/domain32.json, seeds 6-15)
+  - work/domain48/seed*/at_detached_338.json  (pipelines/domain48.json, seeds 1-7)
+and writes data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and a
+Markdown table on stdout.
+
+The criterion is an equivalence test: for each metric, the relative difference
+(m32 - m48) / m48 and its 90 % confidence interval (Welch, delta method). 32 x 32 is
+"within 10 %" of 48 x 48 for a metric when the whole interval lies inside (-10 %, +10 %).
+Run: .venv/bin/python scripts/domain_study.py
+"""
+
+import csv
+import glob
+import json
+import math
+import os
+import sys
+
+import numpy as np
+from scipy import stats
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT_CSV = os.path.join(ROOT, "data", "accuracy", "domain_thick30.csv")
+OUT_FIG = os.path.join(ROOT, "docs", "figures", "accuracy_domain30.png")
+
+# metric key, label, per area
+METRICS = [
+    ("n_broken", "broken joints per R²", True),
+    ("n_cracks", "cracks per R²", True),
+    ("ssd_thickness", "SSD thickness (R)", False),
+    ("decay_length", "decay length (R)", False),
+]
+
+
+def rows():
+    """One row per analysed sample: size, seed, source and the summary."""
+    out = []
+    for f in sorted(glob.glob(os.path.join(ROOT, "data", "paper", "LayerOfLittle", "seed*.json"))):
+        d = json.load(open(f))
+        out.append((32, d["seed"], "paper study", d["at_detached"]))
+    for size, nd in [(32, 150), (48, 338)]:
+        for f in sorted(glob.glob(os.path.join(ROOT, "work", f"domain{size}", "seed*", f"at_detached_{nd}.json"))):
+            seed = int(os.path.basename(os.path.dirname(f))[4:])
+            out.append((size, seed, f"pipelines/domain{size}.json", json.load(open(f))))
+    return out
+
+
+def value(summary, key, per_area, size):
+    v = summary.get(key)
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return float("nan")
+    return v / (size * size) if per_area else v
+
+
+def compare(a, b):
+    """Relative difference (mean a - mean b) / mean b and its 90 % CI (Welch, delta method)."""
+    a, b = np.asarray(a), np.asarray(b)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    ma, mb = a.mean(), b.mean()
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    rel = ma / mb - 1.0
+    se = math.sqrt(va + (ma / mb) ** 2 * vb) / mb
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    t = stats.t.ppf(0.95, df)
+    return rel, rel - t * se, rel + t * se, len(a), len(b)
+
+
+def main():
+    rs = rows()
+    if not any(s == 48 for s, *_ in rs):
+        sys.exit("no 48 x 48 analyses yet: run `ssdem run pipelines/domain48.json --jobs 2` first")
+    os.makedirs(os.path.dirname(OUT_CSV), exist_ok=True)
+    with open(OUT_CSV, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["size", "seed", "source", "n_silica", "n_detached", "abrasion_time"] + [k for k, _, _ in METRICS] + ["decay_fit_r2"])
+        for size, seed, src, s in rs:
+            w.writerow([size, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2")])
+    print("| metric | 32 × 32 (n) | 48 × 48 (n) | (32 − 48) / 48 | 90 % interval | within 10 % |")
+    print("|---|---|---|---|---|---|")
+    verdicts = {}
+    for key, label, per_area in METRICS:
+        v32 = [value(s, key, per_area, 32) for size, _, _, s in rs if size == 32]
+        v48 = [value(s, key, per_area, 48) for size, _, _, s in rs if size == 48]
+        rel, lo, hi, n32, n48 = compare(v32, v48)
+        ok = lo > -0.10 and hi < 0.10
+        verdicts[key] = ok
+        fmt = lambda v: f"{np.nanmean(v):.3g} ± {np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum()):.2g}"
+        print(f"| {label} | {fmt(v32)} ({n32}) | {fmt(v48)} ({n48}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} |")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(13, 3.4))
+    for ax, (key, label, per_area) in zip(axes, METRICS):
+        for size, colour in [(32, "tab:blue"), (48, "tab:orange")]:
+            v = np.array([value(s, key, per_area, size) for sz, _, _, s in rs if sz == size])
+            x = np.full(len(v), float(size)) + np.linspace(-1.5, 1.5, len(v))
+            ax.plot(x, v, "o", color=colour, alpha=0.6, ms=4)
+            ax.errorbar([size + 3], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="s", color="k", capsize=3)
+        ax.set_xticks([32, 48])
+        ax.set_xlabel("lx = ly (R)")
+        ax.set_title(label, fontsize=9)
+    fig.suptitle("LayerOfLittle at N_d = 150 per 1024 R², thickness 30: samples, and mean ± s.e.", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(OUT_FIG, dpi=120)
+    print(f"\nwrote {os.path.relpath(OUT_CSV, ROOT)} and {os.path.relpath(OUT_FIG, ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
