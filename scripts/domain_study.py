@@ -12,9 +12,10 @@ Markdown table on stdout.
 The criterion is an equivalence test: for each metric, the relative difference
 (m32 - m48) / m48 and its 90 % confidence interval (Welch, delta method). 32 x 32 is
 "within 10 %" of 48 x 48 for a metric when the whole interval lies inside (-10 %, +10 %).
-Run: .venv/bin/python scripts/domain_study.py
+Run: .venv/bin/python scripts/domain_study.py [--paper DIR] [--work DIR] [--csv F] [--figure F]
 """
 
+import argparse
 import csv
 import glob
 import json
@@ -26,8 +27,6 @@ import numpy as np
 from scipy import stats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-OUT_CSV = os.path.join(ROOT, "data", "accuracy", "domain_thick30.csv")
-OUT_FIG = os.path.join(ROOT, "docs", "figures", "accuracy_domain30.png")
 
 # metric key, label, per area
 METRICS = [
@@ -38,14 +37,14 @@ METRICS = [
 ]
 
 
-def rows():
+def rows(paper, work):
     """One row per analysed sample: size, seed, source and the summary."""
     out = []
-    for f in sorted(glob.glob(os.path.join(ROOT, "data", "paper", "LayerOfLittle", "seed*.json"))):
+    for f in sorted(glob.glob(os.path.join(paper, "LayerOfLittle", "seed*.json"))):
         d = json.load(open(f))
         out.append((32, d["seed"], "paper study", d["at_detached"]))
     for size, nd in [(32, 150), (48, 338)]:
-        for f in sorted(glob.glob(os.path.join(ROOT, "work", f"domain{size}", "seed*", f"at_detached_{nd}.json"))):
+        for f in sorted(glob.glob(os.path.join(work, f"domain{size}", "seed*", f"at_detached_{nd}.json"))):
             seed = int(os.path.basename(os.path.dirname(f))[4:])
             out.append((size, seed, f"pipelines/domain{size}.json", json.load(open(f))))
     return out
@@ -72,10 +71,19 @@ def compare(a, b):
 
 
 def main():
-    rs = rows()
-    if not any(s == 48 for s, *_ in rs):
-        sys.exit("no 48 x 48 analyses yet: run `ssdem run pipelines/domain48.json --jobs 2` first")
-    os.makedirs(os.path.dirname(OUT_CSV), exist_ok=True)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--paper", default=os.path.join(ROOT, "data", "paper"), help="the paper study's collected summaries")
+    ap.add_argument("--work", default=os.path.join(ROOT, "work"), help="holds domain32/ and domain48/")
+    ap.add_argument("--csv", default=os.path.join(ROOT, "data", "accuracy", "domain_thick30.csv"))
+    ap.add_argument("--figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_domain30.png"))
+    a = ap.parse_args()
+    rs = rows(a.paper, a.work)
+    for size in (32, 48):
+        if sum(1 for s, *_ in rs if s == size) < 2:
+            sys.exit(f"fewer than two {size} x {size} analyses: run `ssdem run pipelines/domain{size}.json --jobs 2` first")
+    OUT_CSV, OUT_FIG = a.csv, a.figure
+    for f in (OUT_CSV, OUT_FIG):
+        os.makedirs(os.path.dirname(os.path.abspath(f)), exist_ok=True)
     with open(OUT_CSV, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["size", "seed", "source", "n_silica", "n_detached", "abrasion_time"] + [k for k, _, _ in METRICS] + ["decay_fit_r2"])
@@ -110,7 +118,7 @@ def main():
     fig.suptitle("LayerOfLittle at N_d = 150 per 1024 R², thickness 30: samples, and mean ± s.e.", fontsize=10)
     fig.tight_layout()
     fig.savefig(OUT_FIG, dpi=120)
-    print(f"\nwrote {os.path.relpath(OUT_CSV, ROOT)} and {os.path.relpath(OUT_FIG, ROOT)}")
+    print(f"\nwrote {OUT_CSV} and {OUT_FIG}")
 
 
 if __name__ == "__main__":

@@ -42,3 +42,63 @@ fn the_paper_scripts_run_on_a_miniature_study() {
     assert!(text.contains("findings agree") && text.contains("Supplementary verdicts"), "{text}");
     assert_eq!(text.matches("![Fig.").count(), 4, "{text}");
 }
+
+/// `domain_study.py` calls 32 × 32 "within 10 %" of 48 × 48 only when the 90 % interval of
+/// the relative difference lies inside ±10 %: on synthetic summaries, equal per-area damage
+/// passes, an SSD thickness 30 % deeper at 48 fails, and a noisy metric is inconclusive.
+#[test]
+fn the_domain_study_judges_equivalence_by_its_interval() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let summary = |size: f64, k: usize, ssd: f64, decay_noise: f64| {
+        let wobble = [0.0, 0.01, -0.01, 0.005, -0.005, 0.008, -0.008][k % 7];
+        serde_json::json!({
+            "n_silica": 4600, "n_detached": 151, "abrasion_time": 1800.0,
+            "n_broken": 0.9 * size * size * (1.0 + wobble),
+            "n_cracks": 0.5 * size * size * (1.0 - wobble),
+            "ssd_thickness": ssd * (1.0 + wobble),
+            "decay_length": 2.0 * (1.0 + decay_noise * [1.0, -1.0][k % 2]),
+            "decay_fit_r2": 0.8
+        })
+    };
+    let write = |path: std::path::PathBuf, v: serde_json::Value| {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, v.to_string()).unwrap();
+    };
+    for k in 1..=5 {
+        write(
+            d.join(format!("paper/LayerOfLittle/seed{k}.json")),
+            serde_json::json!({"seed": k, "at_detached": summary(32.0, k, 8.0, 0.6)}),
+        );
+    }
+    for k in 6..=10 {
+        write(d.join(format!("work/domain32/seed{k}/at_detached_150.json")), summary(32.0, k, 8.0, 0.6));
+    }
+    for k in 1..=6 {
+        write(d.join(format!("work/domain48/seed{k}/at_detached_338.json")), summary(48.0, k, 10.4, 0.6));
+    }
+    let said = script(
+        "domain_study.py",
+        &[
+            "--paper",
+            &at(d, "paper"),
+            "--work",
+            &at(d, "work"),
+            "--csv",
+            &at(d, "out/domain.csv"),
+            "--figure",
+            &at(d, "out/domain.png"),
+        ],
+    );
+    let verdict = |label: &str| {
+        let line = said.lines().find(|l| l.starts_with(&format!("| {label}"))).unwrap_or_else(|| panic!("{said}"));
+        line.trim_end().trim_end_matches('|').trim().rsplit('|').next().unwrap().trim().to_string()
+    };
+    assert_eq!(verdict("broken joints per R²"), "yes", "{said}");
+    assert_eq!(verdict("cracks per R²"), "yes", "{said}");
+    assert_eq!(verdict("SSD thickness"), "no", "{said}");
+    assert_eq!(verdict("decay length"), "no", "{said}");
+    assert!(said.contains("| -23."), "8 / 10.4 − 1 = −23 %:\n{said}");
+    assert_eq!(std::fs::read_to_string(d.join("out/domain.csv")).unwrap().lines().count(), 17);
+    assert!(d.join("out/domain.png").metadata().unwrap().len() > 10_000);
+}
