@@ -72,10 +72,16 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
         );
     }
     for k in 6..=10 {
-        write(d.join(format!("work/domain32/seed{k}/at_detached_150.json")), summary(32.0, k, 8.0, 0.6));
+        write(
+            d.join(format!("work/domain32/seed{k}/at_detached_150.json")),
+            summary(32.0, k, 8.0, 0.6),
+        );
     }
     for k in 1..=6 {
-        write(d.join(format!("work/domain48/seed{k}/at_detached_338.json")), summary(48.0, k, 10.4, 0.6));
+        write(
+            d.join(format!("work/domain48/seed{k}/at_detached_338.json")),
+            summary(48.0, k, 10.4, 0.6),
+        );
     }
     let said = script(
         "domain_study.py",
@@ -91,8 +97,18 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
         ],
     );
     let verdict = |label: &str| {
-        let line = said.lines().find(|l| l.starts_with(&format!("| {label}"))).unwrap_or_else(|| panic!("{said}"));
-        line.trim_end().trim_end_matches('|').trim().rsplit('|').next().unwrap().trim().to_string()
+        let line = said
+            .lines()
+            .find(|l| l.starts_with(&format!("| {label}")))
+            .unwrap_or_else(|| panic!("{said}"));
+        line.trim_end()
+            .trim_end_matches('|')
+            .trim()
+            .rsplit('|')
+            .next()
+            .unwrap()
+            .trim()
+            .to_string()
     };
     assert_eq!(verdict("broken joints per R²"), "yes", "{said}");
     assert_eq!(verdict("cracks per R²"), "yes", "{said}");
