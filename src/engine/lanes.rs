@@ -226,7 +226,8 @@ pub fn block(
 ) -> Option<[bool; W]> {
     let pr = &j.pairs[b0..b0 + W];
     let n_p = p.len();
-    if pr.iter().any(|&[i, m]| i as usize >= n_p || m as usize >= n_p) || p.quat.len() < n_p || p.vel.len() < n_p {
+    let short = [p.quat.len(), p.vel.len(), p.radius.len(), p.mass.len()].iter().any(|&l| l < n_p);
+    if short || pr.iter().any(|&[i, m]| i as usize >= n_p || m as usize >= n_p) {
         return None;
     }
     let ii: [usize; W] = [pr[0][0] as usize, pr[1][0] as usize, pr[2][0] as usize, pr[3][0] as usize];
