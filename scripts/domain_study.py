@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
-"""Domain-size convergence (issue 5, item 1d): is 32 x 32 within 10 % of 48 x 48?
+"""Domain-size convergence (issue 5, item 1d): is 32 x 32 within 10 % of 48 x 48 (and 48 of 64)?
 
 Reads the LayerOfLittle analyses at the same damage state per area (N_d = 150 per
 1024 R², the paper's Fig. 10 point) from
   - data/paper/LayerOfLittle/seed*.json        (the paper study, 32 x 32 x 30, seeds 1-5)
   - work/domain32/seed*/at_detached_150.json  (pipelines/domain32.json, seeds 6-15)
   - work/domain48/seed*/at_detached_338.json  (pipelines/domain48.json, seeds 1-7)
+  - work/domain64/seed*/at_detached_600.json  (pipelines/domain64.json, if run)
 and writes data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and a
 Markdown table on stdout.
 
@@ -27,6 +28,8 @@ import numpy as np
 from scipy import stats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# box side and N_d at the same damage state per area (150 per 1024 R²)
+SIZES = [(32, 150), (48, 338), (64, 600)]
 
 # metric key, label, per area
 METRICS = [
@@ -43,7 +46,7 @@ def rows(paper, work):
     for f in sorted(glob.glob(os.path.join(paper, "LayerOfLittle", "seed*.json"))):
         d = json.load(open(f))
         out.append((32, d["seed"], "paper study", d["at_detached"]))
-    for size, nd in [(32, 150), (48, 338)]:
+    for size, nd in SIZES:
         for f in sorted(glob.glob(os.path.join(work, f"domain{size}", "seed*", f"at_detached_{nd}.json"))):
             seed = int(os.path.basename(os.path.dirname(f))[4:])
             out.append((size, seed, f"pipelines/domain{size}.json", json.load(open(f))))
@@ -78,7 +81,7 @@ def main():
     ap.add_argument("--figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_domain30.png"))
     a = ap.parse_args()
     rs = rows(a.paper, a.work)
-    for size in (32, 48):
+    for size in (32, 48):  # 64 is optional
         if sum(1 for s, *_ in rs if s == size) < 2:
             sys.exit(f"fewer than two {size} x {size} analyses: run `ssdem run pipelines/domain{size}.json --jobs 2` first")
     OUT_CSV, OUT_FIG = a.csv, a.figure
@@ -89,17 +92,17 @@ def main():
         w.writerow(["size", "seed", "source", "n_silica", "n_detached", "abrasion_time"] + [k for k, _, _ in METRICS] + ["decay_fit_r2"])
         for size, seed, src, s in rs:
             w.writerow([size, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2")])
-    print("| metric | 32 × 32 (n) | 48 × 48 (n) | (32 − 48) / 48 | 90 % interval | within 10 % |")
-    print("|---|---|---|---|---|---|")
-    verdicts = {}
-    for key, label, per_area in METRICS:
-        v32 = [value(s, key, per_area, 32) for size, _, _, s in rs if size == 32]
-        v48 = [value(s, key, per_area, 48) for size, _, _, s in rs if size == 48]
-        rel, lo, hi, n32, n48 = compare(v32, v48)
-        ok = lo > -0.10 and hi < 0.10
-        verdicts[key] = ok
-        fmt = lambda v: f"{np.nanmean(v):.3g} ± {np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum()):.2g}"
-        print(f"| {label} | {fmt(v32)} ({n32}) | {fmt(v48)} ({n48}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} |")
+    sizes = [size for size, _ in SIZES if sum(1 for s, *_ in rs if s == size) >= 2]
+    for small, large in zip(sizes, sizes[1:]):
+        print(f"\n| metric | {small} × {small} (n) | {large} × {large} (n) | ({small} − {large}) / {large} | 90 % interval | within 10 % |")
+        print("|---|---|---|---|---|---|")
+        for key, label, per_area in METRICS:
+            va = [value(s, key, per_area, small) for size, _, _, s in rs if size == small]
+            vb = [value(s, key, per_area, large) for size, _, _, s in rs if size == large]
+            rel, lo, hi, na, nb = compare(va, vb)
+            ok = lo > -0.10 and hi < 0.10
+            fmt = lambda v: f"{np.nanmean(v):.3g} ± {np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum()):.2g}"
+            print(f"| {label} | {fmt(va)} ({na}) | {fmt(vb)} ({nb}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} |")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -107,12 +110,12 @@ def main():
 
     fig, axes = plt.subplots(1, len(METRICS), figsize=(13, 3.4))
     for ax, (key, label, per_area) in zip(axes, METRICS):
-        for size, colour in [(32, "tab:blue"), (48, "tab:orange")]:
+        for size, colour in zip(sizes, ["tab:blue", "tab:orange", "tab:green"]):
             v = np.array([value(s, key, per_area, size) for sz, _, _, s in rs if sz == size])
             x = np.full(len(v), float(size)) + np.linspace(-1.5, 1.5, len(v))
             ax.plot(x, v, "o", color=colour, alpha=0.6, ms=4)
             ax.errorbar([size + 3], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="s", color="k", capsize=3)
-        ax.set_xticks([32, 48])
+        ax.set_xticks(sizes)
         ax.set_xlabel("lx = ly (R)")
         ax.set_title(label, fontsize=9)
     fig.suptitle("LayerOfLittle at N_d = 150 per 1024 R², thickness 30: samples, and mean ± s.e.", fontsize=10)
