@@ -7,7 +7,8 @@
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use nalgebra::Vector3;
-use ssdem::engine::forces::{self, JointSlot, TorqueSlot};
+use ssdem::engine::forces::{self, TorqueSlot};
+use ssdem::engine::sums::JointSums;
 use ssdem::engine::Engine;
 use ssdem::neighbors::verlet::{Exclusions, VerletList};
 use ssdem::physics::{contact, joint, Laws};
@@ -72,14 +73,15 @@ fn kernels(c: &mut Criterion) {
     g.sample_size(20);
     // joints
     let mut joints = sys.joints.clone();
-    let mut slots = vec![JointSlot::default(); joints.len()];
+    let mut sums = JointSums::new(&joints.pairs, n);
     let mut newly = vec![0u8; joints.len()];
+    let mut parts = sys.particles.clone();
     g.throughput(Throughput::Elements(joints.len() as u64));
     g.bench_function(format!("joints ({} joints)", joints.len()), |b| {
-        b.iter(|| one_thread(|| forces::joints_kernel(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly, true)))
+        b.iter(|| one_thread(|| forces::joints_kernel(&l, &mut parts, &mut joints, 0, sys.lx, sys.ly, &mut sums, &mut newly, true)))
     });
     g.bench_function(format!("joints, scalar path only ({} joints)", joints.len()), |b| {
-        b.iter(|| one_thread(|| forces::joints_kernel(&l, &sys.particles, &mut joints, 0, sys.lx, sys.ly, &mut slots, &mut newly, false)))
+        b.iter(|| one_thread(|| forces::joints_kernel(&l, &mut parts, &mut joints, 0, sys.lx, sys.ly, &mut sums, &mut newly, false)))
     });
 
     // neighbour list

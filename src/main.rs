@@ -240,6 +240,10 @@ enum Cmd {
         /// KEY=VALUE scene settings of the laws, time step, scheme and switches
         #[arg(long)]
         set: Vec<String>,
+        /// Sphere numbering: "morton" renumbers along a Morton curve first, as `generate` does
+        /// (LAMMPS sorts its atoms spatially too); "file" keeps the scene's own numbering
+        #[arg(long, default_value = "morton", value_parser = ["morton", "file"])]
+        order: String,
     },
     /// Error against time step and cost on a two-sphere impact and a bonded block
     Accuracy {
@@ -367,6 +371,7 @@ fn main() {
             threads,
             terms,
             set,
+            order,
         } => {
             let c = Common {
                 threads,
@@ -378,6 +383,7 @@ fn main() {
                 steps,
                 terms,
                 set,
+                morton: order == "morton",
             };
             stages::bench::run(&o, &c)
         }

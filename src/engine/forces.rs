@@ -1,16 +1,20 @@
-//! The force evaluation, designed for bit-identical results with any thread count:
+//! The force evaluation, designed for bit-identical results with any thread count: each
+//! particle's force and torque are sums in a fixed order (its joints in joint-table order,
+//! then its contacts in ascending partner order), so no sum depends on how the work was
+//! split, on the skin, or on when the list was rebuilt.
 //!
-//! 1. every joint and every candidate contact pair is evaluated independently (in parallel)
-//!    into its own slot of a per-pair buffer;
-//! 2. each particle then sums the slots it takes part in, in a fixed order (its joints in
-//!    joint-table order, then its contacts in ascending partner order), so no sum depends on
-//!    how the work was split, on the skin, or on when the list was rebuilt.
+//! 1. The joints are evaluated by segments of the joint table, in parallel; each adds the
+//!    shares of the spheres it owns straight into their sums, in joint order, and writes
+//!    those of spheres shared between segments to side slots ([`super::sums`]).
+//! 2. Every candidate contact pair is evaluated independently into its own slot.
+//! 3. Each particle then adds its side slots and its contact slots, in that fixed order.
 //!
 //! A contact pair out of reach contributes nothing (an exact +0), so a longer list changes
 //! no bit.
 
 #[cfg(target_arch = "x86_64")]
 use super::lanes;
+use super::sums::{JointSums, SideSlot};
 use crate::math::{a, separation, v, Vector3, V3};
 use crate::model::{joints, Particles, Status};
 use crate::physics::{contact, joint, walls, Laws};
@@ -19,7 +23,7 @@ use rayon::prelude::*;
 /// Chunk length of the parallel loops (fixed, so chunking never depends on threads).
 pub const CHUNK: usize = 512;
 
-/// Per-joint result slot.
+/// What one joint adds: its force on i (−f on j) and its torques.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct JointSlot {
     /// Force on i (contact part included when the pair overlaps).
@@ -48,23 +52,52 @@ fn inert(p: &Particles, i: usize, j: usize) -> bool {
     si == Status::Removed as u8 || sj == Status::Removed as u8 || (si == Status::Layer as u8 && sj == Status::Layer as u8)
 }
 
-/// Evaluates every joint into `slots`; intact silica joints that reach the yield force are
-/// marked broken at `step` and flagged in `newly`. Returns the number of new breaks.
+/// Evaluates every joint and adds its shares to the sums of its spheres, routed by `sums`
+/// (see [`super::sums`]): `p.force` and `p.torque` start from zero and end with every
+/// owned sphere's joint sums; shared spheres' shares wait in `sums.slots` for [`gather`].
+/// Intact silica joints that reach the yield force are marked broken at `step` and flagged
+/// in `newly`. Returns the number of new breaks.
+///
 /// With `lanes`, on a processor with AVX2, blocks of four joints of one kind go through
 /// [`super::lanes`], which gives the scalar path's bits; without, every joint takes the
 /// scalar path (the reference the lanes are tested and benched against).
+///
+/// # Panics
+/// When `sums` was built for another joint table or particle count.
 #[allow(clippy::too_many_arguments)]
 pub fn joints_kernel(
     laws: &Laws,
-    p: &Particles,
+    p: &mut Particles,
     j: &mut joints::Joints,
     step: i64,
     lx: f64,
     ly: f64,
-    slots: &mut [JointSlot],
+    sums: &mut JointSums,
     newly: &mut [u8],
     lanes: bool,
 ) -> usize {
+    let n = p.len();
+    assert!(
+        sums.side.len() == j.len() && sums.n_particles == n && newly.len() == j.len(),
+        "joint routing built for {} joints and {} spheres, used with {} and {}",
+        sums.side.len(),
+        sums.n_particles,
+        j.len(),
+        n
+    );
+    // the sums are written through pointers below: take them out of the particle set so
+    // that the set is only read meanwhile (moving a Vec allocates nothing)
+    let mut force = std::mem::take(&mut p.force);
+    let mut torque = std::mem::take(&mut p.torque);
+    assert!(force.len() == n && torque.len() == n);
+    force.par_chunks_mut(CHUNK).for_each(|c| c.fill([0.0; 3]));
+    torque.par_chunks_mut(CHUNK).for_each(|c| c.fill([0.0; 3]));
+    let sums_out = Sums {
+        force: Ptr(force.as_mut_ptr()),
+        torque: Ptr(torque.as_mut_ptr()),
+        slots: Ptr(sums.slots.as_mut_ptr()),
+        n,
+    };
     let t = Table {
         pairs: &j.pairs,
         anchor_i: &j.anchor_i,
@@ -73,28 +106,115 @@ pub fn joints_kernel(
     };
     let kind = &j.kind;
     let lanes = lanes && lanes_available();
-    slots
-        .par_chunks_mut(CHUNK)
-        .zip(newly.par_chunks_mut(CHUNK))
-        .zip(j.broken.par_chunks_mut(CHUNK))
-        .zip(j.broken_step.par_chunks_mut(CHUNK))
+    let (seg, side, first) = (sums.seg, &sums.side, &sums.first);
+    let pr: &Particles = p;
+    let breaks = newly
+        .par_chunks_mut(seg)
+        .zip(j.broken.par_chunks_mut(seg))
+        .zip(j.broken_step.par_chunks_mut(seg))
         .enumerate()
-        .map(|(c, (((slot, new), broken), bstep))| {
+        .map(|(s, ((new, broken), bstep))| {
+            let b0 = s * seg;
+            let (lo, hi) = (first[s] as usize, first[s + 1] as usize);
+            let side = &side[b0..b0 + new.len()];
             let mut ch = JointChunk {
-                b0: c * CHUNK,
-                slot,
+                b0,
                 new,
                 broken,
                 bstep,
+                // SAFETY: segment s alone writes the side slots first[s] .. first[s + 1]
+                // (JointSums::new counts them in joint order) and the sums of the spheres it
+                // owns (all of whose joints lie in it)
+                out: unsafe { sums_out.segment(lo, hi, side) },
             };
             #[cfg(target_arch = "x86_64")]
             if lanes {
                 // SAFETY: the processor has AVX2 (checked above)
-                return unsafe { joint_chunk_avx2(laws, p, t, kind, step, lx, ly, &mut ch) };
+                return unsafe { joint_chunk_avx2(laws, pr, t, kind, step, lx, ly, &mut ch) };
             }
-            joint_chunk(laws, p, t, kind, step, lx, ly, &mut ch, false)
+            joint_chunk(laws, pr, t, kind, step, lx, ly, &mut ch, false)
         })
-        .sum()
+        .sum();
+    p.force = force;
+    p.torque = torque;
+    breaks
+}
+
+/// A raw pointer that segments share; each writes only what it owns (see [`JointSums`]).
+#[derive(Clone, Copy)]
+struct Ptr<T>(*mut T);
+// SAFETY: the pointers are written only at indices that a single segment owns
+unsafe impl<T> Send for Ptr<T> {}
+unsafe impl<T> Sync for Ptr<T> {}
+
+/// Where the segments write: the spheres' sums and the side slots.
+#[derive(Clone, Copy)]
+struct Sums {
+    force: Ptr<V3>,
+    torque: Ptr<V3>,
+    slots: Ptr<SideSlot>,
+    n: usize,
+}
+
+impl Sums {
+    /// The writer of one segment, whose side flags are `side` and side slots `lo .. hi`.
+    ///
+    /// # Safety
+    /// No other live writer may own those slots or the spheres this segment owns.
+    unsafe fn segment<'a>(&self, lo: usize, hi: usize, side: &'a [u8]) -> SegmentOut<'a> {
+        SegmentOut {
+            force: self.force,
+            torque: self.torque,
+            n: self.n,
+            // SAFETY: the caller's guarantee; lo .. hi lies within the slots by construction
+            slots: unsafe { std::slice::from_raw_parts_mut(self.slots.0.add(lo), hi - lo) },
+            next: 0,
+            side,
+        }
+    }
+}
+
+/// One segment's writer: shares of owned spheres go into their sums, those of shared
+/// spheres into the next side slot.
+struct SegmentOut<'a> {
+    force: Ptr<V3>,
+    torque: Ptr<V3>,
+    n: usize,
+    slots: &'a mut [SideSlot],
+    next: usize,
+    side: &'a [u8],
+}
+
+impl SegmentOut<'_> {
+    /// Routes the result `s` of the segment's joint `k` (spheres `i`, `m`).
+    #[inline(always)]
+    fn emit(&mut self, k: usize, [i, m]: [u32; 2], s: &JointSlot) {
+        let (i, m) = (i as usize, m as usize);
+        assert!(i < self.n && m < self.n);
+        let side = self.side[k];
+        if side & 1 != 0 {
+            self.slots[self.next] = SideSlot { f: s.f, t: s.ti };
+            self.next += 1;
+        } else {
+            // SAFETY: i < n, and this segment owns sphere i
+            let (f, t) = unsafe { (&mut *self.force.0.add(i), &mut *self.torque.0.add(i)) };
+            for d in 0..3 {
+                f[d] += s.f[d];
+                t[d] += s.ti[d];
+            }
+        }
+        if side & 2 != 0 {
+            self.slots[self.next] = SideSlot { f: s.f, t: s.tj };
+            self.next += 1;
+        } else {
+            // SAFETY: m < n, and this segment owns sphere m
+            let (f, t) = unsafe { (&mut *self.force.0.add(m), &mut *self.torque.0.add(m)) };
+            for d in 0..3 {
+                f[d] -= s.f[d];
+                t[d] += s.tj[d];
+            }
+        }
+    }
 }
 
 /// The read-only columns of the joint table that the kernel needs.
@@ -118,13 +238,22 @@ pub fn lanes_available() -> bool {
     return false;
 }
 
-/// One chunk of the joint table's mutable columns and its output slots.
+/// One segment of the joint table's mutable columns and its writer.
 struct JointChunk<'a> {
     b0: usize,
-    slot: &'a mut [JointSlot],
     new: &'a mut [u8],
     broken: &'a mut [u8],
     bstep: &'a mut [i64],
+    out: SegmentOut<'a>,
+}
+
+impl JointChunk<'_> {
+    /// Marks the segment's joint `k` broken at `step`.
+    fn mark(&mut self, k: usize, step: i64) {
+        self.broken[k] = 1;
+        self.bstep[k] = step;
+        self.new[k] = 1;
+    }
 }
 
 /// [`joint_chunk`] with the lanes, compiled for AVX2.
@@ -135,18 +264,14 @@ fn joint_chunk_avx2(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64
     joint_chunk(laws, p, t, kind, step, lx, ly, ch, true)
 }
 
-/// Evaluates one chunk: blocks of one kind by lanes (when `lanes`), the rest one by one.
+/// Evaluates one segment in joint order: blocks of one kind by lanes (when `lanes`), the
+/// rest one by one.
 #[allow(clippy::too_many_arguments)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 #[inline(always)]
 fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx: f64, ly: f64, ch: &mut JointChunk, lanes: bool) -> usize {
     let mut breaks = 0;
-    let len = ch.slot.len();
-    let mut mark = |ch: &mut JointChunk, k: usize| {
-        ch.broken[k] = 1;
-        ch.bstep[k] = step;
-        ch.new[k] = 1;
-        breaks += 1;
-    };
+    let len = ch.new.len();
     let mut k = 0;
     while k < len {
         let b = ch.b0 + k;
@@ -154,47 +279,38 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
         if lanes && k + lanes::W <= len && kind[b + 1..b + lanes::W].iter().all(|&x| x == kind[b]) {
             let silica = kind[b] == joints::SILICA;
             // SAFETY: only reached from joint_chunk_avx2, on a processor with AVX2
-            let broke = unsafe {
-                lanes::block(
-                    laws,
-                    p,
-                    t,
-                    b,
-                    &ch.broken[k..k + lanes::W],
-                    lx,
-                    ly,
-                    silica,
-                    &mut ch.slot[k..k + lanes::W],
-                )
-            };
-            if let Some(broke) = broke {
-                for (l, &br) in broke.iter().enumerate() {
-                    if br {
-                        mark(ch, k + l);
+            let block = unsafe { lanes::block(laws, p, t, b, &ch.broken[k..k + lanes::W], lx, ly, silica) };
+            if let Some((broke, slots)) = block {
+                for l in 0..lanes::W {
+                    if broke[l] {
+                        ch.mark(k + l, step);
+                        breaks += 1;
                     }
+                    ch.out.emit(k + l, t.pairs[b + l], &slots[l]);
                 }
                 k += lanes::W;
                 continue;
             }
         }
-        let _ = lanes;
-        if joint_one(laws, p, t, b, kind[b], lx, ly, ch.broken[k] == 0, &mut ch.slot[k]) {
-            mark(ch, k);
+        let (broke, slot) = joint_one(laws, p, t, b, kind[b], lx, ly, ch.broken[k] == 0);
+        if broke {
+            ch.mark(k, step);
+            breaks += 1;
         }
+        ch.out.emit(k, t.pairs[b], &slot);
         k += 1;
     }
     breaks
 }
 
-/// The scalar path for joint `b` (intact or not) into `slot`; returns whether it broke now.
+/// The scalar path for joint `b` (intact or not): what it adds, and whether it broke now.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn joint_one(laws: &Laws, p: &Particles, t: Table, b: usize, kind: u8, lx: f64, ly: f64, intact: bool, slot: &mut JointSlot) -> bool {
+pub(super) fn joint_one(laws: &Laws, p: &Particles, t: Table, b: usize, kind: u8, lx: f64, ly: f64, intact: bool) -> (bool, JointSlot) {
     let [i, m] = t.pairs[b];
     let (i, m) = (i as usize, m as usize);
     if inert(p, i, m) {
-        *slot = JointSlot::default();
-        return false;
+        return (false, JointSlot::default());
     }
     let d = separation(&p.pos[i], &p.pos[m], lx, ly);
     // one length and direction for both laws (as each would compute them)
@@ -229,8 +345,7 @@ fn joint_one(laws: &Laws, p: &Particles, t: Table, b: usize, kind: u8, lx: f64, 
         f += contact::overlapping_on_i(laws, sum - dist, &n, &vrel, p.mass[i], p.mass[m]);
     }
     out.f = a(&f);
-    *slot = out;
-    broke
+    (broke, out)
 }
 
 /// Evaluates every candidate contact pair into `slots` (force on i; zero out of reach).
@@ -295,14 +410,13 @@ pub struct External {
     pub drag: f64,
 }
 
-/// Gathers the per-pair slots into each particle's force and torque, in the fixed order.
+/// Completes each particle's force and torque from the sums [`joints_kernel`] left: its side
+/// slots, then its contact slots, in the fixed order, then the external terms.
 #[allow(clippy::too_many_arguments)]
 pub fn gather(
     laws: &Laws,
     p: &mut Particles,
-    jstart: &[u32],
-    jentries: &[u32],
-    jslots: &[JointSlot],
+    sums: &JointSums,
     cstart: &[u32],
     centries: &[u32],
     cslots: &[V3],
@@ -331,20 +445,10 @@ pub fn gather(
                 let mut f = [0.0f64; 3];
                 let mut t = [0.0f64; 3];
                 if status[i] != Status::Removed as u8 {
-                    for &e in &jentries[jstart[i] as usize..jstart[i + 1] as usize] {
-                        let s = &jslots[(e >> 1) as usize];
-                        if e & 1 == 0 {
-                            for d in 0..3 {
-                                f[d] += s.f[d];
-                                t[d] += s.ti[d];
-                            }
-                        } else {
-                            for d in 0..3 {
-                                f[d] -= s.f[d];
-                                t[d] += s.tj[d];
-                            }
-                        }
-                    }
+                    // the joint sums so far (an owned sphere's are complete), then the rest
+                    f = fch[k];
+                    t = tch[k];
+                    sums.add_sides(i, &mut f, &mut t);
                     for &e in &centries[cstart[i] as usize..cstart[i + 1] as usize] {
                         let s = &cslots[(e >> 1) as usize];
                         if e & 1 == 0 {

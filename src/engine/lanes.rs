@@ -207,9 +207,8 @@ fn lanes(a: F) -> [f64; W] {
 }
 
 /// The block of joints `b0 .. b0 + W`, all silica (`silica`) or all abrasive, whose broken
-/// flags are `broken`, into `slot` (W slots). Returns the lanes that broke in this
-/// evaluation, or `None` (nothing written) when a pair index is out of range, for the scalar
-/// path to report.
+/// flags are `broken`. Returns the lanes that broke in this evaluation and what each joint
+/// adds, or `None` when a pair index is out of range, for the scalar path to report.
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
 #[inline]
@@ -222,8 +221,7 @@ pub fn block(
     lx: f64,
     ly: f64,
     silica: bool,
-    slot: &mut [JointSlot],
-) -> Option<[bool; W]> {
+) -> Option<([bool; W], [JointSlot; W])> {
     let pr = &j.pairs[b0..b0 + W];
     let n_p = p.len();
     let short = [p.quat.len(), p.vel.len(), p.radius.len(), p.mass.len()].iter().any(|&l| l < n_p);
@@ -339,8 +337,8 @@ pub fn block(
     let (fx, fy, fz) = (lanes(f.x), lanes(f.y), lanes(f.z));
     let (tix, tiy, tiz) = (lanes(t_i.x), lanes(t_i.y), lanes(t_i.z));
     let (tjx, tjy, tjz) = (lanes(t_j.x), lanes(t_j.y), lanes(t_j.z));
-    for l in 0..W {
-        slot[l] = if inert[l] {
+    let slots = std::array::from_fn(|l| {
+        if inert[l] {
             JointSlot::default()
         } else {
             JointSlot {
@@ -348,14 +346,15 @@ pub fn block(
                 ti: [tix[l], tiy[l], tiz[l]],
                 tj: [tjx[l], tjy[l], tjz[l]],
             }
-        };
-    }
-    Some(broke)
+        }
+    });
+    Some((broke, slots))
 }
 
 #[cfg(test)]
 mod tests {
     use crate::engine::forces::{self, JointSlot};
+    use crate::engine::sums::JointSums;
     use crate::math::{q_store, wrap};
     use crate::model::{joints, Particles, Species, Status};
     use crate::physics::{joint, Laws};
@@ -411,6 +410,13 @@ mod tests {
                 j.broken[b] = 1;
                 j.broken_step[b] = 3;
             }
+            if k % 7 == 2 && k > 600 {
+                // a joint to a sphere far back in the table: both spheres become shared
+                // between segments, and their shares go through side slots
+                let o = r.gen_range(0..i0 - 400);
+                let (ai, aj) = joint::anchors(&dir, ra, p.radius[o], &p.quat[i0], &p.quat[o]);
+                j.push(o, i0, kind, ai, aj, ra + p.radius[o]);
+            }
         }
         (p, j)
     }
@@ -429,10 +435,18 @@ mod tests {
         }
     }
 
-    fn bits(s: &[JointSlot]) -> Vec<u64> {
-        s.iter()
-            .flat_map(|x| x.f.iter().chain(&x.ti).chain(&x.tj).map(|v| v.to_bits()))
-            .collect()
+    fn bits<'a>(v: impl IntoIterator<Item = &'a [f64; 3]>) -> Vec<u64> {
+        v.into_iter().flat_map(|x| x.map(f64::to_bits)).collect()
+    }
+
+    /// The kernel's sums and side slots, its breaks and the joint table's flags after it.
+    #[allow(clippy::type_complexity)]
+    fn run(l: &Laws, p: &Particles, j0: &joints::Joints, lanes: bool) -> (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>) {
+        let (mut p, mut j) = (p.clone(), j0.clone());
+        let mut sums = JointSums::new(&j.pairs, p.len());
+        let mut newly = vec![0u8; j.len()];
+        let breaks = forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes);
+        (breaks, p, sums, newly, j.broken, j.broken_step)
     }
 
     #[test]
@@ -443,22 +457,65 @@ mod tests {
         }
         for (seed, l) in [(1, laws(0.3, 0.0, true)), (2, laws(0.0, 1e-4, true)), (3, laws(0.3, 0.0, false))] {
             let (p, j0) = scene(seed, 2_001);
-            let n = j0.len();
-            let run = |lanes: bool| {
-                let mut j = j0.clone();
-                let mut slots = vec![JointSlot::default(); n];
-                let mut newly = vec![0u8; n];
-                let breaks = forces::joints_kernel(&l, &p, &mut j, 9, 10.0, 10.0, &mut slots, &mut newly, lanes);
-                (breaks, slots, newly, j.broken, j.broken_step)
-            };
-            let (a, b) = (run(false), run(true));
+            let n = p.len();
+            let (a, b) = (run(&l, &p, &j0, false), run(&l, &p, &j0, true));
             assert!(a.0 > 10, "some joints break ({})", a.0);
-            let torqued = a.1.iter().filter(|s| s.ti != [0.0; 3]).count();
+            let torqued = a.1.torque.iter().filter(|t| **t != [0.0; 3]).count();
             assert!(if l.shear { torqued > n / 2 } else { torqued == 0 }, "{torqued} torques");
-            assert!(a.1.iter().filter(|s| s.f != [0.0; 3]).count() > n / 2);
+            assert!(a.1.force.iter().filter(|f| **f != [0.0; 3]).count() > n / 2);
+            assert!(a.2.slots.len() > 100, "{} side slots", a.2.slots.len());
             assert_eq!(a.0, b.0);
-            assert_eq!(bits(&a.1), bits(&b.1), "seed {seed}");
-            assert_eq!((a.2, a.3, a.4), (b.2, b.3, b.4));
+            assert_eq!(bits(&a.1.force), bits(&b.1.force), "seed {seed}");
+            assert_eq!(bits(&a.1.torque), bits(&b.1.torque), "seed {seed}");
+            assert_eq!(bits(a.2.slots.iter().map(|s| &s.f)), bits(b.2.slots.iter().map(|s| &s.f)));
+            assert_eq!(bits(a.2.slots.iter().map(|s| &s.t)), bits(b.2.slots.iter().map(|s| &s.t)));
+            assert_eq!((a.3, a.4, a.5), (b.3, b.4, b.5));
+        }
+    }
+
+    /// The routed sums (owned spheres' sums plus their side slots) equal each sphere's sum of
+    /// a per-joint buffer in joint-table order, bit for bit.
+    #[test]
+    fn routed_sums_equal_per_joint_sums() {
+        let l = laws(0.3, 0.0, true);
+        let (p, j0) = scene(4, 3_001);
+        let n = p.len();
+        // the reference: every joint into its own slot, each sphere adding its slots in order
+        let t = forces::Table {
+            pairs: &j0.pairs,
+            anchor_i: &j0.anchor_i,
+            anchor_j: &j0.anchor_j,
+            rest_length: &j0.rest_length,
+        };
+        let per_joint: Vec<JointSlot> = (0..j0.len())
+            .map(|b| forces::joint_one(&l, &p, t, b, j0.kind[b], 10.0, 10.0, j0.broken[b] == 0).1)
+            .collect();
+        let (start, entries) = j0.adjacency(n);
+        let mut f_ref = vec![[0.0f64; 3]; n];
+        let mut t_ref = vec![[0.0f64; 3]; n];
+        for q in 0..n {
+            for &e in &entries[start[q] as usize..start[q + 1] as usize] {
+                let s = &per_joint[(e >> 1) as usize];
+                for d in 0..3 {
+                    if e & 1 == 0 {
+                        f_ref[q][d] += s.f[d];
+                        t_ref[q][d] += s.ti[d];
+                    } else {
+                        f_ref[q][d] -= s.f[d];
+                        t_ref[q][d] += s.tj[d];
+                    }
+                }
+            }
+        }
+        for lanes in [false, true] {
+            let (_, mut out, sums, ..) = run(&l, &p, &j0, lanes);
+            assert!(sums.n_segments() > 5 && sums.shared_fraction() > 0.02 && sums.shared_fraction() < 0.5);
+            for q in 0..n {
+                let (f, t) = (&mut out.force[q], &mut out.torque[q]);
+                sums.add_sides(q, f, t);
+            }
+            assert_eq!(bits(&out.force), bits(&f_ref), "lanes {lanes}");
+            assert_eq!(bits(&out.torque), bits(&t_ref), "lanes {lanes}");
         }
     }
 }

@@ -8,6 +8,7 @@
 
 pub mod forces;
 mod lanes;
+pub mod sums;
 
 use crate::analysis::detach;
 use crate::integrate;
@@ -90,7 +91,7 @@ pub struct Engine {
     excl: Exclusions,
     jstart: Vec<u32>,
     jentries: Vec<u32>,
-    jslots: Vec<forces::JointSlot>,
+    jsums: sums::JointSums,
     jnew: Vec<u8>,
     cslots: Vec<[f64; 3]>,
     tslots: Vec<forces::TorqueSlot>,
@@ -131,7 +132,7 @@ impl Engine {
             excl: Exclusions::default(),
             jstart: Vec::new(),
             jentries: Vec::new(),
-            jslots: vec![Default::default(); sys.joints.len()],
+            jsums: Default::default(),
             jnew: vec![0; sys.joints.len()],
             cslots: Vec::new(),
             tslots: Vec::new(),
@@ -151,6 +152,11 @@ impl Engine {
         e.topology_changed();
         e.sums();
         e
+    }
+
+    /// How the joint shares are routed (owned spheres' sums, side slots).
+    pub fn joint_routing(&self) -> &sums::JointSums {
+        &self.jsums
     }
 
     /// Recomputes everything derived from the particle and joint sets (after a stage adds or
@@ -173,7 +179,7 @@ impl Engine {
         let (s, e) = self.sys.joints.adjacency(n);
         self.jstart = s;
         self.jentries = e;
-        self.jslots = vec![Default::default(); self.sys.joints.len()];
+        self.jsums = sums::JointSums::new(&self.sys.joints.pairs, n);
         self.jnew = vec![0; self.sys.joints.len()];
         self.layer = (0..n as u32).filter(|&i| p.status[i as usize] == Status::Layer as u8).collect();
         self.tool = (0..n as u32).filter(|&i| p.species[i as usize] == Species::Tool as u8).collect();
@@ -251,12 +257,12 @@ impl Engine {
         let step = self.sys.step;
         let breaks = forces::joints_kernel(
             &self.laws,
-            &self.sys.particles,
+            &mut self.sys.particles,
             &mut self.sys.joints,
             step,
             lx,
             ly,
-            &mut self.jslots,
+            &mut self.jsums,
             &mut self.jnew,
             true,
         );
@@ -272,9 +278,7 @@ impl Engine {
         forces::gather(
             &self.laws,
             &mut self.sys.particles,
-            &self.jstart,
-            &self.jentries,
-            &self.jslots,
+            &self.jsums,
             &self.nl.start,
             &self.nl.entries,
             &self.cslots,

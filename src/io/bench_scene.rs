@@ -32,6 +32,34 @@ pub struct BenchScene {
     pub bonds: Vec<(usize, usize, f64)>,
 }
 
+impl BenchScene {
+    /// The same scene with sphere `order[k]` renumbered `k`, and the bonds listed by their
+    /// new (i, j) with i < j, as ssdem's own stages list joints.
+    ///
+    /// # Panics
+    /// When `order` is not a permutation of the sphere ids.
+    pub fn renumbered(&self, order: &[usize]) -> BenchScene {
+        let mut new_id = vec![usize::MAX; self.particles.len()];
+        for (k, &o) in order.iter().enumerate() {
+            assert!(new_id[o] == usize::MAX, "sphere {o} listed twice");
+            new_id[o] = k;
+        }
+        assert_eq!(order.len(), self.particles.len(), "order lists every sphere");
+        let mut bonds: Vec<(usize, usize, f64)> = self
+            .bonds
+            .iter()
+            .map(|&(i, j, r)| (new_id[i].min(new_id[j]), new_id[i].max(new_id[j]), r))
+            .collect();
+        bonds.sort_by_key(|&(i, j, _)| (i, j));
+        BenchScene {
+            lx: self.lx,
+            ly: self.ly,
+            particles: order.iter().map(|&o| self.particles[o].clone()).collect(),
+            bonds,
+        }
+    }
+}
+
 /// Reads a benchmark scene file.
 pub fn read(path: &Path) -> Result<BenchScene> {
     let text = read_text(path)?;

@@ -4,6 +4,20 @@
 
 use crate::math::V3;
 
+/// Up to 27 neighbouring cells, held inline (no allocation per cell or per particle).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Neighbours {
+    cell: [usize; 27],
+    len: usize,
+}
+
+impl Neighbours {
+    /// The cells, ascending and distinct.
+    pub fn cells(&self) -> &[usize] {
+        &self.cell[..self.len]
+    }
+}
+
 /// Particles binned into cells.
 pub struct CellGrid {
     /// Cells along x, y, z.
@@ -75,12 +89,12 @@ impl CellGrid {
     }
 
     /// The distinct cells within one cell of cell `c` (itself included), ascending.
-    pub fn neighbours(&self, c: usize) -> Vec<usize> {
+    pub fn neighbours(&self, c: usize) -> Neighbours {
         let [nx, ny, nz] = self.n;
         let cx = c % nx;
         let cy = (c / nx) % ny;
         let cz = c / (nx * ny);
-        let mut out = Vec::with_capacity(27);
+        let mut out = Neighbours::default();
         for dz in -1i64..=1 {
             let z = cz as i64 + dz;
             if z < 0 || z >= nz as i64 {
@@ -90,12 +104,21 @@ impl CellGrid {
                 let y = (cy as i64 + dy).rem_euclid(ny as i64) as usize;
                 for dx in -1i64..=1 {
                     let x = (cx as i64 + dx).rem_euclid(nx as i64) as usize;
-                    out.push((z as usize * ny + y) * nx + x);
+                    out.cell[out.len] = (z as usize * ny + y) * nx + x;
+                    out.len += 1;
                 }
             }
         }
-        out.sort_unstable();
-        out.dedup();
+        let list = &mut out.cell[..out.len];
+        list.sort_unstable();
+        let mut k = 0;
+        for r in 0..list.len() {
+            if k == 0 || list[k - 1] != list[r] {
+                list[k] = list[r];
+                k += 1;
+            }
+        }
+        out.len = k;
         out
     }
 

@@ -2,7 +2,7 @@
 //! last build; rebuilt when the largest displacement since exceeds skin/2 (then no pair can
 //! have come into contact unseen).
 
-use super::cells::CellGrid;
+use super::cells::{CellGrid, Neighbours};
 use crate::math::{min_image, separation, V3};
 use rayon::prelude::*;
 
@@ -21,21 +21,43 @@ pub struct Exclusions {
 impl Exclusions {
     /// Exclusions from rigid-part ids and the joint pairs.
     pub fn new(rigid: Vec<u8>, pairs: &[[u32; 2]]) -> Exclusions {
+        // counting sort into one array (no list per particle: a million small allocations
+        // would stay resident after they are freed)
         let n = rigid.len();
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let mut start = vec![0u32; n + 1];
         for p in pairs {
-            lists[p[0] as usize].push(p[1]);
-            lists[p[1] as usize].push(p[0]);
+            start[p[0] as usize + 1] += 1;
+            start[p[1] as usize + 1] += 1;
         }
-        let mut start = Vec::with_capacity(n + 1);
-        let mut partners = Vec::new();
-        start.push(0);
-        for mut l in lists {
-            l.sort_unstable();
-            l.dedup();
-            partners.extend_from_slice(&l);
-            start.push(partners.len() as u32);
+        for k in 0..n {
+            start[k + 1] += start[k];
         }
+        let mut fill = start.clone();
+        let mut partners = vec![0u32; 2 * pairs.len()];
+        for p in pairs {
+            for (a, b) in [(p[0], p[1]), (p[1], p[0])] {
+                partners[fill[a as usize] as usize] = b;
+                fill[a as usize] += 1;
+            }
+        }
+        // each list ascending, without repeats (two joints may join one pair)
+        let mut out = 0usize;
+        let mut lo = 0usize;
+        for k in 0..n {
+            let hi = start[k + 1] as usize;
+            partners[lo..hi].sort_unstable();
+            let begin = out;
+            for r in lo..hi {
+                if out == begin || partners[out - 1] != partners[r] {
+                    partners[out] = partners[r];
+                    out += 1;
+                }
+            }
+            start[k] = begin as u32;
+            lo = hi;
+        }
+        start[n] = out as u32;
+        partners.truncate(out);
         Exclusions { rigid, start, partners }
     }
 
@@ -103,19 +125,23 @@ impl VerletList {
         let act: Vec<u32> = (0..n as u32).filter(|&i| active[i as usize]).collect();
         let rmax = act.iter().map(|&i| radius[i as usize]).fold(0.0, f64::max);
         let grid = CellGrid::build(pos, &act, lx, ly, 2.0 * rmax + self.skin);
-        let ncell = grid.n[0] * grid.n[1] * grid.n[2];
-        let neigh: Vec<Vec<usize>> = (0..ncell).into_par_iter().map(|c| grid.neighbours(c)).collect();
         let skin = self.skin;
         let chunks: Vec<Vec<[u32; 2]>> = act
             .par_chunks(512)
             .map(|chunk| {
                 let mut out = Vec::new();
                 let mut mine: Vec<u32> = Vec::new();
+                let mut near = Neighbours::default();
+                let mut last = usize::MAX;
                 for &i in chunk {
                     let iu = i as usize;
                     let c = grid.cell_of(&pos[iu]);
+                    if c != last {
+                        near = grid.neighbours(c);
+                        last = c;
+                    }
                     mine.clear();
-                    for &nc in &neigh[c] {
+                    for &nc in near.cells() {
                         for &j in grid.members(nc) {
                             if j <= i {
                                 continue;

@@ -37,6 +37,9 @@ pub struct Rate {
     /// Peak resident bytes per particle while stepping (the peak is reset after the set-up,
     /// whose scene and temporaries are freed first; Linux only, else 0).
     pub stepping_bytes_per_particle: f64,
+    /// Fraction of the joint shares that went through side slots (spheres shared between
+    /// segments of the joint table, see [`crate::engine::sums`]).
+    pub shared_fraction: f64,
     /// SHA-256 of the final state's bits (positions, velocities, orientations, angular
     /// velocities, forces, torques): equal digests mean a change moved no bit.
     pub digest: String,
@@ -223,6 +226,7 @@ pub fn measure(b: BenchScene, steps: u64, scene: &Scene) -> Rate {
     let digest = state_digest(&e.sys.particles);
     Rate {
         digest,
+        shared_fraction: e.joint_routing().shared_fraction(),
         particles: n,
         joints: nj,
         steps,
@@ -245,6 +249,17 @@ pub struct Options {
     pub terms: bool,
     /// `KEY=VALUE` settings of the laws, time step, scheme and switches (scene keys).
     pub set: Vec<String>,
+    /// Renumber the spheres along a Morton curve first (see [`morton_numbered`]).
+    pub morton: bool,
+}
+
+/// The scene renumbered along the Morton curve of `generate` (cells one diameter of the
+/// largest sphere wide), bonds listed in the new order: the numbering a sample made by
+/// ssdem's own stages has. LAMMPS sorts its atoms spatially by default, too.
+pub fn morton_numbered(b: &BenchScene) -> BenchScene {
+    let pos: Vec<[f64; 3]> = b.particles.iter().map(|p| p.pos).collect();
+    let cell = 2.0 * b.particles.iter().map(|p| p.radius).fold(0.0, f64::max);
+    b.renumbered(&super::generate::morton_order(&pos, cell))
 }
 
 /// The physics-term variants of `bench --terms`: a label and the settings that make it.
@@ -281,6 +296,7 @@ fn print_rate(label: &str, r: &Rate, threads: usize) {
     println!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
     println!("peak bytes per particle: {:.0}", r.bytes_per_particle);
     println!("peak bytes per particle while stepping: {:.0}", r.stepping_bytes_per_particle);
+    println!("joint shares through side slots: {:.1} %", 100.0 * r.shared_fraction);
     println!("state digest: {}", &r.digest[..16]);
 }
 
@@ -302,6 +318,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
             } else {
                 bench_scene::read(path)?
             };
+            let b = if o.morton { morton_numbered(&b) } else { b };
             let steps = o.steps.unwrap_or(5000);
             if o.terms {
                 for (label, sets) in TERMS {
@@ -321,17 +338,20 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
         if o.scale {
             for &n in &[10_000usize, 100_000, 1_000_000] {
                 let b = fcc_block(n, 1);
+                let b = if o.morton { morton_numbered(&b) } else { b };
                 let s = o.steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
                 let r = measure(b, s, &base);
                 println!(
-                    "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0} (while stepping: {:.0})",
+                    "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0} (while stepping: {:.0})  side slots {:.1} %  digest {}",
                     r.particles,
                     r.joints,
                     r.steps,
                     threads,
                     r.particle_steps_per_s(),
                     r.bytes_per_particle,
-                    r.stepping_bytes_per_particle
+                    r.stepping_bytes_per_particle,
+                    100.0 * r.shared_fraction,
+                    &r.digest[..16]
                 );
             }
         }

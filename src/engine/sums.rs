@@ -1,0 +1,191 @@
+//! Where each joint's force goes: straight into its spheres' sums, or through a side slot.
+//!
+//! A sphere's force is the sum of its joints' shares in joint-table order (then its contacts,
+//! see [`super::forces::gather`]). The joint table is cut into segments of consecutive joints
+//! whose length depends only on the number of joints, never on the threads. A sphere whose
+//! joints all lie in one segment is *owned* by it: that segment adds the shares straight into
+//! the sphere's sums, in joint order, and no other segment touches them, so segments run in
+//! parallel. A sphere whose joints span segments is *shared*: each of its shares is written
+//! to a side slot, and the gather adds them in joint order. Either way a sphere sees the same
+//! additions in the same order, so the bits are those of a per-joint buffer summed by each
+//! sphere, for any thread count; only the slots of shared spheres are stored and read back.
+//!
+//! Spheres numbered along a space-filling curve (`silica.order = "morton"`) with joints in
+//! the same order make most spheres owned (see [`JointSums::shared_fraction`]).
+
+use super::forces::CHUNK;
+use crate::math::V3;
+
+/// A shared sphere's share of one joint: the joint's force as evaluated on i (added on side
+/// i, subtracted on side j, as a per-joint buffer would be) and the torque on that side.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SideSlot {
+    /// The joint's force on i.
+    pub f: V3,
+    /// The torque on this side's sphere.
+    pub t: V3,
+}
+
+/// The routing of the joint shares, derived from the joint table (rebuilt whenever it
+/// changes).
+#[derive(Clone, Debug, Default)]
+pub struct JointSums {
+    /// Joints per segment.
+    pub seg: usize,
+    /// Particles the routing was built for.
+    pub n_particles: usize,
+    /// Per joint: bit 0 set when i is shared (its share goes to a side slot), bit 1 for j.
+    pub side: Vec<u8>,
+    /// Per segment (and one past the last): index of its first side slot.
+    pub first: Vec<u32>,
+    /// The side slots, in joint order (side i before side j).
+    pub slots: Vec<SideSlot>,
+    /// Per particle: `entries[start[p]..start[p + 1]]` are its side slots in joint order.
+    pub start: Vec<u32>,
+    /// `(slot << 1) | side` (side 0: the sphere is i; side 1: it is j).
+    pub entries: Vec<u32>,
+}
+
+/// Joints per segment for a table of `n_joints`: about 64 segments, between one and 128
+/// chunks long (a function of the table alone, so the routing never depends on threads).
+pub fn segment_len(n_joints: usize) -> usize {
+    (n_joints / 64).next_multiple_of(CHUNK).clamp(CHUNK, 128 * CHUNK)
+}
+
+impl JointSums {
+    /// The routing of the joints `pairs` among `n` particles.
+    pub fn new(pairs: &[[u32; 2]], n: usize) -> JointSums {
+        let seg = segment_len(pairs.len());
+        let mut owner = vec![u32::MAX; n];
+        let mut shared = vec![false; n];
+        for (b, pr) in pairs.iter().enumerate() {
+            let s = (b / seg) as u32;
+            for &q in pr {
+                let o = &mut owner[q as usize];
+                if *o == u32::MAX {
+                    *o = s;
+                } else if *o != s {
+                    shared[q as usize] = true;
+                }
+            }
+        }
+        let n_seg = pairs.len().div_ceil(seg);
+        let mut side = Vec::with_capacity(pairs.len());
+        let mut first = Vec::with_capacity(n_seg + 1);
+        let mut count = vec![0u32; n + 1];
+        let mut n_slots = 0u32;
+        for (b, &[i, j]) in pairs.iter().enumerate() {
+            if b % seg == 0 {
+                first.push(n_slots);
+            }
+            let (si, sj) = (shared[i as usize], shared[j as usize]);
+            side.push(si as u8 | (sj as u8) << 1);
+            for (q, s) in [(i, si), (j, sj)] {
+                if s {
+                    count[q as usize + 1] += 1;
+                    n_slots += 1;
+                }
+            }
+        }
+        first.push(n_slots);
+        for p in 0..n {
+            count[p + 1] += count[p];
+        }
+        let mut fill = count.clone();
+        let mut entries = vec![0u32; n_slots as usize];
+        let mut slot = 0u32;
+        for (b, &[i, j]) in pairs.iter().enumerate() {
+            for (s, q) in [i, j].into_iter().enumerate() {
+                if side[b] >> s & 1 != 0 {
+                    entries[fill[q as usize] as usize] = (slot << 1) | s as u32;
+                    fill[q as usize] += 1;
+                    slot += 1;
+                }
+            }
+        }
+        JointSums {
+            seg,
+            n_particles: n,
+            side,
+            first,
+            slots: vec![SideSlot::default(); n_slots as usize],
+            start: count,
+            entries,
+        }
+    }
+
+    /// Number of segments.
+    pub fn n_segments(&self) -> usize {
+        self.first.len() - 1
+    }
+
+    /// The fraction of joint shares that go through side slots.
+    pub fn shared_fraction(&self) -> f64 {
+        if self.side.is_empty() {
+            return 0.0;
+        }
+        self.slots.len() as f64 / (2 * self.side.len()) as f64
+    }
+
+    /// Adds the side slots of sphere `p` to its sums, in joint order (as a per-joint buffer
+    /// would be added).
+    #[inline(always)]
+    pub fn add_sides(&self, p: usize, f: &mut V3, t: &mut V3) {
+        for &e in &self.entries[self.start[p] as usize..self.start[p + 1] as usize] {
+            let s = &self.slots[(e >> 1) as usize];
+            if e & 1 == 0 {
+                for d in 0..3 {
+                    f[d] += s.f[d];
+                    t[d] += s.t[d];
+                }
+            } else {
+                for d in 0..3 {
+                    f[d] -= s.f[d];
+                    t[d] += s.t[d];
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn owned_spheres_have_all_their_joints_in_one_segment() {
+        // a chain 0-1-2-…: with segments of 512 joints, the spheres at each cut are shared
+        let n = 3000;
+        let pairs: Vec<[u32; 2]> = (0..n as u32 - 1).map(|i| [i, i + 1]).collect();
+        let s = JointSums::new(&pairs, n);
+        assert_eq!(s.seg, CHUNK);
+        assert_eq!(s.n_segments(), pairs.len().div_ceil(CHUNK));
+        let shared: Vec<usize> = (0..n).filter(|&p| s.start[p + 1] > s.start[p]).collect();
+        let cuts: Vec<usize> = (1..s.n_segments()).map(|k| k * CHUNK).collect();
+        assert_eq!(shared, cuts, "exactly the spheres at the cuts");
+        for &p in &shared {
+            assert_eq!(s.start[p + 1] - s.start[p], 2, "both joints of a shared sphere");
+        }
+        // each segment's slots follow the previous one's, side i before side j
+        assert_eq!(s.slots.len(), 2 * cuts.len());
+        for (k, &c) in cuts.iter().enumerate() {
+            let (b_left, b_right) = (c - 1, c);
+            assert_eq!(s.side[b_left], 2, "joint {b_left}: j shared");
+            assert_eq!(s.side[b_right], 1, "joint {b_right}: i shared");
+            let e = &s.entries[s.start[c] as usize..s.start[c + 1] as usize];
+            assert_eq!(e, &[((2 * k as u32) << 1) | 1, (2 * k as u32 + 1) << 1]);
+        }
+        for g in 0..s.n_segments() {
+            assert!(s.first[g] <= s.first[g + 1]);
+        }
+        assert!((s.shared_fraction() - cuts.len() as f64 / pairs.len() as f64).abs() < 1e-12);
+    }
+
+    #[test]
+    fn segments_depend_on_the_table_size_only() {
+        assert_eq!(segment_len(0), CHUNK);
+        assert_eq!(segment_len(10_000), CHUNK);
+        assert_eq!(segment_len(64 * 1000), 1024);
+        assert_eq!(segment_len(10_000_000), 128 * CHUNK);
+    }
+}
