@@ -92,7 +92,7 @@ fn kernels(c: &mut Criterion) {
     g.bench_function(format!("Verlet list build ({n} spheres, skin 0.3)"), |b| {
         b.iter_batched(
             || VerletList::new(0.3),
-            |mut nl| one_thread(|| nl.build(&p.pos, &p.radius, &active, &excl, sys.lx, sys.ly)),
+            |mut nl| one_thread(|| nl.build(&p.pos, &p.radius, &active, &excl, &sys.joints.pairs, sys.lx, sys.ly)),
             BatchSize::LargeInput,
         )
     });
@@ -100,7 +100,7 @@ fn kernels(c: &mut Criterion) {
     // unbonded (all neighbour pairs within the skin are candidates)
     let unbonded = Exclusions::new(p.status.clone(), &[]);
     let mut nl = VerletList::new(0.3);
-    nl.build(&p.pos, &p.radius, &active, &unbonded, sys.lx, sys.ly);
+    nl.build(&p.pos, &p.radius, &active, &unbonded, &[], sys.lx, sys.ly);
     assert!(nl.pairs.len() > n, "the contact bench needs candidate pairs");
     let mut cs = vec![[0.0; 3]; nl.pairs.len()];
     let mut ts: Vec<TorqueSlot> = vec![[0.0; 4]; nl.pairs.len()];

@@ -34,8 +34,8 @@ fn verlet_list_equals_brute_force_on_random_periodic_configurations() {
             .collect();
         let excl = Exclusions::new(rigid, &bonds);
         let mut nl = VerletList::new(skin);
-        nl.build(&pos, &rad, &active, &excl, l, l);
-        let want = brute::pairs(&pos, &rad, &active, &excl, l, l, skin);
+        nl.build(&pos, &rad, &active, &excl, &bonds, l, l);
+        let want = brute::pairs(&pos, &rad, &active, &excl, &bonds, l, l, skin);
         assert_eq!(nl.pairs, want, "trial {trial}: n {n}, box {l}, skin {skin}");
         // CSR adjacency lists every pair twice, partners ascending
         for p in 0..n {
@@ -62,7 +62,7 @@ fn rebuild_policy_keeps_every_contact_through_moves_beyond_the_skin() {
         let excl = Exclusions::new(vec![0; n], &[]);
         let skin = 0.3;
         let mut nl = VerletList::new(skin);
-        nl.build(&pos, &rad, &active, &excl, l, l);
+        nl.build(&pos, &rad, &active, &excl, &[], l, l);
         for _ in 0..30 {
             // random moves, some larger than the skin in one go
             let big = rng.gen::<f64>() < 0.3;
@@ -75,10 +75,10 @@ fn rebuild_policy_keeps_every_contact_through_moves_beyond_the_skin() {
                 wrap(&mut x[1], l);
             }
             if nl.needs_rebuild(&pos, &active, l, l) {
-                nl.build(&pos, &rad, &active, &excl, l, l);
+                nl.build(&pos, &rad, &active, &excl, &[], l, l);
             }
             // every pair in contact now is in the list
-            let touching = brute::pairs(&pos, &rad, &active, &excl, l, l, 0.0);
+            let touching = brute::pairs(&pos, &rad, &active, &excl, &[], l, l, 0.0);
             for p in &touching {
                 assert!(nl.pairs.binary_search(p).is_ok(), "trial {trial}: contact {p:?} missed");
             }

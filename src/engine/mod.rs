@@ -89,8 +89,6 @@ pub struct Engine {
     /// Verlet list of candidate contacts.
     pub nl: VerletList,
     excl: Exclusions,
-    jstart: Vec<u32>,
-    jentries: Vec<u32>,
     jsums: sums::JointSums,
     jnew: Vec<u8>,
     cslots: Vec<[f64; 3]>,
@@ -130,8 +128,6 @@ impl Engine {
             rotation: true,
             nl: VerletList::new(skin),
             excl: Exclusions::default(),
-            jstart: Vec::new(),
-            jentries: Vec::new(),
             jsums: Default::default(),
             jnew: vec![0; sys.joints.len()],
             cslots: Vec::new(),
@@ -176,9 +172,6 @@ impl Engine {
             })
             .collect();
         self.excl = Exclusions::new(rigid, &self.sys.joints.pairs);
-        let (s, e) = self.sys.joints.adjacency(n);
-        self.jstart = s;
-        self.jentries = e;
         self.jsums = sums::JointSums::new(&self.sys.joints.pairs, n);
         self.jnew = vec![0; self.sys.joints.len()];
         self.layer = (0..n as u32).filter(|&i| p.status[i as usize] == Status::Layer as u8).collect();
@@ -195,8 +188,8 @@ impl Engine {
             &j.pairs,
             &j.kind,
             &j.broken,
-            &self.jstart,
-            &self.jentries,
+            &self.excl.start,
+            &self.excl.entries,
             &mut self.attached,
         );
         self.n_detached = detach::count_detached(&self.sys.particles, &self.attached);
@@ -248,7 +241,8 @@ impl Engine {
         // sphere is removed or the topology changes
         if self.nl.needs_rebuild(&self.sys.particles.pos, &self.active, lx, ly) {
             let p = &self.sys.particles;
-            self.nl.build(&p.pos, &p.radius, &self.active, &self.excl, lx, ly);
+            self.nl
+                .build(&p.pos, &p.radius, &self.active, &self.excl, &self.sys.joints.pairs, lx, ly);
             self.cslots.resize(self.nl.pairs.len(), [0.0; 3]);
         }
         if self.laws.mu > 0.0 && self.tslots.len() != self.cslots.len() {

@@ -60,27 +60,9 @@ impl Joints {
         self.broken.iter().filter(|&&b| b != 0).count()
     }
 
-    /// Per-particle adjacency in CSR form: for particle p, `entries[start[p]..start[p+1]]`
-    /// lists `(joint << 1) | side` (side 0: p is i; side 1: p is j), in joint-table order.
+    /// Per-particle adjacency in CSR form (see [`adjacency_of`]).
     pub fn adjacency(&self, n: usize) -> (Vec<u32>, Vec<u32>) {
-        let mut count = vec![0u32; n + 1];
-        for p in &self.pairs {
-            count[p[0] as usize + 1] += 1;
-            count[p[1] as usize + 1] += 1;
-        }
-        for k in 0..n {
-            count[k + 1] += count[k];
-        }
-        let mut fill = count.clone();
-        let mut entries = vec![0u32; 2 * self.len()];
-        for (b, p) in self.pairs.iter().enumerate() {
-            for side in 0..2 {
-                let q = p[side] as usize;
-                entries[fill[q] as usize] = ((b as u32) << 1) | side as u32;
-                fill[q] += 1;
-            }
-        }
-        (count, entries)
+        adjacency_of(&self.pairs, n)
     }
 
     /// Keeps the joints whose particles survive an index remap (see
@@ -106,4 +88,28 @@ impl Joints {
         }
         *self = out;
     }
+}
+
+/// Per-particle adjacency of the joints `pairs` among `n` particles, in CSR form: for
+/// particle p, `entries[start[p]..start[p+1]]` lists `(joint << 1) | side` (side 0: p is i;
+/// side 1: p is j), in joint-table order.
+pub fn adjacency_of(pairs: &[[u32; 2]], n: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut count = vec![0u32; n + 1];
+    for p in pairs {
+        count[p[0] as usize + 1] += 1;
+        count[p[1] as usize + 1] += 1;
+    }
+    for k in 0..n {
+        count[k + 1] += count[k];
+    }
+    let mut fill = count.clone();
+    let mut entries = vec![0u32; 2 * pairs.len()];
+    for (b, p) in pairs.iter().enumerate() {
+        for side in 0..2 {
+            let q = p[side] as usize;
+            entries[fill[q] as usize] = ((b as u32) << 1) | side as u32;
+            fill[q] += 1;
+        }
+    }
+    (count, entries)
 }

@@ -7,69 +7,37 @@ use crate::math::{min_image, separation, V3};
 use rayon::prelude::*;
 
 /// Pairs that never enter the contact list: two spheres of one rigid part, and bonded pairs
-/// (whose contact the joint kernel evaluates).
+/// (whose contact the joint kernel evaluates). The joint adjacency kept here is also the
+/// one detachment walks ([`crate::analysis::detach::attached`]).
 #[derive(Clone, Debug, Default)]
 pub struct Exclusions {
     /// Rigid part of each particle: 0 none, otherwise pairs with equal ids are skipped.
     pub rigid: Vec<u8>,
-    /// CSR start into `partners`.
+    /// CSR start into `entries` (length N + 1).
     pub start: Vec<u32>,
-    /// Joint partners of each particle, ascending.
-    pub partners: Vec<u32>,
+    /// The joints of each particle, `(joint << 1) | side`, in joint-table order (see
+    /// [`crate::model::Joints::adjacency`]).
+    pub entries: Vec<u32>,
 }
 
 impl Exclusions {
     /// Exclusions from rigid-part ids and the joint pairs.
     pub fn new(rigid: Vec<u8>, pairs: &[[u32; 2]]) -> Exclusions {
-        // counting sort into one array (no list per particle: a million small allocations
-        // would stay resident after they are freed)
-        let n = rigid.len();
-        let mut start = vec![0u32; n + 1];
-        for p in pairs {
-            start[p[0] as usize + 1] += 1;
-            start[p[1] as usize + 1] += 1;
-        }
-        for k in 0..n {
-            start[k + 1] += start[k];
-        }
-        let mut fill = start.clone();
-        let mut partners = vec![0u32; 2 * pairs.len()];
-        for p in pairs {
-            for (a, b) in [(p[0], p[1]), (p[1], p[0])] {
-                partners[fill[a as usize] as usize] = b;
-                fill[a as usize] += 1;
-            }
-        }
-        // each list ascending, without repeats (two joints may join one pair)
-        let mut out = 0usize;
-        let mut lo = 0usize;
-        for k in 0..n {
-            let hi = start[k + 1] as usize;
-            partners[lo..hi].sort_unstable();
-            let begin = out;
-            for r in lo..hi {
-                if out == begin || partners[out - 1] != partners[r] {
-                    partners[out] = partners[r];
-                    out += 1;
-                }
-            }
-            start[k] = begin as u32;
-            lo = hi;
-        }
-        start[n] = out as u32;
-        partners.truncate(out);
-        Exclusions { rigid, start, partners }
+        let (start, entries) = crate::model::joints::adjacency_of(pairs, rigid.len());
+        Exclusions { rigid, start, entries }
     }
 
-    /// Whether pair (i, j) is excluded from contacts.
+    /// Whether pair (i, j) is excluded from contacts; `pairs` are the joints the
+    /// exclusions were made from.
     #[inline]
-    pub fn excluded(&self, i: usize, j: usize) -> bool {
+    pub fn excluded(&self, pairs: &[[u32; 2]], i: usize, j: usize) -> bool {
         let (ri, rj) = (self.rigid[i], self.rigid[j]);
         if ri != 0 && ri == rj {
             return true;
         }
-        let list = &self.partners[self.start[i] as usize..self.start[i + 1] as usize];
-        list.binary_search(&(j as u32)).is_ok()
+        self.entries[self.start[i] as usize..self.start[i + 1] as usize]
+            .iter()
+            .any(|&e| pairs[(e >> 1) as usize][1 - (e & 1) as usize] as usize == j)
     }
 }
 
@@ -119,8 +87,10 @@ impl VerletList {
             })
     }
 
-    /// Rebuilds the list from the cell grid.
-    pub fn build(&mut self, pos: &[V3], radius: &[f64], active: &[bool], excl: &Exclusions, lx: f64, ly: f64) {
+    /// Rebuilds the list from the cell grid; `pairs` are the joints of `excl`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(&mut self, pos: &[V3], radius: &[f64], active: &[bool], excl: &Exclusions, pairs: &[[u32; 2]], lx: f64, ly: f64) {
+        assert_eq!(excl.entries.len(), 2 * pairs.len(), "exclusions made from these joints");
         let n = pos.len();
         let act: Vec<u32> = (0..n as u32).filter(|&i| active[i as usize]).collect();
         let rmax = act.iter().map(|&i| radius[i as usize]).fold(0.0, f64::max);
@@ -148,7 +118,7 @@ impl VerletList {
                             }
                             let ju = j as usize;
                             let cut = radius[iu] + radius[ju] + skin;
-                            if separation(&pos[iu], &pos[ju], lx, ly).norm_squared() < cut * cut && !excl.excluded(iu, ju) {
+                            if separation(&pos[iu], &pos[ju], lx, ly).norm_squared() < cut * cut && !excl.excluded(pairs, iu, ju) {
                                 mine.push(j);
                             }
                         }

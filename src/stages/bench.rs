@@ -174,7 +174,7 @@ pub fn fcc_block(n: usize, seed: u64) -> BenchScene {
     let rad: Vec<f64> = vec![1.0; pos.len()];
     let excl = crate::neighbors::Exclusions::new(vec![0; pos.len()], &[]);
     let mut nl = crate::neighbors::VerletList::new(0.1);
-    nl.build(&pos, &rad, &vec![true; pos.len()], &excl, l, l);
+    nl.build(&pos, &rad, &vec![true; pos.len()], &excl, &[], l, l);
     for &[i, j] in &nl.pairs {
         let d = separation(&pos[i as usize], &pos[j as usize], l, l).norm();
         s.bonds.push((i as usize, j as usize, d));

@@ -44,7 +44,7 @@ pub fn bond(sys: &mut System, gap: f64) -> usize {
     let active: Vec<bool> = (0..n).map(|i| p.species[i] == Species::Silica as u8).collect();
     let excl = Exclusions::new(vec![0; n], &[]);
     let mut nl = VerletList::new(gap);
-    nl.build(&p.pos, &p.radius, &active, &excl, sys.lx, sys.ly);
+    nl.build(&p.pos, &p.radius, &active, &excl, &[], sys.lx, sys.ly);
     let mut made = 0;
     for &[i, j] in &nl.pairs {
         let (i, j) = (i as usize, j as usize);
