@@ -244,6 +244,10 @@ enum Cmd {
         /// (LAMMPS sorts its atoms spatially too); "file" keeps the scene's own numbering
         #[arg(long, default_value = "morton", value_parser = ["morton", "file"])]
         order: String,
+        /// How joint shares reach the spheres' sums: "auto" (by the joint count), "per-joint"
+        /// (one slot per joint) or "routed" (least memory); the bits are the same
+        #[arg(long, default_value = "auto", value_parser = ["auto", "per-joint", "routed"])]
+        joint_sums: String,
     },
     /// Error against time step and cost on a two-sphere impact and a bonded block
     Accuracy {
@@ -372,6 +376,7 @@ fn main() {
             terms,
             set,
             order,
+            joint_sums,
         } => {
             let c = Common {
                 threads,
@@ -384,6 +389,11 @@ fn main() {
                 terms,
                 set,
                 morton: order == "morton",
+                joint_sums: match joint_sums.as_str() {
+                    "per-joint" => Some(ssdem::engine::sums::Mode::PerJoint),
+                    "routed" => Some(ssdem::engine::sums::Mode::Routed),
+                    _ => None,
+                },
             };
             stages::bench::run(&o, &c)
         }

@@ -14,7 +14,7 @@
 
 #[cfg(target_arch = "x86_64")]
 use super::lanes;
-use super::sums::{JointSums, SideSlot};
+use super::sums::{JointSums, Mode, SideSlot};
 use crate::math::{a, separation, v, Vector3, V3};
 use crate::model::{joints, Particles, Status};
 use crate::physics::{contact, joint, walls, Laws};
@@ -78,9 +78,9 @@ pub fn joints_kernel(
 ) -> usize {
     let n = p.len();
     assert!(
-        sums.side.len() == j.len() && sums.n_particles == n && newly.len() == j.len(),
-        "joint routing built for {} joints and {} spheres, used with {} and {}",
-        sums.side.len(),
+        sums.n_joints == j.len() && sums.n_particles == n && newly.len() == j.len(),
+        "joint sums built for {} joints and {} spheres, used with {} and {}",
+        sums.n_joints,
         sums.n_particles,
         j.len(),
         n
@@ -90,12 +90,16 @@ pub fn joints_kernel(
     let mut force = std::mem::take(&mut p.force);
     let mut torque = std::mem::take(&mut p.torque);
     assert!(force.len() == n && torque.len() == n);
-    force.par_chunks_mut(CHUNK).for_each(|c| c.fill([0.0; 3]));
-    torque.par_chunks_mut(CHUNK).for_each(|c| c.fill([0.0; 3]));
+    let routed = sums.mode == Mode::Routed;
+    if routed {
+        force.par_chunks_mut(CHUNK).for_each(|c| c.fill([0.0; 3]));
+        torque.par_chunks_mut(CHUNK).for_each(|c| c.fill([0.0; 3]));
+    }
     let sums_out = Sums {
         force: Ptr(force.as_mut_ptr()),
         torque: Ptr(torque.as_mut_ptr()),
         slots: Ptr(sums.slots.as_mut_ptr()),
+        per_joint: Ptr(sums.per_joint.as_mut_ptr()),
         n,
     };
     let t = Table {
@@ -115,17 +119,22 @@ pub fn joints_kernel(
         .enumerate()
         .map(|(s, ((new, broken), bstep))| {
             let b0 = s * seg;
-            let (lo, hi) = (first[s] as usize, first[s + 1] as usize);
-            let side = &side[b0..b0 + new.len()];
+            let out = if routed {
+                let (lo, hi) = (first[s] as usize, first[s + 1] as usize);
+                // SAFETY: segment s alone writes the side slots first[s] .. first[s + 1]
+                // (JointSums::new counts them in joint order) and the sums of the spheres
+                // it owns (all of whose joints lie in it)
+                Dest::Routed(unsafe { sums_out.segment(lo, hi, &side[b0..b0 + new.len()]) })
+            } else {
+                // SAFETY: segment s alone writes the slots of its joints
+                Dest::PerJoint(unsafe { sums_out.per_joint(b0, new.len()) })
+            };
             let mut ch = JointChunk {
                 b0,
                 new,
                 broken,
                 bstep,
-                // SAFETY: segment s alone writes the side slots first[s] .. first[s + 1]
-                // (JointSums::new counts them in joint order) and the sums of the spheres it
-                // owns (all of whose joints lie in it)
-                out: unsafe { sums_out.segment(lo, hi, side) },
+                out,
             };
             #[cfg(target_arch = "x86_64")]
             if lanes {
@@ -147,17 +156,19 @@ struct Ptr<T>(*mut T);
 unsafe impl<T> Send for Ptr<T> {}
 unsafe impl<T> Sync for Ptr<T> {}
 
-/// Where the segments write: the spheres' sums and the side slots.
+/// Where the segments write: the spheres' sums and the side slots, or the per-joint slots.
 #[derive(Clone, Copy)]
 struct Sums {
     force: Ptr<V3>,
     torque: Ptr<V3>,
     slots: Ptr<SideSlot>,
+    per_joint: Ptr<JointSlot>,
     n: usize,
 }
 
 impl Sums {
-    /// The writer of one segment, whose side flags are `side` and side slots `lo .. hi`.
+    /// The writer of one routed segment, whose side flags are `side` and side slots
+    /// `lo .. hi`.
     ///
     /// # Safety
     /// No other live writer may own those slots or the spheres this segment owns.
@@ -170,6 +181,34 @@ impl Sums {
             slots: unsafe { std::slice::from_raw_parts_mut(self.slots.0.add(lo), hi - lo) },
             next: 0,
             side,
+        }
+    }
+
+    /// The per-joint slots of joints `b0 .. b0 + len`.
+    ///
+    /// # Safety
+    /// No other live writer may hold them; they must lie within the slots.
+    unsafe fn per_joint<'a>(&self, b0: usize, len: usize) -> &'a mut [JointSlot] {
+        // SAFETY: the caller's guarantee
+        unsafe { std::slice::from_raw_parts_mut(self.per_joint.0.add(b0), len) }
+    }
+}
+
+/// Where one segment's results go.
+enum Dest<'a> {
+    /// Into each joint's own slot.
+    PerJoint(&'a mut [JointSlot]),
+    /// Routed to the spheres' sums and side slots.
+    Routed(SegmentOut<'a>),
+}
+
+impl Dest<'_> {
+    /// Stores the result `s` of the segment's joint `k` (spheres `pair`).
+    #[inline(always)]
+    fn emit(&mut self, k: usize, pair: [u32; 2], s: JointSlot) {
+        match self {
+            Dest::PerJoint(slots) => slots[k] = s,
+            Dest::Routed(out) => out.emit(k, pair, s),
         }
     }
 }
@@ -186,15 +225,27 @@ struct SegmentOut<'a> {
 }
 
 impl SegmentOut<'_> {
+    /// Writes the next side slot, value by value (a wide copy of values just stored one by
+    /// one would wait for the stores).
+    #[inline(always)]
+    #[allow(clippy::manual_memcpy)]
+    fn side_slot(&mut self, f: &V3, t: &V3) {
+        let d = &mut self.slots[self.next];
+        for c in 0..3 {
+            d.f[c] = f[c];
+            d.t[c] = t[c];
+        }
+        self.next += 1;
+    }
+
     /// Routes the result `s` of the segment's joint `k` (spheres `i`, `m`).
     #[inline(always)]
-    fn emit(&mut self, k: usize, [i, m]: [u32; 2], s: &JointSlot) {
+    fn emit(&mut self, k: usize, [i, m]: [u32; 2], s: JointSlot) {
         let (i, m) = (i as usize, m as usize);
         assert!(i < self.n && m < self.n);
         let side = self.side[k];
         if side & 1 != 0 {
-            self.slots[self.next] = SideSlot { f: s.f, t: s.ti };
-            self.next += 1;
+            self.side_slot(&s.f, &s.ti);
         } else {
             // SAFETY: i < n, and this segment owns sphere i
             let (f, t) = unsafe { (&mut *self.force.0.add(i), &mut *self.torque.0.add(i)) };
@@ -204,8 +255,7 @@ impl SegmentOut<'_> {
             }
         }
         if side & 2 != 0 {
-            self.slots[self.next] = SideSlot { f: s.f, t: s.tj };
-            self.next += 1;
+            self.side_slot(&s.f, &s.tj);
         } else {
             // SAFETY: m < n, and this segment owns sphere m
             let (f, t) = unsafe { (&mut *self.force.0.add(m), &mut *self.torque.0.add(m)) };
@@ -244,7 +294,7 @@ struct JointChunk<'a> {
     new: &'a mut [u8],
     broken: &'a mut [u8],
     bstep: &'a mut [i64],
-    out: SegmentOut<'a>,
+    out: Dest<'a>,
 }
 
 impl JointChunk<'_> {
@@ -280,13 +330,13 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
             let silica = kind[b] == joints::SILICA;
             // SAFETY: only reached from joint_chunk_avx2, on a processor with AVX2
             let block = unsafe { lanes::block(laws, p, t, b, &ch.broken[k..k + lanes::W], lx, ly, silica) };
-            if let Some((broke, slots)) = block {
+            if let Some((broke, out)) = block {
                 for l in 0..lanes::W {
                     if broke[l] {
                         ch.mark(k + l, step);
                         breaks += 1;
                     }
-                    ch.out.emit(k + l, t.pairs[b + l], &slots[l]);
+                    ch.out.emit(k + l, t.pairs[b + l], out.lane(l));
                 }
                 k += lanes::W;
                 continue;
@@ -297,7 +347,7 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
             ch.mark(k, step);
             breaks += 1;
         }
-        ch.out.emit(k, t.pairs[b], &slot);
+        ch.out.emit(k, t.pairs[b], slot);
         k += 1;
     }
     breaks
@@ -417,6 +467,8 @@ pub fn gather(
     laws: &Laws,
     p: &mut Particles,
     sums: &JointSums,
+    jstart: &[u32],
+    jentries: &[u32],
     cstart: &[u32],
     centries: &[u32],
     cslots: &[V3],
@@ -445,10 +497,10 @@ pub fn gather(
                 let mut f = [0.0f64; 3];
                 let mut t = [0.0f64; 3];
                 if status[i] != Status::Removed as u8 {
-                    // the joint sums so far (an owned sphere's are complete), then the rest
+                    // the joint sums (routed: those the kernel left, then the side slots)
                     f = fch[k];
                     t = tch[k];
-                    sums.add_sides(i, &mut f, &mut t);
+                    sums.finish(i, &mut f, &mut t, jstart, jentries);
                     for &e in &centries[cstart[i] as usize..cstart[i + 1] as usize] {
                         let s = &cslots[(e >> 1) as usize];
                         if e & 1 == 0 {

@@ -24,6 +24,30 @@ use std::arch::x86_64::*;
 /// Lanes per block.
 pub const W: usize = 4;
 
+/// What the W joints of a block add, component by component (`f[c][l]`: component c of
+/// lane l's force on i). Stored whole from the registers and read back one value at a time,
+/// so that every read is served by the store before it.
+pub struct Block {
+    /// Forces on i.
+    pub f: [[f64; W]; 3],
+    /// Torques on i.
+    pub ti: [[f64; W]; 3],
+    /// Torques on j.
+    pub tj: [[f64; W]; 3],
+}
+
+impl Block {
+    /// Lane `l` as a joint's result.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> JointSlot {
+        JointSlot {
+            f: [self.f[0][l], self.f[1][l], self.f[2][l]],
+            ti: [self.ti[0][l], self.ti[1][l], self.ti[2][l]],
+            tj: [self.tj[0][l], self.tj[1][l], self.tj[2][l]],
+        }
+    }
+}
+
 type F = __m256d;
 
 #[derive(Clone, Copy)]
@@ -212,16 +236,7 @@ fn lanes(a: F) -> [f64; W] {
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
 #[inline]
-pub fn block(
-    laws: &Laws,
-    p: &Particles,
-    j: Table,
-    b0: usize,
-    broken: &[u8],
-    lx: f64,
-    ly: f64,
-    silica: bool,
-) -> Option<([bool; W], [JointSlot; W])> {
+pub fn block(laws: &Laws, p: &Particles, j: Table, b0: usize, broken: &[u8], lx: f64, ly: f64, silica: bool) -> Option<([bool; W], Block)> {
     let pr = &j.pairs[b0..b0 + W];
     let n_p = p.len();
     let short = [p.quat.len(), p.vel.len(), p.radius.len(), p.mass.len()].iter().any(|&l| l < n_p);
@@ -334,27 +349,27 @@ pub fn block(
         }
         f = V::select(touching, f.add(n.scale(fc)), f);
     }
-    let (fx, fy, fz) = (lanes(f.x), lanes(f.y), lanes(f.z));
-    let (tix, tiy, tiz) = (lanes(t_i.x), lanes(t_i.y), lanes(t_i.z));
-    let (tjx, tjy, tjz) = (lanes(t_j.x), lanes(t_j.y), lanes(t_j.z));
-    let slots = std::array::from_fn(|l| {
-        if inert[l] {
-            JointSlot::default()
-        } else {
-            JointSlot {
-                f: [fx[l], fy[l], fz[l]],
-                ti: [tix[l], tiy[l], tiz[l]],
-                tj: [tjx[l], tjy[l], tjz[l]],
-            }
-        }
-    });
-    Some((broke, slots))
+    // an inert pair adds +0, as the scalar path's default slot
+    let live = mask(inert.map(|x| !x));
+    let (f, t_i, t_j) = (
+        V::select(live, f, V::zero()),
+        V::select(live, t_i, V::zero()),
+        V::select(live, t_j, V::zero()),
+    );
+    Some((
+        broke,
+        Block {
+            f: [lanes(f.x), lanes(f.y), lanes(f.z)],
+            ti: [lanes(t_i.x), lanes(t_i.y), lanes(t_i.z)],
+            tj: [lanes(t_j.x), lanes(t_j.y), lanes(t_j.z)],
+        },
+    ))
 }
 
 #[cfg(test)]
 mod tests {
     use crate::engine::forces::{self, JointSlot};
-    use crate::engine::sums::JointSums;
+    use crate::engine::sums::{JointSums, Mode};
     use crate::math::{q_store, wrap};
     use crate::model::{joints, Particles, Species, Status};
     use crate::physics::{joint, Laws};
@@ -439,14 +454,31 @@ mod tests {
         v.into_iter().flat_map(|x| x.map(f64::to_bits)).collect()
     }
 
-    /// The kernel's sums and side slots, its breaks and the joint table's flags after it.
+    /// The kernel's sums and slots, its breaks and the joint table's flags after it.
     #[allow(clippy::type_complexity)]
-    fn run(l: &Laws, p: &Particles, j0: &joints::Joints, lanes: bool) -> (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>) {
+    fn run(
+        l: &Laws,
+        p: &Particles,
+        j0: &joints::Joints,
+        lanes: bool,
+        mode: Mode,
+    ) -> (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>) {
         let (mut p, mut j) = (p.clone(), j0.clone());
-        let mut sums = JointSums::new(&j.pairs, p.len());
+        let mut sums = JointSums::with_mode(&j.pairs, p.len(), mode);
         let mut newly = vec![0u8; j.len()];
         let breaks = forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes);
         (breaks, p, sums, newly, j.broken, j.broken_step)
+    }
+
+    /// Each sphere's joint sums after a kernel run, in either mode.
+    fn finished(out: &(usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>), j: &joints::Joints) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let (p, sums) = (&out.1, &out.2);
+        let (start, entries) = j.adjacency(p.len());
+        let (mut f, mut t) = (p.force.clone(), p.torque.clone());
+        for q in 0..p.len() {
+            sums.finish(q, &mut f[q], &mut t[q], &start, &entries);
+        }
+        (f, t)
     }
 
     #[test]
@@ -458,25 +490,28 @@ mod tests {
         for (seed, l) in [(1, laws(0.3, 0.0, true)), (2, laws(0.0, 1e-4, true)), (3, laws(0.3, 0.0, false))] {
             let (p, j0) = scene(seed, 2_001);
             let n = p.len();
-            let (a, b) = (run(&l, &p, &j0, false), run(&l, &p, &j0, true));
-            assert!(a.0 > 10, "some joints break ({})", a.0);
-            let torqued = a.1.torque.iter().filter(|t| **t != [0.0; 3]).count();
-            assert!(if l.shear { torqued > n / 2 } else { torqued == 0 }, "{torqued} torques");
-            assert!(a.1.force.iter().filter(|f| **f != [0.0; 3]).count() > n / 2);
-            assert!(a.2.slots.len() > 100, "{} side slots", a.2.slots.len());
-            assert_eq!(a.0, b.0);
-            assert_eq!(bits(&a.1.force), bits(&b.1.force), "seed {seed}");
-            assert_eq!(bits(&a.1.torque), bits(&b.1.torque), "seed {seed}");
-            assert_eq!(bits(a.2.slots.iter().map(|s| &s.f)), bits(b.2.slots.iter().map(|s| &s.f)));
-            assert_eq!(bits(a.2.slots.iter().map(|s| &s.t)), bits(b.2.slots.iter().map(|s| &s.t)));
-            assert_eq!((a.3, a.4, a.5), (b.3, b.4, b.5));
+            for mode in [Mode::PerJoint, Mode::Routed] {
+                let (a, b) = (run(&l, &p, &j0, false, mode), run(&l, &p, &j0, true, mode));
+                let ((fa, ta), (fb, tb)) = (finished(&a, &j0), finished(&b, &j0));
+                assert!(a.0 > 10, "some joints break ({})", a.0);
+                let torqued = ta.iter().filter(|t| **t != [0.0; 3]).count();
+                assert!(if l.shear { torqued > n / 2 } else { torqued == 0 }, "{torqued} torques");
+                assert!(fa.iter().filter(|f| **f != [0.0; 3]).count() > n / 2);
+                if mode == Mode::Routed {
+                    assert!(a.2.slots.len() > 100, "{} side slots", a.2.slots.len());
+                }
+                assert_eq!(a.0, b.0);
+                assert_eq!(bits(&fa), bits(&fb), "seed {seed}, {mode:?}");
+                assert_eq!(bits(&ta), bits(&tb), "seed {seed}, {mode:?}");
+                assert_eq!((&a.3, &a.4, &a.5), (&b.3, &b.4, &b.5));
+            }
         }
     }
 
-    /// The routed sums (owned spheres' sums plus their side slots) equal each sphere's sum of
-    /// a per-joint buffer in joint-table order, bit for bit.
+    /// The joint sums, per joint or routed (owned spheres' sums plus their side slots), equal
+    /// each sphere's sum of a per-joint buffer in joint-table order, bit for bit.
     #[test]
-    fn routed_sums_equal_per_joint_sums() {
+    fn both_modes_of_the_joint_sums_equal_a_per_joint_buffer() {
         let l = laws(0.3, 0.0, true);
         let (p, j0) = scene(4, 3_001);
         let n = p.len();
@@ -507,15 +542,20 @@ mod tests {
                 }
             }
         }
-        for lanes in [false, true] {
-            let (_, mut out, sums, ..) = run(&l, &p, &j0, lanes);
-            assert!(sums.n_segments() > 5 && sums.shared_fraction() > 0.02 && sums.shared_fraction() < 0.5);
-            for q in 0..n {
-                let (f, t) = (&mut out.force[q], &mut out.torque[q]);
-                sums.add_sides(q, f, t);
+        for (lanes, mode) in [
+            (false, Mode::PerJoint),
+            (true, Mode::PerJoint),
+            (false, Mode::Routed),
+            (true, Mode::Routed),
+        ] {
+            let out = run(&l, &p, &j0, lanes, mode);
+            if mode == Mode::Routed {
+                let sums = &out.2;
+                assert!(sums.n_segments() > 5 && sums.shared_fraction() > 0.02 && sums.shared_fraction() < 0.5);
             }
-            assert_eq!(bits(&out.force), bits(&f_ref), "lanes {lanes}");
-            assert_eq!(bits(&out.torque), bits(&t_ref), "lanes {lanes}");
+            let (f, t) = finished(&out, &j0);
+            assert_eq!(bits(&f), bits(&f_ref), "lanes {lanes}, {mode:?}");
+            assert_eq!(bits(&t), bits(&t_ref), "lanes {lanes}, {mode:?}");
         }
     }
 }

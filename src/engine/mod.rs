@@ -90,6 +90,7 @@ pub struct Engine {
     pub nl: VerletList,
     excl: Exclusions,
     jsums: sums::JointSums,
+    jsums_mode: Option<sums::Mode>,
     jnew: Vec<u8>,
     cslots: Vec<[f64; 3]>,
     tslots: Vec<forces::TorqueSlot>,
@@ -129,6 +130,7 @@ impl Engine {
             nl: VerletList::new(skin),
             excl: Exclusions::default(),
             jsums: Default::default(),
+            jsums_mode: None,
             jnew: vec![0; sys.joints.len()],
             cslots: Vec::new(),
             tslots: Vec::new(),
@@ -150,9 +152,19 @@ impl Engine {
         e
     }
 
-    /// How the joint shares are routed (owned spheres' sums, side slots).
+    /// How the joint shares reach their spheres' sums (see [`sums`]).
     pub fn joint_routing(&self) -> &sums::JointSums {
         &self.jsums
+    }
+
+    /// Sets the mode of the joint sums (`None`: by the joint count, [`sums::JointSums::new`]).
+    /// Both modes give the same bits; only speed and memory differ.
+    pub fn set_joint_sums(&mut self, mode: Option<sums::Mode>) {
+        self.jsums_mode = mode;
+        self.jsums = match mode {
+            Some(mode) => sums::JointSums::with_mode(&self.sys.joints.pairs, self.sys.particles.len(), mode),
+            None => sums::JointSums::new(&self.sys.joints.pairs, self.sys.particles.len()),
+        };
     }
 
     /// Recomputes everything derived from the particle and joint sets (after a stage adds or
@@ -172,10 +184,10 @@ impl Engine {
             })
             .collect();
         self.excl = Exclusions::new(rigid, &self.sys.joints.pairs);
-        self.jsums = sums::JointSums::new(&self.sys.joints.pairs, n);
         self.jnew = vec![0; self.sys.joints.len()];
         self.layer = (0..n as u32).filter(|&i| p.status[i as usize] == Status::Layer as u8).collect();
         self.tool = (0..n as u32).filter(|&i| p.species[i as usize] == Species::Tool as u8).collect();
+        self.set_joint_sums(self.jsums_mode);
         self.nl.ref_pos.clear();
         self.n_broken = self.sys.joints.n_broken();
         self.update_attached();
@@ -273,6 +285,8 @@ impl Engine {
             &self.laws,
             &mut self.sys.particles,
             &self.jsums,
+            &self.excl.start,
+            &self.excl.entries,
             &self.nl.start,
             &self.nl.entries,
             &self.cslots,

@@ -12,9 +12,30 @@
 //!
 //! Spheres numbered along a space-filling curve (`silica.order = "morton"`) with joints in
 //! the same order make most spheres owned (see [`JointSums::shared_fraction`]).
+//!
+//! The routing saves memory: one slot of 72 B per joint becomes 48 B per shared share
+//! (about 6 % of them on a million spheres), about 350 B per sphere. Where memory does not
+//! matter it costs time, though (10–25 % on the 8k benchmark scene): below
+//! [`ROUTED_FROM_JOINTS`] joints, every joint keeps its own slot ([`Mode::PerJoint`]) and
+//! each sphere adds its joints' slots in joint order. Both modes give the same bits.
 
-use super::forces::CHUNK;
+use super::forces::{JointSlot, CHUNK};
 use crate::math::V3;
+
+/// The joint count from which [`JointSums::new`] routes the shares ([`Mode::Routed`]).
+pub const ROUTED_FROM_JOINTS: usize = 1 << 20;
+
+/// How the joint shares reach their spheres' sums.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Mode {
+    /// One slot per joint; each sphere adds its joints' slots (fastest while data fit in
+    /// cache).
+    #[default]
+    PerJoint,
+    /// Owned spheres' shares straight into their sums, shared ones through side slots
+    /// (least memory).
+    Routed,
+}
 
 /// A shared sphere's share of one joint: the joint's force as evaluated on i (added on side
 /// i, subtracted on side j, as a per-joint buffer would be) and the torque on that side.
@@ -30,6 +51,12 @@ pub struct SideSlot {
 /// changes).
 #[derive(Clone, Debug, Default)]
 pub struct JointSums {
+    /// The mode.
+    pub mode: Mode,
+    /// Joints the routing was built for.
+    pub n_joints: usize,
+    /// One slot per joint ([`Mode::PerJoint`] only).
+    pub per_joint: Vec<JointSlot>,
     /// Joints per segment.
     pub seg: usize,
     /// Particles the routing was built for.
@@ -53,8 +80,29 @@ pub fn segment_len(n_joints: usize) -> usize {
 }
 
 impl JointSums {
-    /// The routing of the joints `pairs` among `n` particles.
+    /// The sums of the joints `pairs` among `n` particles: routed from
+    /// [`ROUTED_FROM_JOINTS`] joints on, one slot per joint below.
     pub fn new(pairs: &[[u32; 2]], n: usize) -> JointSums {
+        let mode = if pairs.len() >= ROUTED_FROM_JOINTS {
+            Mode::Routed
+        } else {
+            Mode::PerJoint
+        };
+        JointSums::with_mode(pairs, n, mode)
+    }
+
+    /// The sums of the joints `pairs` among `n` particles, in the given mode.
+    pub fn with_mode(pairs: &[[u32; 2]], n: usize, mode: Mode) -> JointSums {
+        if mode == Mode::PerJoint {
+            return JointSums {
+                mode,
+                n_joints: pairs.len(),
+                per_joint: vec![JointSlot::default(); pairs.len()],
+                seg: CHUNK,
+                n_particles: n,
+                ..Default::default()
+            };
+        }
         let seg = segment_len(pairs.len());
         let mut owner = vec![u32::MAX; n];
         let mut shared = vec![false; n];
@@ -104,6 +152,9 @@ impl JointSums {
             }
         }
         JointSums {
+            mode,
+            n_joints: pairs.len(),
+            per_joint: Vec::new(),
             seg,
             n_particles: n,
             side,
@@ -114,17 +165,45 @@ impl JointSums {
         }
     }
 
-    /// Number of segments.
+    /// Number of segments ([`Mode::Routed`]).
     pub fn n_segments(&self) -> usize {
-        self.first.len() - 1
+        self.first.len().saturating_sub(1)
     }
 
-    /// The fraction of joint shares that go through side slots.
+    /// The fraction of joint shares that go through side slots (0 with one slot per joint).
     pub fn shared_fraction(&self) -> f64 {
         if self.side.is_empty() {
             return 0.0;
         }
         self.slots.len() as f64 / (2 * self.side.len()) as f64
+    }
+
+    /// Sphere `p`'s joint sums: from its joints' slots in joint order (`start`, `entries`:
+    /// the joint adjacency, [`crate::model::Joints::adjacency`]), or, routed, from what the
+    /// kernel left in its sums (`f`, `t`) and its side slots. The additions are the same.
+    #[inline(always)]
+    pub fn finish(&self, p: usize, f: &mut V3, t: &mut V3, start: &[u32], entries: &[u32]) {
+        match self.mode {
+            Mode::PerJoint => {
+                *f = [0.0; 3];
+                *t = [0.0; 3];
+                for &e in &entries[start[p] as usize..start[p + 1] as usize] {
+                    let s = &self.per_joint[(e >> 1) as usize];
+                    if e & 1 == 0 {
+                        for d in 0..3 {
+                            f[d] += s.f[d];
+                            t[d] += s.ti[d];
+                        }
+                    } else {
+                        for d in 0..3 {
+                            f[d] -= s.f[d];
+                            t[d] += s.tj[d];
+                        }
+                    }
+                }
+            }
+            Mode::Routed => self.add_sides(p, f, t),
+        }
     }
 
     /// Adds the side slots of sphere `p` to its sums, in joint order (as a per-joint buffer
@@ -157,7 +236,7 @@ mod tests {
         // a chain 0-1-2-…: with segments of 512 joints, the spheres at each cut are shared
         let n = 3000;
         let pairs: Vec<[u32; 2]> = (0..n as u32 - 1).map(|i| [i, i + 1]).collect();
-        let s = JointSums::new(&pairs, n);
+        let s = JointSums::with_mode(&pairs, n, Mode::Routed);
         assert_eq!(s.seg, CHUNK);
         assert_eq!(s.n_segments(), pairs.len().div_ceil(CHUNK));
         let shared: Vec<usize> = (0..n).filter(|&p| s.start[p + 1] > s.start[p]).collect();

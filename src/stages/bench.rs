@@ -37,8 +37,10 @@ pub struct Rate {
     /// Peak resident bytes per particle while stepping (the peak is reset after the set-up,
     /// whose scene and temporaries are freed first; Linux only, else 0).
     pub stepping_bytes_per_particle: f64,
-    /// Fraction of the joint shares that went through side slots (spheres shared between
-    /// segments of the joint table, see [`crate::engine::sums`]).
+    /// How the joint shares reached the spheres' sums (see [`crate::engine::sums`]).
+    pub joint_sums: crate::engine::sums::Mode,
+    /// Fraction of the joint shares that went through side slots (routed: spheres shared
+    /// between segments of the joint table).
     pub shared_fraction: f64,
     /// SHA-256 of the final state's bits (positions, velocities, orientations, angular
     /// velocities, forces, torques): equal digests mean a change moved no bit.
@@ -203,7 +205,7 @@ fn reset_peak_rss() -> bool {
 /// Steps a benchmark scene under the laws, time step, scheme and switches of `scene` (joints
 /// unbreakable); only the loop is timed. The scene is consumed so that the memory measured
 /// while stepping is the engine's.
-pub fn measure(b: BenchScene, steps: u64, scene: &Scene) -> Rate {
+pub fn measure(b: BenchScene, steps: u64, scene: &Scene, joint_sums: Option<crate::engine::sums::Mode>) -> Rate {
     let (sys, drive) = build(&b);
     drop(b);
     let laws = Laws {
@@ -214,6 +216,7 @@ pub fn measure(b: BenchScene, steps: u64, scene: &Scene) -> Rate {
     let mut e = Engine::new(sys, laws, scene.integration.dt, scene.integration.skin, drive, u64::MAX);
     e.scheme = crate::engine::Scheme::from_name(&scene.integration.scheme).unwrap_or(crate::engine::Scheme::Verlet);
     e.rotation = scene.integration.rotation;
+    e.set_joint_sums(joint_sums);
     e.prime();
     let setup_peak = peak_rss();
     let reset = reset_peak_rss();
@@ -226,6 +229,7 @@ pub fn measure(b: BenchScene, steps: u64, scene: &Scene) -> Rate {
     let digest = state_digest(&e.sys.particles);
     Rate {
         digest,
+        joint_sums: e.joint_routing().mode,
         shared_fraction: e.joint_routing().shared_fraction(),
         particles: n,
         joints: nj,
@@ -251,6 +255,8 @@ pub struct Options {
     pub set: Vec<String>,
     /// Renumber the spheres along a Morton curve first (see [`morton_numbered`]).
     pub morton: bool,
+    /// The mode of the joint sums (`None`: by the joint count).
+    pub joint_sums: Option<crate::engine::sums::Mode>,
 }
 
 /// The scene renumbered along the Morton curve of `generate` (cells one diameter of the
@@ -288,6 +294,14 @@ pub fn state_digest(p: &crate::model::Particles) -> String {
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// "per-joint", or "routed, X % through side slots".
+fn sums_label(r: &Rate) -> String {
+    match r.joint_sums {
+        crate::engine::sums::Mode::PerJoint => "per-joint".into(),
+        crate::engine::sums::Mode::Routed => format!("routed, {:.1} % through side slots", 100.0 * r.shared_fraction),
+    }
+}
+
 fn print_rate(label: &str, r: &Rate, threads: usize) {
     println!(
         "bench {label}: {} particles, {} joints, {} steps, {threads} threads, {:.2} s",
@@ -296,7 +310,7 @@ fn print_rate(label: &str, r: &Rate, threads: usize) {
     println!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
     println!("peak bytes per particle: {:.0}", r.bytes_per_particle);
     println!("peak bytes per particle while stepping: {:.0}", r.stepping_bytes_per_particle);
-    println!("joint shares through side slots: {:.1} %", 100.0 * r.shared_fraction);
+    println!("joint sums: {}", sums_label(r));
     println!("state digest: {}", &r.digest[..16]);
 }
 
@@ -322,7 +336,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
             let steps = o.steps.unwrap_or(5000);
             if o.terms {
                 for (label, sets) in TERMS {
-                    let r = measure(b.clone(), steps, &laws_of(sets)?);
+                    let r = measure(b.clone(), steps, &laws_of(sets)?, o.joint_sums);
                     println!(
                         "terms {:<48} particle-steps/s: {:.4e}  ({} steps, {threads} threads, {:.2} s)",
                         label,
@@ -332,7 +346,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
                     );
                 }
             } else {
-                print_rate(&path.display().to_string(), &measure(b, steps, &base), threads);
+                print_rate(&path.display().to_string(), &measure(b, steps, &base, o.joint_sums), threads);
             }
         }
         if o.scale {
@@ -340,9 +354,9 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
                 let b = fcc_block(n, 1);
                 let b = if o.morton { morton_numbered(&b) } else { b };
                 let s = o.steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
-                let r = measure(b, s, &base);
+                let r = measure(b, s, &base, o.joint_sums);
                 println!(
-                    "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0} (while stepping: {:.0})  side slots {:.1} %  digest {}",
+                    "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0} (while stepping: {:.0})  joint sums {}  digest {}",
                     r.particles,
                     r.joints,
                     r.steps,
@@ -350,7 +364,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
                     r.particle_steps_per_s(),
                     r.bytes_per_particle,
                     r.stepping_bytes_per_particle,
-                    100.0 * r.shared_fraction,
+                    sums_label(&r),
                     &r.digest[..16]
                 );
             }
