@@ -189,17 +189,8 @@ impl JointSums {
                 *t = [0.0; 3];
                 for &e in &entries[start[p] as usize..start[p + 1] as usize] {
                     let s = &self.per_joint[(e >> 1) as usize];
-                    if e & 1 == 0 {
-                        for d in 0..3 {
-                            f[d] += s.f[d];
-                            t[d] += s.ti[d];
-                        }
-                    } else {
-                        for d in 0..3 {
-                            f[d] -= s.f[d];
-                            t[d] += s.tj[d];
-                        }
-                    }
+                    let side_j = e & 1 != 0;
+                    add_share(f, t, &s.f, if side_j { &s.tj } else { &s.ti }, side_j);
                 }
             }
             Mode::Routed => self.add_sides(p, f, t),
@@ -212,17 +203,24 @@ impl JointSums {
     pub fn add_sides(&self, p: usize, f: &mut V3, t: &mut V3) {
         for &e in &self.entries[self.start[p] as usize..self.start[p + 1] as usize] {
             let s = &self.slots[(e >> 1) as usize];
-            if e & 1 == 0 {
-                for d in 0..3 {
-                    f[d] += s.f[d];
-                    t[d] += s.t[d];
-                }
-            } else {
-                for d in 0..3 {
-                    f[d] -= s.f[d];
-                    t[d] += s.t[d];
-                }
-            }
+            add_share(f, t, &s.f, &s.t, e & 1 != 0);
+        }
+    }
+}
+
+/// Adds one joint share to a sphere's sums: the joint's force on i (subtracted on side j)
+/// and the torque on this side.
+#[inline(always)]
+fn add_share(f: &mut V3, t: &mut V3, joint_f: &V3, torque: &V3, side_j: bool) {
+    if side_j {
+        for d in 0..3 {
+            f[d] -= joint_f[d];
+            t[d] += torque[d];
+        }
+    } else {
+        for d in 0..3 {
+            f[d] += joint_f[d];
+            t[d] += torque[d];
         }
     }
 }
