@@ -15,7 +15,8 @@
 //!
 //! The routing saves memory: one slot of 72 B per joint becomes 48 B per shared share
 //! (about 6 % of them on a million spheres), about 350 B per sphere. Where memory does not
-//! matter it costs time, though (10–25 % on the 8k benchmark scene): below
+//! matter it costs time, though (up to 7 % on one thread and 23 % on two on the 8k
+//! benchmark scene): below
 //! [`ROUTED_FROM_JOINTS`] joints, every joint keeps its own slot ([`Mode::PerJoint`]) and
 //! each sphere adds its joints' slots in joint order. Both modes give the same bits.
 

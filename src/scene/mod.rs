@@ -288,8 +288,11 @@ impl Default for Scene {
 }
 
 impl Default for Domain {
+    /// 48 × 48: the smallest box whose damage per area agrees with 64 × 64 within 10 %
+    /// (docs/accuracy.md §6b). The paper's 32 × 32 (MODEL.md; `pipelines/paper.json` keeps it)
+    /// breaks 9 % fewer joints and leaves 14 % fewer cracks per area than 48 × 48.
     fn default() -> Self {
-        Domain { lx: 32.0, ly: 32.0 }
+        Domain { lx: 48.0, ly: 48.0 }
     }
 }
 
@@ -344,9 +347,10 @@ impl Default for Integration {
 
 impl Default for Abrasive {
     fn default() -> Self {
-        // Table 1, DiscreteBig.
+        // Table 1, DiscreteBig: 6 grains per 32 × 32, here on the default 48 × 48 (13.5,
+        // rounded; 1.15e-3 per grain at P̄ = 7e-6, against 1.19e-3 in the paper)
         Abrasive {
-            grains: 6,
+            grains: 14,
             sphere_diameter: 4.0,
             spheres_per_grain: 4,
             orientation: "flat".into(),
@@ -406,7 +410,8 @@ impl Default for Output {
             series_every: 200,
             frame_every: 1000,
             max_frames: 2000,
-            milestones_detached: vec![50, 100, 150, 200, 300],
+            // 338: the paper's N_d = 150 per 32 × 32 (Fig. 10) on the default 48 × 48
+            milestones_detached: vec![50, 100, 150, 200, 300, 338],
             milestones_time: vec![1e4, 2e4, 3e4, 5e4],
         }
     }
