@@ -3,11 +3,13 @@
 //! then its contacts in ascending partner order), so no sum depends on how the work was
 //! split, on the skin, or on when the list was rebuilt.
 //!
-//! 1. The joints are evaluated by segments of the joint table, in parallel; each adds the
-//!    shares of the spheres it owns straight into their sums, in joint order, and writes
-//!    those of spheres shared between segments to side slots ([`super::sums`]).
+//! 1. The joints are evaluated by segments of the joint table, in parallel
+//!    ([`super::sums`]): into one slot per joint, or, for large tables, routed (each segment
+//!    adds the shares of the spheres it owns straight into their sums, in joint order, and
+//!    writes those of spheres shared between segments to side slots).
 //! 2. Every candidate contact pair is evaluated independently into its own slot.
-//! 3. Each particle then adds its side slots and its contact slots, in that fixed order.
+//! 3. Each particle then adds its joint slots (or side slots) and its contact slots, in that
+//!    fixed order.
 //!
 //! A contact pair out of reach contributes nothing (an exact +0), so a longer list changes
 //! no bit.
@@ -52,9 +54,9 @@ fn inert(p: &Particles, i: usize, j: usize) -> bool {
     si == Status::Removed as u8 || sj == Status::Removed as u8 || (si == Status::Layer as u8 && sj == Status::Layer as u8)
 }
 
-/// Evaluates every joint and adds its shares to the sums of its spheres, routed by `sums`
-/// (see [`super::sums`]): `p.force` and `p.torque` start from zero and end with every
-/// owned sphere's joint sums; shared spheres' shares wait in `sums.slots` for [`gather`].
+/// Evaluates every joint into `sums` (see [`super::sums`]): into one slot per joint, or
+/// routed, where `p.force` and `p.torque` start from zero and end with every owned sphere's
+/// joint sums, and shared spheres' shares wait in side slots; [`gather`] completes both.
 /// Intact silica joints that reach the yield force are marked broken at `step` and flagged
 /// in `newly`. Returns the number of new breaks.
 ///
