@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
 """Domain-size convergence (issue 5, item 1d): is 32 x 32 within 10 % of 48 x 48 (and 48 of 64)?
 
+The SSD depth p90 (the depth above which 90 % of the sub-surface cracks lie) is in the
+summaries analysed since it was added; samples without it are left out of its row.
+
 Reads the LayerOfLittle analyses at the same damage state per area (N_d = 150 per
 1024 R², the paper's Fig. 10 point) from
   - data/paper/LayerOfLittle/seed*.json        (the paper study, 32 x 32 x 30, seeds 1-5)
@@ -37,6 +40,7 @@ METRICS = [
     ("n_cracks", "cracks per R²", True),
     ("ssd_thickness", "SSD thickness (R)", False),
     ("decay_length", "decay length (R)", False),
+    ("ssd_depth_p90", "SSD depth p90 (R)", False),
 ]
 
 
@@ -99,6 +103,9 @@ def main():
         for key, label, per_area in METRICS:
             va = [value(s, key, per_area, small) for size, _, _, s in rs if size == small]
             vb = [value(s, key, per_area, large) for size, _, _, s in rs if size == large]
+            if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) < 2:
+                print(f"| {label} | (not in these summaries) | | | | |")
+                continue
             rel, lo, hi, na, nb = compare(va, vb)
             ok = lo > -0.10 and hi < 0.10
             fmt = lambda v: f"{np.nanmean(v):.3g} ± {np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum()):.2g}"
@@ -108,10 +115,12 @@ def main():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(13, 3.4))
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(16, 3.4))
     for ax, (key, label, per_area) in zip(axes, METRICS):
         for size, colour in zip(sizes, ["tab:blue", "tab:orange", "tab:green"]):
             v = np.array([value(s, key, per_area, size) for sz, _, _, s in rs if sz == size])
+            if np.isfinite(v).sum() < 2:
+                continue
             x = np.full(len(v), float(size)) + np.linspace(-1.5, 1.5, len(v))
             ax.plot(x, v, "o", color=colour, alpha=0.6, ms=4)
             ax.errorbar([size + 3], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="s", color="k", capsize=3)

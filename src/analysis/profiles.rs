@@ -6,7 +6,10 @@
 //!   (joints with a removed sphere left out); *cracks* are broken joints whose two spheres
 //!   are both still attached.
 //! - Roughness part: 0 ≤ h < h_r, where curve 1 is below `bulk_fraction` of the bulk.
-//! - SSD thickness: from h_r to the highest crack.
+//! - SSD thickness: from h_r to the highest crack. Being the extreme of all the cracks, it
+//!   grows with the sampled area (docs/accuracy.md §6b).
+//! - SSD depth p90: the depth below h_r above which 90 % of the sub-surface cracks lie, a
+//!   quantile of their distribution that does not grow with the area.
 //! - Decay length: exponential fit ρ_b(h) = A·exp(−h/λ) of the nonzero broken-joint bins.
 
 use crate::math::separation;
@@ -30,6 +33,8 @@ pub struct Profiles {
     pub roughness_thickness: f64,
     /// SSD thickness.
     pub ssd_thickness: f64,
+    /// Depth (above h_r) under which 90 % of the sub-surface cracks lie (0 if none).
+    pub ssd_depth_p90: f64,
     /// Height of the highest crack (−1 if none).
     pub highest_crack: f64,
     /// Number of cracks.
@@ -118,10 +123,28 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
         bulk_density: bulk,
         roughness_thickness: h_r,
         ssd_thickness: ssd,
+        ssd_depth_p90: depth_quantile(&crack_heights, h_r, 0.9),
         highest_crack: if highest.is_finite() { highest } else { -1.0 },
         n_cracks: crack_heights.len(),
         decay_length,
         decay_fit_r2: r2,
+    }
+}
+
+/// The `q` quantile of the depths h − h_r of the cracks at h ≥ h_r (linear interpolation
+/// between order statistics; 0 when there is none).
+pub fn depth_quantile(heights: &[f64], h_r: f64, q: f64) -> f64 {
+    let mut d: Vec<f64> = heights.iter().filter(|&&h| h >= h_r).map(|&h| h - h_r).collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    let x = q * (d.len() - 1) as f64;
+    let (k, frac) = (x.floor() as usize, x - x.floor());
+    if k + 1 < d.len() {
+        d[k] + frac * (d[k + 1] - d[k])
+    } else {
+        d[k]
     }
 }
 
@@ -152,6 +175,19 @@ pub fn exp_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn depth_quantile_interpolates_the_sub_surface_cracks() {
+        // cracks below h_r = 2 are left out; depths 0, 1, ..., 10 above it
+        let h: Vec<f64> = [0.5, 1.0].into_iter().chain((0..=10).map(|k| 2.0 + k as f64)).collect();
+        assert_eq!(depth_quantile(&h, 2.0, 0.9), 9.0);
+        assert_eq!(depth_quantile(&h, 2.0, 0.95), 9.5);
+        assert_eq!(depth_quantile(&h, 2.0, 1.0), 10.0);
+        assert_eq!(depth_quantile(&[1.0], 2.0, 0.9), 0.0);
+        // a quantile, unlike the deepest crack, does not grow when the sample is repeated
+        let twice: Vec<f64> = h.iter().chain(&h).cloned().collect();
+        assert!((depth_quantile(&twice, 2.0, 0.9) - 9.0).abs() < 0.5);
+    }
 
     #[test]
     fn exponential_fit_recovers_decay() {

@@ -144,6 +144,7 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
         "bulk_density": pr.bulk_density,
         "roughness_thickness": pr.roughness_thickness,
         "ssd_thickness": pr.ssd_thickness,
+        "ssd_depth_p90": pr.ssd_depth_p90,
         "highest_crack": pr.highest_crack,
         "decay_length": num(pr.decay_length),
         "decay_fit_r2": num(pr.decay_fit_r2),
