@@ -10,8 +10,10 @@ Reads the LayerOfLittle analyses at the same damage state per area (N_d = 150 pe
   - work/domain32/seed*/at_detached_150.json  (pipelines/domain32.json, seeds 6-15)
   - work/domain48/seed*/at_detached_338.json  (pipelines/domain48.json, seeds 1-7)
   - work/domain64/seed*/at_detached_600.json  (pipelines/domain64.json, if run)
-and writes data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and a
-Markdown table on stdout.
+and, when run, work/domain48t20/seed*/at_detached_338.json (pipelines/domain48t20.json: 48 x 48
+with a first body 20 thick, compared with thickness 30), and writes
+data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and Markdown tables on
+stdout.
 
 The criterion is an equivalence test: for each metric, the relative difference
 (m32 - m48) / m48 and its 90 % confidence interval (Welch, delta method). 32 x 32 is
@@ -42,6 +44,37 @@ METRICS = [
     ("decay_length", "decay length (R)", False),
     ("ssd_depth_p90", "SSD depth p90 (R)", False),
 ]
+
+
+# the thickness variant: pipelines/domain48t20.json (48 x 48, first body 20 thick)
+THIN = ("domain48t20", 48, 338, 20)
+
+
+def thin_rows(work):
+    """The thickness-20 samples at 48 x 48, as rows."""
+    name, size, nd, _ = THIN
+    out = []
+    for f in sorted(glob.glob(os.path.join(work, name, "seed*", f"at_detached_{nd}.json"))):
+        seed = int(os.path.basename(os.path.dirname(f))[4:])
+        out.append((size, seed, f"pipelines/{name}.json", json.load(open(f))))
+    return out
+
+
+def table(label_a, label_b, ra, rb, size_a, size_b):
+    """Prints the Markdown comparison of the summaries `ra` (box side `size_a`) against `rb`
+    (`size_b`): relative difference of the means and its 90 % interval, per metric."""
+    print(f"\n| metric | {label_a} (n) | {label_b} (n) | relative difference | 90 % interval | within 10 % |")
+    print("|---|---|---|---|---|---|")
+    for key, label, per_area in METRICS:
+        va = [value(s, key, per_area, size_a) for s in ra]
+        vb = [value(s, key, per_area, size_b) for s in rb]
+        if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) < 2:
+            print(f"| {label} | (not in these summaries) | | | | |")
+            continue
+        rel, lo, hi, na, nb = compare(va, vb)
+        ok = lo > -0.10 and hi < 0.10
+        fmt = lambda v: f"{np.nanmean(v):.3g} ± {np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum()):.2g}"
+        print(f"| {label} | {fmt(va)} ({na}) | {fmt(vb)} ({nb}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} |")
 
 
 def rows(paper, work):
@@ -93,23 +126,22 @@ def main():
         os.makedirs(os.path.dirname(os.path.abspath(f)), exist_ok=True)
     with open(OUT_CSV, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["size", "seed", "source", "n_silica", "n_detached", "abrasion_time"] + [k for k, _, _ in METRICS] + ["decay_fit_r2"])
-        for size, seed, src, s in rs:
-            w.writerow([size, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2")])
+        w.writerow(["size", "thickness", "seed", "source", "n_silica", "n_detached", "abrasion_time"] + [k for k, _, _ in METRICS] + ["decay_fit_r2"])
+        for t, group in ((30, rs), (THIN[3], thin_rows(a.work))):
+            for size, seed, src, s in group:
+                w.writerow([size, t, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2")])
     sizes = [size for size, _ in SIZES if sum(1 for s, *_ in rs if s == size) >= 2]
     for small, large in zip(sizes, sizes[1:]):
-        print(f"\n| metric | {small} × {small} (n) | {large} × {large} (n) | ({small} − {large}) / {large} | 90 % interval | within 10 % |")
-        print("|---|---|---|---|---|---|")
-        for key, label, per_area in METRICS:
-            va = [value(s, key, per_area, small) for size, _, _, s in rs if size == small]
-            vb = [value(s, key, per_area, large) for size, _, _, s in rs if size == large]
-            if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) < 2:
-                print(f"| {label} | (not in these summaries) | | | | |")
-                continue
-            rel, lo, hi, na, nb = compare(va, vb)
-            ok = lo > -0.10 and hi < 0.10
-            fmt = lambda v: f"{np.nanmean(v):.3g} ± {np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum()):.2g}"
-            print(f"| {label} | {fmt(va)} ({na}) | {fmt(vb)} ({nb}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} |")
+        ra = [s for size, _, _, s in rs if size == small]
+        rb = [s for size, _, _, s in rs if size == large]
+        print(f"\n({small} − {large}) / {large}:")
+        table(f"{small} × {small}", f"{large} × {large}", ra, rb, small, large)
+    thin = thin_rows(a.work)
+    if len(thin) >= 2:
+        _, size, _, t = THIN
+        thick = [s for sz, _, _, s in rs if sz == size]
+        print(f"\n{size} × {size}: first body {t} thick against 30 ((thin − thick) / thick)")
+        table(f"thickness {t}", "thickness 30", [s for *_, s in thin], thick, size, size)
     import matplotlib
 
     matplotlib.use("Agg")
