@@ -161,10 +161,9 @@ impl Engine {
     /// Both modes give the same bits; only speed and memory differ.
     pub fn set_joint_sums(&mut self, mode: Option<sums::Mode>) {
         self.jsums_mode = mode;
-        self.jsums = match mode {
-            Some(mode) => sums::JointSums::with_mode(&self.sys.joints.pairs, self.sys.particles.len(), mode),
-            None => sums::JointSums::new(&self.sys.joints.pairs, self.sys.particles.len()),
-        };
+        let pairs = &self.sys.joints.pairs;
+        let mode = mode.unwrap_or_else(|| sums::Mode::for_joints(pairs.len()));
+        self.jsums = sums::JointSums::with_mode(pairs, self.sys.particles.len(), mode);
     }
 
     /// Recomputes everything derived from the particle and joint sets (after a stage adds or

@@ -38,6 +38,17 @@ pub enum Mode {
     Routed,
 }
 
+impl Mode {
+    /// The mode [`JointSums::new`] takes for a table of `n_joints`.
+    pub fn for_joints(n_joints: usize) -> Mode {
+        if n_joints >= ROUTED_FROM_JOINTS {
+            Mode::Routed
+        } else {
+            Mode::PerJoint
+        }
+    }
+}
+
 /// A shared sphere's share of one joint: the joint's force as evaluated on i (added on side
 /// i, subtracted on side j, as a per-joint buffer would be) and the torque on that side.
 #[derive(Clone, Copy, Debug, Default)]
@@ -84,12 +95,7 @@ impl JointSums {
     /// The sums of the joints `pairs` among `n` particles: routed from
     /// [`ROUTED_FROM_JOINTS`] joints on, one slot per joint below.
     pub fn new(pairs: &[[u32; 2]], n: usize) -> JointSums {
-        let mode = if pairs.len() >= ROUTED_FROM_JOINTS {
-            Mode::Routed
-        } else {
-            Mode::PerJoint
-        };
-        JointSums::with_mode(pairs, n, mode)
+        JointSums::with_mode(pairs, n, Mode::for_joints(pairs.len()))
     }
 
     /// The sums of the joints `pairs` among `n` particles, in the given mode.

@@ -216,7 +216,10 @@ pub fn measure(b: BenchScene, steps: u64, scene: &Scene, joint_sums: Option<crat
     let mut e = Engine::new(sys, laws, scene.integration.dt, scene.integration.skin, drive, u64::MAX);
     e.scheme = crate::engine::Scheme::from_name(&scene.integration.scheme).unwrap_or(crate::engine::Scheme::Verlet);
     e.rotation = scene.integration.rotation;
-    e.set_joint_sums(joint_sums);
+    if joint_sums.is_some() {
+        // the engine chose by the joint count when it was made
+        e.set_joint_sums(joint_sums);
+    }
     e.prime();
     let setup_peak = peak_rss();
     let reset = reset_peak_rss();
