@@ -16,7 +16,7 @@
 
 #[cfg(target_arch = "x86_64")]
 use super::lanes;
-use super::sums::{JointSums, Mode, SideSlot};
+use super::sums::{flip_sign, JointSums, Mode, SideSlot};
 use crate::math::{a, separation, v, Vector3, V3};
 use crate::model::{joints, Particles, Status};
 use crate::physics::{contact, joint, walls, Laws};
@@ -504,15 +504,11 @@ pub fn gather(
                     t = tch[k];
                     sums.finish(i, &mut f, &mut t, jstart, jentries);
                     for &e in &centries[cstart[i] as usize..cstart[i + 1] as usize] {
+                        // + on side i, − on side j, without a branch (sums::flip_sign)
                         let s = &cslots[(e >> 1) as usize];
-                        if e & 1 == 0 {
-                            for d in 0..3 {
-                                f[d] += s[d];
-                            }
-                        } else {
-                            for d in 0..3 {
-                                f[d] -= s[d];
-                            }
+                        let flip = ((e & 1) as u64) << 63;
+                        for d in 0..3 {
+                            f[d] += flip_sign(s[d], flip);
                         }
                     }
                     if !tslots.is_empty() {

@@ -217,19 +217,24 @@ impl JointSums {
 
 /// Adds one joint share to a sphere's sums: the joint's force on i (subtracted on side j)
 /// and the torque on this side.
+///
+/// Branch-free: on side j the force enters with its sign bit flipped. IEEE 754 defines
+/// a − b as a + (−b), and −b is exact, so the sums are the bits of a subtraction, while the
+/// side of each share (unpredictable from one joint to the next) costs no mispredicted
+/// branch.
 #[inline(always)]
 fn add_share(f: &mut V3, t: &mut V3, joint_f: &V3, torque: &V3, side_j: bool) {
-    if side_j {
-        for d in 0..3 {
-            f[d] -= joint_f[d];
-            t[d] += torque[d];
-        }
-    } else {
-        for d in 0..3 {
-            f[d] += joint_f[d];
-            t[d] += torque[d];
-        }
+    let flip = (side_j as u64) << 63;
+    for d in 0..3 {
+        f[d] += flip_sign(joint_f[d], flip);
+        t[d] += torque[d];
     }
+}
+
+/// `x` with its sign bit xor-ed with `flip` (0, or 1 << 63 for −x).
+#[inline(always)]
+pub(super) fn flip_sign(x: f64, flip: u64) -> f64 {
+    f64::from_bits(x.to_bits() ^ flip)
 }
 
 #[cfg(test)]
