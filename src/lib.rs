@@ -33,6 +33,8 @@ pub mod neighbors;
 pub mod physics;
 pub mod progress;
 pub mod scene;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod simd;
 pub mod stages;
 
 /// Version string stored in every file's provenance.

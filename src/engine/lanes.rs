@@ -16,13 +16,12 @@
 #![cfg(target_arch = "x86_64")]
 
 use super::forces::{JointSlot, Table};
-use crate::math::V3;
 use crate::model::{Particles, Status};
 use crate::physics::Laws;
+use crate::simd::*;
 use std::arch::x86_64::*;
 
-/// Lanes per block.
-pub const W: usize = 4;
+pub use crate::simd::W;
 
 /// What the W joints of a block add, component by component (`f[c][l]`: component c of
 /// lane l's force on i). Stored whole from the registers and read back one value at a time,
@@ -48,158 +47,6 @@ impl Block {
     }
 }
 
-type F = __m256d;
-
-#[derive(Clone, Copy)]
-struct V {
-    x: F,
-    y: F,
-    z: F,
-}
-
-#[target_feature(enable = "avx2")]
-#[inline]
-fn splat(x: f64) -> F {
-    _mm256_set1_pd(x)
-}
-
-macro_rules! binary {
-    ($name:ident, $intrinsic:ident) => {
-        #[target_feature(enable = "avx2")]
-        #[inline]
-        fn $name(a: F, b: F) -> F {
-            $intrinsic(a, b)
-        }
-    };
-}
-binary!(add, _mm256_add_pd);
-binary!(sub, _mm256_sub_pd);
-binary!(mul, _mm256_mul_pd);
-binary!(div, _mm256_div_pd);
-
-/// −a: flips the sign bit, as scalar negation does.
-#[target_feature(enable = "avx2")]
-#[inline]
-fn neg(a: F) -> F {
-    _mm256_xor_pd(a, splat(-0.0))
-}
-
-/// `if m { a } else { b }` lane by lane (m from a comparison: all ones or all zeros).
-#[target_feature(enable = "avx2")]
-#[inline]
-fn select(m: F, a: F, b: F) -> F {
-    _mm256_blendv_pd(b, a, m)
-}
-
-/// A mask from four booleans.
-#[target_feature(enable = "avx2")]
-#[inline]
-fn mask(b: [bool; W]) -> F {
-    let m = |x: bool| if x { -1i64 } else { 0 };
-    _mm256_castsi256_pd(_mm256_set_epi64x(m(b[3]), m(b[2]), m(b[1]), m(b[0])))
-}
-
-impl V {
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn zero() -> V {
-        let z = _mm256_setzero_pd();
-        V { x: z, y: z, z }
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn add(self, o: V) -> V {
-        V {
-            x: add(self.x, o.x),
-            y: add(self.y, o.y),
-            z: add(self.z, o.z),
-        }
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn sub(self, o: V) -> V {
-        V {
-            x: sub(self.x, o.x),
-            y: sub(self.y, o.y),
-            z: sub(self.z, o.z),
-        }
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn neg(self) -> V {
-        V {
-            x: neg(self.x),
-            y: neg(self.y),
-            z: neg(self.z),
-        }
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn scale(self, s: F) -> V {
-        V {
-            x: mul(self.x, s),
-            y: mul(self.y, s),
-            z: mul(self.z, s),
-        }
-    }
-    /// nalgebra's order: (x·x' + y·y') + z·z'.
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn dot(self, o: V) -> F {
-        add(add(mul(self.x, o.x), mul(self.y, o.y)), mul(self.z, o.z))
-    }
-    /// nalgebra's cross product, term for term.
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn cross(self, b: V) -> V {
-        V {
-            x: sub(mul(self.y, b.z), mul(self.z, b.y)),
-            y: sub(mul(self.z, b.x), mul(self.x, b.z)),
-            z: sub(mul(self.x, b.y), mul(self.y, b.x)),
-        }
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn select(m: F, a: V, b: V) -> V {
-        V {
-            x: select(m, a.x, b.x),
-            y: select(m, a.y, b.y),
-            z: select(m, a.z, b.z),
-        }
-    }
-}
-
-/// Four values `base[k[l] + c]`, loaded one by one (on the processors measured, faster than
-/// the AVX2 gather instruction).
-///
-/// # Safety
-/// Every `k[l] + c` lies inside the allocation that `base` starts.
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn gather(base: *const f64, k: &[usize; W], c: usize) -> F {
-    // SAFETY: the caller guarantees the offsets are in bounds
-    let at = |l: usize| unsafe { *base.add(k[l] + c) };
-    _mm256_set_pd(at(3), at(2), at(1), at(0))
-}
-
-/// The 3-vectors `a[i]` of four particles or joints, `k` holding 3·i.
-///
-/// # Safety
-/// Every index is below `a.len()`.
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn load3(a: &[V3], k: &[usize; W]) -> V {
-    let b = a.as_ptr() as *const f64;
-    // SAFETY: the caller guarantees the indices
-    unsafe {
-        V {
-            x: gather(b, k, 0),
-            y: gather(b, k, 1),
-            z: gather(b, k, 2),
-        }
-    }
-}
-
 /// nalgebra's `UnitQuaternion × Vector3`: t = 2·(q_v × r), then (t·w + q_v × t) + r.
 #[target_feature(enable = "avx2")]
 #[inline]
@@ -218,16 +65,6 @@ fn min_image(d: F, l: f64) -> F {
     let above = _mm256_cmp_pd::<_CMP_GT_OQ>(d, hv);
     let below = _mm256_cmp_pd::<_CMP_LT_OQ>(d, splat(-h));
     select(above, sub(d, lv), select(below, add(d, lv), d))
-}
-
-/// The four lanes of a register.
-#[target_feature(enable = "avx2")]
-#[inline]
-fn lanes(a: F) -> [f64; W] {
-    let mut out = [0.0; W];
-    // SAFETY: `out` holds four f64
-    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), a) };
-    out
 }
 
 /// The block of joints `b0 .. b0 + W`, all silica (`silica`) or all abrasive, whose broken

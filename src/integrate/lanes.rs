@@ -1,0 +1,143 @@
+//! The integrator's divisions and square roots four spheres at a time, in AVX2 registers,
+//! with the scalar code's bits (see [`crate::simd`]).
+//!
+//! A half kick divides twice per sphere (½·dt/m, ½·dt/I) and an orientation drift
+//! ([`crate::math::rotate_by`]) ten times, with two square roots. Scalar, these queue on the
+//! divider; four lanes share one instruction. Each lane performs the scalar expression's
+//! operations in its order, so the results are the same bits. Lanes of spheres that do not
+//! move freely are computed and ignored by the caller.
+
+#![cfg(target_arch = "x86_64")]
+
+use crate::math::V3;
+use crate::simd::*;
+use std::arch::x86_64::*;
+
+/// ½·dt/m and ½·dt/(0.4·m·r·r) of four spheres: the factors of their half kicks
+/// ([`super::half_kick`]), in its order of operations.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn kick_factors(h: f64, m: &[f64; W], r: &[f64; W]) -> ([f64; W], [f64; W]) {
+    // SAFETY: both arrays hold W values
+    let (m, r) = unsafe { (_mm256_loadu_pd(m.as_ptr()), _mm256_loadu_pd(r.as_ptr())) };
+    let h = splat(h);
+    let inertia = mul(mul(mul(splat(0.4), m), r), r);
+    (lanes(div(h, m)), lanes(div(h, inertia)))
+}
+
+/// [`crate::math::rotate_by`] of four orientations, lane by lane. Returns the new
+/// orientations and, per lane, whether its result is the scalar function's: true where the
+/// half-angle is below 0.02 rad (its Taylor branch) or ω = 0; the caller evaluates the
+/// other lanes one by one.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn rotate_by(q: &[[f64; 4]; W], w: &[V3; W], dt: f64) -> ([[f64; 4]; W], [bool; W]) {
+    let qo = q.as_ptr() as *const f64;
+    let wo = w.as_ptr() as *const f64;
+    // SAFETY: q holds 4·W values, w 3·W
+    let (qw, qx, qy, qz, wx, wy, wz) = unsafe {
+        let (k4, k3) = (&[0, 4, 8, 12], &[0, 3, 6, 9]);
+        (
+            gather(qo, k4, 0),
+            gather(qo, k4, 1),
+            gather(qo, k4, 2),
+            gather(qo, k4, 3),
+            gather(wo, k3, 0),
+            gather(wo, k3, 1),
+            gather(wo, k3, 2),
+        )
+    };
+    let one = splat(1.0);
+    // 1 − a/b·rest: one term of the nested Taylor series
+    let term = |a: F, b: f64, rest: F| sub(one, mul(div(a, splat(b)), rest));
+    let w2 = add(add(mul(wx, wx), mul(wy, wy)), mul(wz, wz));
+    let norm = _mm256_sqrt_pd(w2);
+    let half = mul(mul(splat(0.5), norm), splat(dt));
+    let h2 = mul(half, half);
+    let s = mul(half, term(h2, 6.0, term(h2, 20.0, term(h2, 42.0, sub(one, div(h2, splat(72.0)))))));
+    let c = term(h2, 2.0, term(h2, 12.0, term(h2, 30.0, sub(one, div(h2, splat(56.0))))));
+    let k = div(s, norm);
+    let (dw, dx, dy, dz) = (c, mul(k, wx), mul(k, wy), mul(k, wz));
+    // the Hamilton product dq ⊗ q, term by term as in the scalar code
+    let rw = sub(sub(sub(mul(dw, qw), mul(dx, qx)), mul(dy, qy)), mul(dz, qz));
+    let rx = sub(add(add(mul(dw, qx), mul(dx, qw)), mul(dy, qz)), mul(dz, qy));
+    let ry = add(add(sub(mul(dw, qy), mul(dx, qz)), mul(dy, qw)), mul(dz, qx));
+    let rz = add(sub(add(mul(dw, qz), mul(dx, qy)), mul(dy, qx)), mul(dz, qw));
+    let n2 = add(add(add(mul(rw, rw), mul(rx, rx)), mul(ry, ry)), mul(rz, rz));
+    let inv = div(one, _mm256_sqrt_pd(n2));
+    // ω = 0 keeps the orientation, as the scalar code returns it unchanged
+    let still = _mm256_cmp_pd::<_CMP_EQ_OQ>(w2, _mm256_setzero_pd());
+    let out = [
+        lanes(select(still, qw, mul(rw, inv))),
+        lanes(select(still, qx, mul(rx, inv))),
+        lanes(select(still, qy, mul(ry, inv))),
+        lanes(select(still, qz, mul(rz, inv))),
+    ];
+    let taylor = _mm256_or_pd(still, _mm256_cmp_pd::<_CMP_LT_OQ>(half, splat(0.02)));
+    let taylor = lanes(taylor);
+    (
+        std::array::from_fn(|l| [out[0][l], out[1][l], out[2][l], out[3][l]]),
+        std::array::from_fn(|l| taylor[l].to_bits() != 0),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn lanes_equal_the_scalar_integrator_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut r = ChaCha8Rng::seed_from_u64(7);
+        let (mut taylor, mut other) = (0, 0);
+        for _ in 0..2000 {
+            let m: [f64; W] = std::array::from_fn(|_| r.gen_range(0.3..3.0));
+            let rad: [f64; W] = std::array::from_fn(|_| r.gen_range(0.5..1.5));
+            let h = 0.5 * r.gen_range(0.01..0.3);
+            // SAFETY: AVX2 checked above
+            let (a, b) = unsafe { kick_factors(h, &m, &rad) };
+            for l in 0..W {
+                assert_eq!(a[l].to_bits(), (h / m[l]).to_bits());
+                assert_eq!(b[l].to_bits(), (h / (0.4 * m[l] * rad[l] * rad[l])).to_bits());
+            }
+            let q: [[f64; 4]; W] = std::array::from_fn(|_| {
+                let u = nalgebra::UnitQuaternion::from_euler_angles(r.gen_range(-3.0..3.0), r.gen_range(-1.5..1.5), r.gen_range(-3.0..3.0));
+                math::q_store(&u)
+            });
+            // spins from still to fast (beyond the Taylor branch), some exactly zero
+            let w: [V3; W] = std::array::from_fn(|l| {
+                let s = [0.0, 1e-6, 1e-3, 0.1, 0.5, 3.0][r.gen_range(0..6)];
+                if l == 3 && r.gen_bool(0.2) {
+                    [0.0; 3]
+                } else {
+                    [r.gen_range(-s..=s), r.gen_range(-s..=s), r.gen_range(-s..=s)]
+                }
+            });
+            let dt = r.gen_range(0.01..0.3);
+            // SAFETY: AVX2 checked above
+            let (out, exact) = unsafe { rotate_by(&q, &w, dt) };
+            for l in 0..W {
+                if exact[l] {
+                    taylor += 1;
+                    let want = math::rotate_by(&q[l], &w[l], dt);
+                    assert_eq!(
+                        out[l].map(f64::to_bits),
+                        want.map(f64::to_bits),
+                        "lane {l}: q {:?} w {:?} dt {dt}",
+                        q[l],
+                        w[l]
+                    );
+                } else {
+                    other += 1;
+                }
+            }
+        }
+        // both branches were exercised
+        assert!(taylor > 1000 && other > 100, "{taylor} Taylor lanes, {other} others");
+    }
+}
