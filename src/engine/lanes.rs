@@ -90,6 +90,16 @@ pub fn block(laws: &Laws, p: &Particles, j: Table, b0: usize, broken: &[u8], lx:
     };
     let inert = [inert(0), inert(1), inert(2), inert(3)];
     let intact = [broken[0] == 0, broken[1] == 0, broken[2] == 0, broken[3] == 0];
+    // The damping coefficient 2α·√(K·m_ij) of the contact law depends on the masses only.
+    // Its quotient and root take about 35 cycles in sequence: started first, they run
+    // while the geometry is computed.
+    let damping = (laws.alpha != 0.0).then(|| {
+        let ms = p.mass.as_ptr();
+        // SAFETY: as below (every index was checked against the particle count)
+        let (mi, mj) = unsafe { (gather(ms, &ii, 0), gather(ms, &mm, 0)) };
+        let mij = div(mul(mi, mj), add(mi, mj));
+        mul(mul(splat(2.0), splat(laws.alpha)), _mm256_sqrt_pd(mul(splat(laws.k), mij)))
+    });
     // SAFETY: every index was checked against the particle count above, and the joint
     // indices b0 .. b0 + W against the table by the slice `pr`
     let (xi, xj) = unsafe { (load3(&p.pos, &i3), load3(&p.pos, &m3)) };
@@ -175,14 +185,9 @@ pub fn block(laws: &Laws, p: &Particles, j: Table, b0: usize, broken: &[u8], lx:
         let mut fc = add(mul(neg(splat(laws.k)), delta), splat(laws.gamma));
         if laws.alpha != 0.0 {
             // SAFETY: as above
-            let (vi, vj, mi, mj) = unsafe {
-                let ms = p.mass.as_ptr();
-                (load3(&p.vel, &i3), load3(&p.vel, &m3), gather(ms, &ii, 0), gather(ms, &mm, 0))
-            };
+            let (vi, vj) = unsafe { (load3(&p.vel, &i3), load3(&p.vel, &m3)) };
             let vn = vj.sub(vi).dot(n);
-            let mij = div(mul(mi, mj), add(mi, mj));
-            let damp = mul(mul(mul(splat(2.0), splat(laws.alpha)), _mm256_sqrt_pd(mul(splat(laws.k), mij))), vn);
-            fc = add(fc, damp);
+            fc = add(fc, mul(damping.unwrap_or(zero), vn));
         }
         f = V::select(touching, f.add(n.scale(fc)), f);
     }
