@@ -248,6 +248,11 @@ enum Cmd {
         /// (one slot per joint) or "routed" (least memory); the bits are the same
         #[arg(long, default_value = "auto", value_parser = ["auto", "per-joint", "routed"])]
         joint_sums: String,
+        /// Repeat the scene N × N times in x and y first (11 makes the 8k scene 968,000
+        /// spheres with the same structure); the default steps shrink to keep the
+        /// particle-steps
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
+        tile: u64,
     },
     /// Error against time step and cost on a two-sphere impact and a bonded block
     Accuracy {
@@ -377,6 +382,7 @@ fn main() {
             set,
             order,
             joint_sums,
+            tile,
         } => {
             let c = Common {
                 threads,
@@ -394,6 +400,7 @@ fn main() {
                     "routed" => Some(ssdem::engine::sums::Mode::Routed),
                     _ => None,
                 },
+                tile: tile as usize,
             };
             stages::bench::run(&o, &c)
         }

@@ -60,6 +60,59 @@ impl BenchScene {
     }
 }
 
+impl BenchScene {
+    /// The scene repeated `nx × ny` times in x and y, in a box `nx·lx × ny·ly`: the same
+    /// structure at `nx·ny` times the size, so that a rate per sphere measured on it compares
+    /// with the scene's own. Copy (a, b) holds the spheres `(b·nx + a)·N ..` shifted by
+    /// (a·lx, b·ly). A bond whose minimum image crossed the scene's boundary joins the copy
+    /// of its second sphere in the neighbouring tile, so every bond keeps its separation and
+    /// rest length, and the tiled box is periodic as the scene is.
+    ///
+    /// # Panics
+    /// When `nx` or `ny` is zero.
+    pub fn tiled(&self, nx: usize, ny: usize) -> BenchScene {
+        assert!(nx > 0 && ny > 0, "at least one tile along each axis");
+        let n = self.particles.len();
+        let first = |a: usize, b: usize| (b * nx + a) * n;
+        let mut particles = Vec::with_capacity(n * nx * ny);
+        for b in 0..ny {
+            for a in 0..nx {
+                particles.extend(self.particles.iter().map(|p| BenchParticle {
+                    pos: [p.pos[0] + a as f64 * self.lx, p.pos[1] + b as f64 * self.ly, p.pos[2]],
+                    ..p.clone()
+                }));
+            }
+        }
+        // the tile offset (−1, 0, +1) of the image of j nearest to i, along one axis
+        let shift = |d: f64, l: f64| -> isize {
+            if d > 0.5 * l {
+                -1
+            } else if d < -0.5 * l {
+                1
+            } else {
+                0
+            }
+        };
+        let wrap = |a: usize, s: isize, m: usize| (a as isize + s).rem_euclid(m as isize) as usize;
+        let mut bonds = Vec::with_capacity(self.bonds.len() * nx * ny);
+        for b in 0..ny {
+            for a in 0..nx {
+                for &(i, j, r) in &self.bonds {
+                    let (pi, pj) = (&self.particles[i].pos, &self.particles[j].pos);
+                    let (sx, sy) = (shift(pj[0] - pi[0], self.lx), shift(pj[1] - pi[1], self.ly));
+                    bonds.push((first(a, b) + i, first(wrap(a, sx, nx), wrap(b, sy, ny)) + j, r));
+                }
+            }
+        }
+        BenchScene {
+            lx: self.lx * nx as f64,
+            ly: self.ly * ny as f64,
+            particles,
+            bonds,
+        }
+    }
+}
+
 /// Reads a benchmark scene file.
 pub fn read(path: &Path) -> Result<BenchScene> {
     let text = read_text(path)?;
@@ -150,6 +203,52 @@ pub fn parse(text: &str) -> Result<BenchScene> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_tiled_scene_keeps_every_bond_across_the_tiles() {
+        use super::{BenchParticle, BenchScene};
+        use crate::math::separation;
+        // a periodic strip whose bonds cross both boundaries
+        let (lx, ly) = (10.0, 6.0);
+        let sphere = |x: f64, y: f64| BenchParticle {
+            kind: 1,
+            radius: 0.5,
+            mass: 1.0,
+            pos: [x, y, 1.0],
+        };
+        let scene = BenchScene {
+            lx,
+            ly,
+            particles: vec![
+                sphere(0.2, 3.0),
+                sphere(9.4, 3.0),
+                sphere(4.0, 0.3),
+                sphere(4.0, 5.5),
+                sphere(4.9, 3.0),
+            ],
+            bonds: vec![(0, 1, 0.8), (2, 3, 0.8), (1, 0, 0.8), (0, 4, 4.7)],
+        };
+        let t = scene.tiled(3, 2);
+        assert_eq!((t.lx, t.ly), (30.0, 12.0));
+        assert_eq!((t.particles.len(), t.bonds.len()), (30, 24));
+        let mut degree = vec![0; t.particles.len()];
+        for (k, &(i, j, r)) in t.bonds.iter().enumerate() {
+            let (oi, oj, or) = scene.bonds[k % scene.bonds.len()];
+            let want = separation(&scene.particles[oi].pos, &scene.particles[oj].pos, lx, ly);
+            let got = separation(&t.particles[i].pos, &t.particles[j].pos, t.lx, t.ly);
+            assert!((got - want).norm() < 1e-12, "bond {k}: {got:?} against {want:?}");
+            assert_eq!((i % 5, j % 5, r), (oi, oj, or));
+            degree[i] += 1;
+            degree[j] += 1;
+        }
+        // every copy of a sphere has the original's bonds
+        for (k, d) in degree.iter().enumerate() {
+            let original = scene.bonds.iter().filter(|&&(i, j, _)| i == k % 5 || j == k % 5).count()
+                + scene.bonds.iter().filter(|&&(i, j, _)| i == k % 5 && j == k % 5).count();
+            assert_eq!(*d, original, "sphere {k}");
+        }
+        assert_eq!(scene.tiled(1, 1), scene);
+    }
+
     #[test]
     fn parses_a_small_scene() {
         let t = "# c\nLX 10\nLY 10\nLZ 3\nrho 0.5\nparticles 2\n0 1 1.0 1.0 1 1 1\n1 3 1.0 1.0 3 1 1\nbonds 1\n0 1 2.0\n";

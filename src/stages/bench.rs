@@ -9,6 +9,10 @@
 //!   dt = 0.1, α = 0.3. Only the stepping loop is timed.
 //! - `ssdem bench --scale` does the same on generated bonded FCC blocks of 1e4, 1e5 and 1e6
 //!   spheres (radii 0.95–1, all nearest neighbours joined), one line each.
+//! - `ssdem bench --scene FILE --tile N` steps the scene repeated N × N times in x and y
+//!   (N = 11 makes the 8k scene 968,000 spheres): the same structure, so the rate per sphere
+//!   compares with the scene's own, while the FCC blocks have nearly twice its joints per
+//!   sphere.
 
 use super::Common;
 use crate::engine::{Drive, Engine};
@@ -260,6 +264,9 @@ pub struct Options {
     pub morton: bool,
     /// The mode of the joint sums (`None`: by the joint count).
     pub joint_sums: Option<crate::engine::sums::Mode>,
+    /// Repeat the scene `tile × tile` times in x and y first (see [`BenchScene::tiled`]); 0
+    /// or 1 steps the scene itself.
+    pub tile: usize,
 }
 
 /// The scene renumbered along the Morton curve of `generate` (cells one diameter of the
@@ -335,8 +342,11 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
             } else {
                 bench_scene::read(path)?
             };
+            let b = if o.tile > 1 { b.tiled(o.tile, o.tile) } else { b };
             let b = if o.morton { morton_numbered(&b) } else { b };
-            let steps = o.steps.unwrap_or(5000);
+            // 5,000 steps of the scene itself; as many particle-steps, at least 20 steps, tiled
+            let copies = o.tile.max(1).pow(2) as u64;
+            let steps = o.steps.unwrap_or((5000 / copies).max(20));
             if o.terms {
                 for (label, sets) in TERMS {
                     let r = measure(b.clone(), steps, &laws_of(sets)?, o.joint_sums);
