@@ -10,8 +10,9 @@ Reads the LayerOfLittle analyses at the same damage state per area (N_d = 150 pe
   - work/domain32/seed*/at_detached_150.json  (pipelines/domain32.json, seeds 6-15)
   - work/domain48/seed*/at_detached_338.json  (pipelines/domain48.json, seeds 1-7)
   - work/domain64/seed*/at_detached_600.json  (pipelines/domain64.json, if run)
-and, when run, work/domain48t20/seed*/at_detached_338.json (pipelines/domain48t20.json: 48 x 48
-with a first body 20 thick, compared with thickness 30), and writes
+and, when run, work/domain48t20/ and work/domain48t40/seed*/at_detached_338.json
+(pipelines/domain48t20.json and domain48t40.json: 48 x 48 with a first body 20 or 40 thick,
+each compared with thickness 30), and writes
 data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and Markdown tables on
 stdout.
 
@@ -46,13 +47,14 @@ METRICS = [
 ]
 
 
-# the thickness variant: pipelines/domain48t20.json (48 x 48, first body 20 thick)
-THIN = ("domain48t20", 48, 338, 20)
+# the thickness variants at 48 x 48: pipelines/domain48t20.json and domain48t40.json
+# (work directory, box side, N_d, first-body thickness), each compared with thickness 30
+THICKNESSES = [("domain48t20", 48, 338, 20), ("domain48t40", 48, 338, 40)]
 
 
-def thin_rows(work):
-    """The thickness-20 samples at 48 x 48, as rows."""
-    name, size, nd, _ = THIN
+def thickness_rows(work, variant):
+    """The samples of one thickness variant, as rows."""
+    name, size, nd, _ = variant
     out = []
     for f in sorted(glob.glob(os.path.join(work, name, "seed*", f"at_detached_{nd}.json"))):
         seed = int(os.path.basename(os.path.dirname(f))[4:])
@@ -127,7 +129,7 @@ def main():
     with open(OUT_CSV, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["size", "thickness", "seed", "source", "n_silica", "n_detached", "abrasion_time"] + [k for k, _, _ in METRICS] + ["decay_fit_r2"])
-        for t, group in ((30, rs), (THIN[3], thin_rows(a.work))):
+        for t, group in [(30, rs)] + [(v[3], thickness_rows(a.work, v)) for v in THICKNESSES]:
             for size, seed, src, s in group:
                 w.writerow([size, t, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2")])
     sizes = [size for size, _ in SIZES if sum(1 for s, *_ in rs if s == size) >= 2]
@@ -136,12 +138,13 @@ def main():
         rb = [s for size, _, _, s in rs if size == large]
         print(f"\n({small} − {large}) / {large}:")
         table(f"{small} × {small}", f"{large} × {large}", ra, rb, small, large)
-    thin = thin_rows(a.work)
-    if len(thin) >= 2:
-        _, size, _, t = THIN
-        thick = [s for sz, _, _, s in rs if sz == size]
-        print(f"\n{size} × {size}: first body {t} thick against 30 ((thin − thick) / thick)")
-        table(f"thickness {t}", "thickness 30", [s for *_, s in thin], thick, size, size)
+    for variant in THICKNESSES:
+        other = thickness_rows(a.work, variant)
+        if len(other) >= 2:
+            _, size, _, t = variant
+            thirty = [s for sz, _, _, s in rs if sz == size]
+            print(f"\n{size} × {size}: first body {t} thick against 30 (({t} − 30) / 30)")
+            table(f"thickness {t}", "thickness 30", [s for *_, s in other], thirty, size, size)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -138,3 +138,56 @@ fn bad_input_gets_a_clear_error_and_no_output() {
         .collect();
     assert!(leftovers.is_empty());
 }
+
+#[test]
+fn sigterm_stops_the_whole_run_and_a_rerun_goes_on() {
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pipeline = d.join("two.json");
+    std::fs::write(
+        &pipeline,
+        r#"{"seeds": [1, 2], "scene": {"domain": {"lx": 16.0, "ly": 16.0}, "silica": {"thickness": 10.0}, "abrasive": {"grains": 2}},
+            "stages": [{"stage": "generate", "out": "g.h5"}, {"stage": "sinter", "in": "g.h5", "out": "s.h5"}]}"#,
+    )
+    .unwrap();
+    let work = d.join("w");
+    let args = [
+        "run",
+        &pipeline.display().to_string(),
+        "--workdir",
+        &work.display().to_string(),
+        "--quiet",
+        "--threads",
+        "1",
+    ]
+    .map(String::from);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ssdem"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // stop the run in the first sample's sintering
+    let start = std::time::Instant::now();
+    while !work.join("seed1/g.h5").exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before its first stage did");
+        assert!(start.elapsed().as_secs() < 60, "the first sample never started");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // into the sintering (10 s), past the set-up of its signal handlers
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    let res = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success(), "an interrupted run exits non-zero:\n{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    assert!(work.join("seed1/s.ckpt.h5").exists(), "the stage stopped at a checkpoint:\n{err}");
+    assert!(
+        !work.join("seed2").join("g.h5").exists(),
+        "the second sample started after SIGTERM:\n{err}"
+    );
+    // the same command again finishes both samples
+    let again = ssdem(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(work.join("seed1/s.h5").exists() && work.join("seed2/s.h5").exists(), "{again}");
+}

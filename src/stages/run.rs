@@ -2,7 +2,8 @@
 //! of stages, skipping the stages whose output is up to date (same stage, arguments and scene,
 //! made from the same parent bytes), then prints a summary and runs the snapshot checker on
 //! every output. An interrupted run (Ctrl-C, SIGTERM, a crash) is resumed by running it again:
-//! finished stages are skipped and the interrupted one goes on from its checkpoint. With
+//! finished stages are skipped and the interrupted one goes on from its checkpoint. After
+//! SIGINT or SIGTERM no further stage or sample starts: the run stops as a whole. With
 //! `"seeds"` the stages run once per independent sample, `--jobs` of them at a time.
 //!
 //! Pipeline document:
@@ -21,7 +22,8 @@ use crate::io;
 use serde::Deserialize;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
 
 /// One step of a pipeline.
 #[derive(Deserialize, Debug, Clone)]
@@ -173,12 +175,22 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
             })
             .collect()
     };
+    // SIGINT or SIGTERM: the running stage writes its checkpoint and stops (its own
+    // handler), and no further stage or sample starts (this flag)
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(|e| anyhow!("cannot catch signals: {e}"))?;
+    }
+    let stop = &*stop;
     let jobs = opts.jobs.clamp(1, runs.len().max(1));
     let mut outputs: Vec<PathBuf> = Vec::new();
     let mut results: Vec<Result<Vec<PathBuf>>> = Vec::new();
     if jobs == 1 {
         for (dir, scene) in &runs {
-            results.push(run_stages(pipeline, &pl, dir, scene, base, None));
+            if stop.load(Ordering::SeqCst) {
+                break;
+            }
+            results.push(run_stages(pipeline, &pl, dir, scene, base, None, stop));
         }
     } else {
         let cores = if base.threads > 0 {
@@ -202,7 +214,10 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
                         loop {
                             let k = next.fetch_add(1, Ordering::SeqCst);
                             let Some((dir, scene)) = runs.get(k) else { break };
-                            done.push(run_stages(pipeline, &pl, dir, scene, &c, Some(&share)));
+                            if stop.load(Ordering::SeqCst) {
+                                break;
+                            }
+                            done.push(run_stages(pipeline, &pl, dir, scene, &c, Some(&share), stop));
                         }
                         // the workers still busy take this one's threads at their next stage
                         busy.fetch_sub(1, Ordering::SeqCst);
@@ -220,6 +235,9 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
             Ok(o) => outputs.extend(o),
             Err(e) => errors.push(format!("{e:#}")),
         }
+    }
+    if stop.load(Ordering::SeqCst) {
+        errors.push("interrupted (SIGINT or SIGTERM): no further stage was started; run the same command again to go on".into());
     }
     if !errors.is_empty() {
         bail!("{}: {}", pipeline.display(), errors.join("\n"));
@@ -253,7 +271,15 @@ struct Share<'a> {
 }
 
 /// Runs the stages of `pl` for one sample in `dir`; returns the outputs.
-fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &Common, share: Option<&Share>) -> Result<Vec<PathBuf>> {
+fn run_stages(
+    pipeline: &Path,
+    pl: &Pipeline,
+    dir: &Path,
+    scene: &Value,
+    base: &Common,
+    share: Option<&Share>,
+    stop: &AtomicBool,
+) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the work directory", dir.display()))?;
     let scene_path = dir.join("scene.json");
     let scene_text = serde_json::to_string_pretty(scene).expect("json");
@@ -275,6 +301,10 @@ fn run_stages(pipeline: &Path, pl: &Pipeline, dir: &Path, scene: &Value, base: &
     let mut errors: Vec<String> = Vec::new();
     for (k, spec) in pl.stages.iter().enumerate() {
         let out = dir.join(&spec.out);
+        if stop.load(Ordering::SeqCst) {
+            errors.push(format!("{}: not started (interrupted)", out.display()));
+            break;
+        }
         let input = spec.input.as_ref().map(|i| dir.join(i));
         if let Some(i) = input.as_ref().filter(|i| failed.contains(i)) {
             eprintln!("run: {} skipped: its input {} failed", out.display(), i.display());
