@@ -2,7 +2,7 @@
 //! 10,000 spheres (`stages::bench::fcc_block`, 5.5 joints per sphere) on one thread:
 //! the joint law (eq. 18-21) and the contact law (eq. 1-3) per call, the joint and contact
 //! kernels over the whole block (contacts over its neighbour pairs as if unbonded), the
-//! Verlet-list build, and a whole step.
+//! Verlet-list build, the integrator's half kick and drift, and a whole step.
 //! Run with `cargo bench --bench kernels`; `ssdem bench` gives the particle-steps/s figures.
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
@@ -10,6 +10,7 @@ use nalgebra::Vector3;
 use ssdem::engine::forces::{self, TorqueSlot};
 use ssdem::engine::sums::JointSums;
 use ssdem::engine::Engine;
+use ssdem::integrate;
 use ssdem::neighbors::verlet::{Exclusions, VerletList};
 use ssdem::physics::{contact, joint, Laws};
 use ssdem::scene::Scene;
@@ -107,6 +108,20 @@ fn kernels(c: &mut Criterion) {
     g.throughput(Throughput::Elements(nl.pairs.len().max(1) as u64));
     g.bench_function(format!("contacts ({} candidate pairs)", nl.pairs.len()), |b| {
         b.iter(|| one_thread(|| forces::contacts_kernel(&l, p, &nl.pairs, sys.lx, sys.ly, &mut cs, &mut ts)))
+    });
+    // the integrator, on spinning spheres (the drift turns every orientation)
+    let mut moving = sys.particles.clone();
+    for (k, w) in moving.omega.iter_mut().enumerate() {
+        *w = [1e-3 * ((k % 7) as f64 - 3.0), 2e-3, -1e-3];
+    }
+    let mut walls = sys.walls.clone();
+    let removable = vec![false; n];
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function(format!("half kick ({n} spheres)"), |b| {
+        b.iter(|| one_thread(|| integrate::half_kick(&mut moving, &walls, 0.1, true)))
+    });
+    g.bench_function(format!("drift ({n} spheres, turning)"), |b| {
+        b.iter(|| one_thread(|| integrate::drift(&mut moving, &mut walls, 0.1, sys.lx, sys.ly, &removable, true)))
     });
     // a whole step
     let mut e = Engine::new(sys.clone(), l, 0.1, 0.3, drive, u64::MAX);
