@@ -29,8 +29,7 @@ const BLOCK: usize = 4;
 /// `rotation`); the layer and the tool take the velocities of their walls (kick the walls
 /// first).
 pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64, rotation: bool) {
-    let h = 0.5 * dt;
-    let (vw, vt) = (walls.upper_vz, walls.tool_vx);
+    let k = Kick::of(walls, dt, rotation);
     let lanes = lanes_available();
     p.vel
         .par_chunks_mut(CHUNK)
@@ -42,7 +41,7 @@ pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64, rotation: bool) {
         .zip(p.status.par_chunks(CHUNK))
         .zip(p.species.par_chunks(CHUNK))
         .for_each(|(((((((vel, om), f), t), m), r), st), sp)| {
-            let c = KickChunk {
+            let mut c = KickCols {
                 vel,
                 om,
                 f,
@@ -52,91 +51,8 @@ pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64, rotation: bool) {
                 st,
                 sp,
             };
-            #[cfg(target_arch = "x86_64")]
-            if lanes {
-                // SAFETY: the processor has AVX2
-                return unsafe { kick_chunk_avx2(c, h, vw, vt, rotation) };
-            }
-            kick_chunk(c, h, vw, vt, rotation, false)
+            blocks(c.vel.len(), lanes, |k0, w, lanes| kick_block(&mut c, k0, w, &k, lanes));
         });
-}
-
-/// One chunk's columns for [`half_kick`].
-struct KickChunk<'a> {
-    vel: &'a mut [V3],
-    om: &'a mut [V3],
-    f: &'a [V3],
-    t: &'a [V3],
-    m: &'a [f64],
-    r: &'a [f64],
-    st: &'a [u8],
-    sp: &'a [u8],
-}
-
-/// [`kick_chunk`] with the lanes, compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn kick_chunk_avx2(c: KickChunk, h: f64, vw: f64, vt: f64, rotation: bool) {
-    kick_chunk(c, h, vw, vt, rotation, true)
-}
-
-/// Half kick of one chunk, four spheres at a time: their factors ½·dt/m and ½·dt/I by
-/// lanes (when `lanes`; the same bits), the rest sphere by sphere.
-#[inline(always)]
-#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
-fn kick_chunk(c: KickChunk, h: f64, vw: f64, vt: f64, rotation: bool, lanes: bool) {
-    let KickChunk {
-        vel,
-        om,
-        f,
-        t,
-        m,
-        r,
-        st,
-        sp,
-    } = c;
-    let n = vel.len();
-    let mut k0 = 0;
-    while k0 < n {
-        let w = (n - k0).min(BLOCK);
-        let mut factors = None;
-        #[cfg(target_arch = "x86_64")]
-        if lanes && w == BLOCK {
-            let (m4, r4) = (m[k0..k0 + w].try_into().unwrap(), r[k0..k0 + w].try_into().unwrap());
-            // SAFETY: only reached from kick_chunk_avx2, on a processor with AVX2
-            factors = Some(unsafe { lanes::kick_factors(h, m4, r4) });
-        }
-        for l in 0..w {
-            let k = k0 + l;
-            if sp[k] == Species::Tool as u8 {
-                vel[k] = [vt, 0.0, 0.0];
-                om[k] = [0.0; 3];
-            } else if st[k] == Status::Layer as u8 {
-                vel[k] = [0.0, 0.0, vw];
-                om[k] = [0.0; 3];
-            } else if st[k] == Status::Free as u8 {
-                let a = factors.map_or_else(|| h / m[k], |(a, _)| a[l]);
-                for c in 0..3 {
-                    vel[k][c] += a * f[k][c];
-                }
-                if rotation {
-                    let b = factors.map_or_else(|| h / (0.4 * m[k] * r[k] * r[k]), |(_, b)| b[l]);
-                    for c in 0..3 {
-                        om[k][c] += b * t[k][c];
-                    }
-                }
-            }
-        }
-        k0 += w;
-    }
-}
-
-/// Whether the processor can run the four-lane paths (AVX2).
-fn lanes_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx2");
-    #[cfg(not(target_arch = "x86_64"))]
-    return false;
 }
 
 /// Half kick of the upper wall: v_w += ½·dt·(F_layer − P̄·A)/M_w.
@@ -150,7 +66,7 @@ pub fn wall_half_kick(walls: &mut Walls, dt: f64, layer_force_z: f64, pressure: 
 /// sphere with `removable[i]` set that crosses an x boundary is removed (re-circulating flow,
 /// §3.1.5); returns how many were.
 pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, removable: &[bool], rotation: bool) -> usize {
-    let (vw, vt) = (walls.upper_vz, walls.tool_vx);
+    let d = Drift::of(walls, dt, lx, ly, rotation);
     let lanes = lanes_available();
     let removed: usize = p
         .pos
@@ -162,7 +78,7 @@ pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, re
         .zip(p.species.par_chunks(CHUNK))
         .zip(removable.par_chunks(CHUNK))
         .map(|((((((pos, vel), quat), om), st), sp), rm)| {
-            let c = DriftChunk {
+            let mut c = DriftCols {
                 pos,
                 vel,
                 quat,
@@ -171,38 +87,177 @@ pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, re
                 sp,
                 rm,
             };
-            let d = Drift {
-                dt,
-                lx,
-                ly,
-                vw,
-                vt,
-                rotation,
-            };
-            #[cfg(target_arch = "x86_64")]
-            if lanes {
-                // SAFETY: the processor has AVX2
-                return unsafe { drift_chunk_avx2(c, &d) };
-            }
-            drift_chunk(c, &d, false)
+            let mut removed = 0;
+            blocks(c.pos.len(), lanes, |k0, w, lanes| removed += drift_block(&mut c, k0, w, &d, lanes));
+            removed
         })
         .sum();
-    if walls.has_upper() {
-        walls.upper_z += dt * vw;
-    }
-    walls.tool_x += dt * vt;
+    drift_walls(walls, dt);
     removed
 }
 
-/// One chunk's columns for [`drift`].
-struct DriftChunk<'a> {
-    pos: &'a mut [V3],
+/// [`half_kick`] then [`drift`] in one pass over the spheres (kick the walls first): each
+/// sphere takes the same operations in the same order, so the bits are those of the two
+/// passes, while its columns are read once instead of twice.
+pub fn kick_drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, removable: &[bool], rotation: bool) -> usize {
+    let k = Kick::of(walls, dt, rotation);
+    let d = Drift::of(walls, dt, lx, ly, rotation);
+    let lanes = lanes_available();
+    let removed: usize = p
+        .pos
+        .par_chunks_mut(CHUNK)
+        .zip(p.vel.par_chunks_mut(CHUNK))
+        .zip(p.quat.par_chunks_mut(CHUNK))
+        .zip(p.omega.par_chunks_mut(CHUNK))
+        .zip(p.force.par_chunks(CHUNK))
+        .zip(p.torque.par_chunks(CHUNK))
+        .zip(p.mass.par_chunks(CHUNK))
+        .zip(p.radius.par_chunks(CHUNK))
+        .zip(p.status.par_chunks_mut(CHUNK))
+        .zip(p.species.par_chunks(CHUNK))
+        .zip(removable.par_chunks(CHUNK))
+        .map(|((((((((((pos, vel), quat), om), f), t), m), r), st), sp), rm)| {
+            let mut removed = 0;
+            blocks(pos.len(), lanes, |k0, w, lanes| {
+                let mut kc = KickCols {
+                    vel: &mut *vel,
+                    om: &mut *om,
+                    f,
+                    t,
+                    m,
+                    r,
+                    st: &*st,
+                    sp,
+                };
+                kick_block(&mut kc, k0, w, &k, lanes);
+                let mut dc = DriftCols {
+                    pos: &mut *pos,
+                    vel: &mut *vel,
+                    quat: &mut *quat,
+                    om: &mut *om,
+                    st: &mut *st,
+                    sp,
+                    rm,
+                };
+                removed += drift_block(&mut dc, k0, w, &d, lanes);
+            });
+            removed
+        })
+        .sum();
+    drift_walls(walls, dt);
+    removed
+}
+
+/// The walls' drift: the upper wall at its velocity, the tool at V̄_p.
+fn drift_walls(walls: &mut Walls, dt: f64) {
+    if walls.has_upper() {
+        walls.upper_z += dt * walls.upper_vz;
+    }
+    walls.tool_x += dt * walls.tool_vx;
+}
+
+/// Calls `f(k0, w, lanes)` for the blocks `k0 .. k0 + w` of `n` spheres (w = [`BLOCK`] but
+/// for the last), compiled for AVX2 when `lanes` (and then `lanes` is passed on to the
+/// block functions, which may use the lanes only there).
+#[inline(always)]
+fn blocks(n: usize, lanes: bool, mut f: impl FnMut(usize, usize, bool)) {
+    #[inline(always)]
+    fn each(n: usize, lanes: bool, f: &mut impl FnMut(usize, usize, bool)) {
+        let mut k0 = 0;
+        while k0 < n {
+            let w = (n - k0).min(BLOCK);
+            f(k0, w, lanes);
+            k0 += w;
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn each_avx2(n: usize, f: &mut impl FnMut(usize, usize, bool)) {
+        each(n, true, f)
+    }
+    #[cfg(target_arch = "x86_64")]
+    if lanes {
+        // SAFETY: `lanes` is only true on a processor with AVX2 (lanes_available)
+        return unsafe { each_avx2(n, &mut f) };
+    }
+    each(n, false, &mut f)
+}
+
+/// The parameters of a half kick: ½·dt, the wall and tool velocities.
+struct Kick {
+    h: f64,
+    vw: f64,
+    vt: f64,
+    rotation: bool,
+}
+
+impl Kick {
+    fn of(walls: &Walls, dt: f64, rotation: bool) -> Kick {
+        Kick {
+            h: 0.5 * dt,
+            vw: walls.upper_vz,
+            vt: walls.tool_vx,
+            rotation,
+        }
+    }
+}
+
+/// One chunk's columns for a half kick.
+struct KickCols<'a> {
     vel: &'a mut [V3],
-    quat: &'a mut [[f64; 4]],
     om: &'a mut [V3],
-    st: &'a mut [u8],
+    f: &'a [V3],
+    t: &'a [V3],
+    m: &'a [f64],
+    r: &'a [f64],
+    st: &'a [u8],
     sp: &'a [u8],
-    rm: &'a [bool],
+}
+
+/// Half kick of the spheres `k0 .. k0 + w` of a chunk: their factors ½·dt/m and ½·dt/I by
+/// lanes (a whole block, when `lanes`; the same bits), the rest sphere by sphere.
+#[inline(always)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+fn kick_block(c: &mut KickCols, k0: usize, w: usize, kick: &Kick, lanes: bool) {
+    let Kick { h, vw, vt, rotation } = *kick;
+    let KickCols {
+        vel,
+        om,
+        f,
+        t,
+        m,
+        r,
+        st,
+        sp,
+    } = c;
+    let mut factors = None;
+    #[cfg(target_arch = "x86_64")]
+    if lanes && w == BLOCK {
+        let (m4, r4) = (m[k0..k0 + w].try_into().unwrap(), r[k0..k0 + w].try_into().unwrap());
+        // SAFETY: `lanes` only on a processor with AVX2, in code compiled for it (blocks)
+        factors = Some(unsafe { lanes::kick_factors(h, m4, r4) });
+    }
+    for l in 0..w {
+        let k = k0 + l;
+        if sp[k] == Species::Tool as u8 {
+            vel[k] = [vt, 0.0, 0.0];
+            om[k] = [0.0; 3];
+        } else if st[k] == Status::Layer as u8 {
+            vel[k] = [0.0, 0.0, vw];
+            om[k] = [0.0; 3];
+        } else if st[k] == Status::Free as u8 {
+            let a = factors.map_or_else(|| h / m[k], |(a, _)| a[l]);
+            for c in 0..3 {
+                vel[k][c] += a * f[k][c];
+            }
+            if rotation {
+                let b = factors.map_or_else(|| h / (0.4 * m[k] * r[k] * r[k]), |(_, b)| b[l]);
+                for c in 0..3 {
+                    om[k][c] += b * t[k][c];
+                }
+            }
+        }
+    }
 }
 
 /// The parameters of a drift: step, box, wall and tool velocities.
@@ -215,20 +270,45 @@ struct Drift {
     rotation: bool,
 }
 
-/// [`drift_chunk`] with the lanes, compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn drift_chunk_avx2(c: DriftChunk, d: &Drift) -> usize {
-    drift_chunk(c, d, true)
+impl Drift {
+    fn of(walls: &Walls, dt: f64, lx: f64, ly: f64, rotation: bool) -> Drift {
+        Drift {
+            dt,
+            lx,
+            ly,
+            vw: walls.upper_vz,
+            vt: walls.tool_vx,
+            rotation,
+        }
+    }
 }
 
-/// Drift of one chunk, four spheres at a time: their orientations by lanes (when `lanes`
-/// and some of the four move freely; the same bits), the rest sphere by sphere. Returns
-/// how many spheres were removed.
+/// One chunk's columns for a drift.
+struct DriftCols<'a> {
+    pos: &'a mut [V3],
+    vel: &'a mut [V3],
+    quat: &'a mut [[f64; 4]],
+    om: &'a mut [V3],
+    st: &'a mut [u8],
+    sp: &'a [u8],
+    rm: &'a [bool],
+}
+
+/// Drift of the spheres `k0 .. k0 + w` of a chunk: their orientations by lanes (a whole
+/// block of which some move freely, when `lanes`; the same bits), the rest sphere by sphere.
+/// Returns how many spheres were removed.
 #[inline(always)]
 #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
-fn drift_chunk(c: DriftChunk, d: &Drift, lanes: bool) -> usize {
-    let DriftChunk {
+fn drift_block(c: &mut DriftCols, k0: usize, w: usize, drift: &Drift, lanes: bool) -> usize {
+    let Drift {
+        dt,
+        lx,
+        ly,
+        vw,
+        vt,
+        rotation,
+    } = *drift;
+    let DriftCols {
         pos,
         vel,
         quat,
@@ -237,57 +317,51 @@ fn drift_chunk(c: DriftChunk, d: &Drift, lanes: bool) -> usize {
         sp,
         rm,
     } = c;
-    let Drift {
-        dt,
-        lx,
-        ly,
-        vw,
-        vt,
-        rotation,
-    } = *d;
     let mut removed = 0;
-    let n = pos.len();
-    let mut k0 = 0;
-    while k0 < n {
-        let w = (n - k0).min(BLOCK);
-        let mut turned = None;
-        #[cfg(target_arch = "x86_64")]
-        if lanes && rotation && w == BLOCK && st[k0..k0 + w].contains(&(Status::Free as u8)) {
-            let (q4, w4) = (quat[k0..k0 + w].try_into().unwrap(), om[k0..k0 + w].try_into().unwrap());
-            // SAFETY: only reached from drift_chunk_avx2, on a processor with AVX2
-            turned = Some(unsafe { lanes::rotate_by(q4, w4, dt) });
-        }
-        for l in 0..w {
-            let k = k0 + l;
-            if sp[k] == Species::Tool as u8 {
-                pos[k][0] += dt * vt;
-                wrap(&mut pos[k][0], lx);
-            } else if st[k] == Status::Layer as u8 {
-                pos[k][2] += dt * vw;
-            } else if st[k] == Status::Free as u8 {
-                let v: V3 = vel[k];
-                for c in 0..3 {
-                    pos[k][c] += dt * v[c];
-                }
-                if rotation {
-                    quat[k] = match turned {
-                        Some((q, exact)) if exact[l] => q[l],
-                        _ => rotate_by(&quat[k], &om[k], dt),
-                    };
-                }
-                let crossed = wrap(&mut pos[k][0], lx);
-                wrap(&mut pos[k][1], ly);
-                if crossed != 0 && rm[k] {
-                    st[k] = Status::Removed as u8;
-                    vel[k] = [0.0; 3];
-                    om[k] = [0.0; 3];
-                    removed += 1;
-                }
+    let mut turned = None;
+    #[cfg(target_arch = "x86_64")]
+    if lanes && rotation && w == BLOCK && st[k0..k0 + w].contains(&(Status::Free as u8)) {
+        let (q4, w4) = (quat[k0..k0 + w].try_into().unwrap(), om[k0..k0 + w].try_into().unwrap());
+        // SAFETY: `lanes` only on a processor with AVX2, in code compiled for it (blocks)
+        turned = Some(unsafe { lanes::rotate_by(q4, w4, dt) });
+    }
+    for l in 0..w {
+        let k = k0 + l;
+        if sp[k] == Species::Tool as u8 {
+            pos[k][0] += dt * vt;
+            wrap(&mut pos[k][0], lx);
+        } else if st[k] == Status::Layer as u8 {
+            pos[k][2] += dt * vw;
+        } else if st[k] == Status::Free as u8 {
+            let v: V3 = vel[k];
+            for c in 0..3 {
+                pos[k][c] += dt * v[c];
+            }
+            if rotation {
+                quat[k] = match turned {
+                    Some((q, exact)) if exact[l] => q[l],
+                    _ => rotate_by(&quat[k], &om[k], dt),
+                };
+            }
+            let crossed = wrap(&mut pos[k][0], lx);
+            wrap(&mut pos[k][1], ly);
+            if crossed != 0 && rm[k] {
+                st[k] = Status::Removed as u8;
+                vel[k] = [0.0; 3];
+                om[k] = [0.0; 3];
+                removed += 1;
             }
         }
-        k0 += w;
     }
     removed
+}
+
+/// Whether the processor can run the four-lane paths (AVX2).
+fn lanes_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    return false;
 }
 
 /// Kinetic energy of the free spheres (translation and rotation), summed in fixed chunks so

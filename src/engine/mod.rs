@@ -353,13 +353,16 @@ impl Engine {
         let area = self.sys.lx * self.sys.ly;
         let pressure = self.drive.pressure;
         self.sys.walls.tool_vx = self.drive.tool_velocity;
-        let kicks = if self.scheme == Scheme::Euler { 2 } else { 1 };
-        for _ in 0..kicks {
+        // symplectic Euler kicks twice (a whole dt) before its drift; velocity Verlet once,
+        // in the same pass as the drift
+        if self.scheme == Scheme::Euler {
             self.wall_kick(pressure, area);
             self.cap_wall_speed();
             integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt, self.rotation);
         }
-        let removed = integrate::drift(
+        self.wall_kick(pressure, area);
+        self.cap_wall_speed();
+        let removed = integrate::kick_drift(
             &mut self.sys.particles,
             &mut self.sys.walls,
             dt,
