@@ -51,7 +51,12 @@ pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64, rotation: bool) {
                 st,
                 sp,
             };
-            blocks(c.vel.len(), lanes, |k0, w, lanes| kick_block(&mut c, k0, w, &k, lanes));
+            #[cfg(target_arch = "x86_64")]
+            if lanes {
+                // SAFETY: the processor has AVX2 (lanes_available)
+                return unsafe { kick_chunk_avx2(&mut c, &k) };
+            }
+            kick_chunk(&mut c, &k, false)
         });
 }
 
@@ -87,9 +92,12 @@ pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, re
                 sp,
                 rm,
             };
-            let mut removed = 0;
-            blocks(c.pos.len(), lanes, |k0, w, lanes| removed += drift_block(&mut c, k0, w, &d, lanes));
-            removed
+            #[cfg(target_arch = "x86_64")]
+            if lanes {
+                // SAFETY: the processor has AVX2 (lanes_available)
+                return unsafe { drift_chunk_avx2(&mut c, &d) };
+            }
+            drift_chunk(&mut c, &d, false)
         })
         .sum();
     drift_walls(walls, dt);
@@ -117,31 +125,25 @@ pub fn kick_drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f6
         .zip(p.species.par_chunks(CHUNK))
         .zip(removable.par_chunks(CHUNK))
         .map(|((((((((((pos, vel), quat), om), f), t), m), r), st), sp), rm)| {
-            let mut removed = 0;
-            blocks(pos.len(), lanes, |k0, w, lanes| {
-                let mut kc = KickCols {
-                    vel: &mut *vel,
-                    om: &mut *om,
-                    f,
-                    t,
-                    m,
-                    r,
-                    st: &*st,
-                    sp,
-                };
-                kick_block(&mut kc, k0, w, &k, lanes);
-                let mut dc = DriftCols {
-                    pos: &mut *pos,
-                    vel: &mut *vel,
-                    quat: &mut *quat,
-                    om: &mut *om,
-                    st: &mut *st,
-                    sp,
-                    rm,
-                };
-                removed += drift_block(&mut dc, k0, w, &d, lanes);
-            });
-            removed
+            let mut c = KickDriftCols {
+                pos,
+                vel,
+                quat,
+                om,
+                f,
+                t,
+                m,
+                r,
+                st,
+                sp,
+                rm,
+            };
+            #[cfg(target_arch = "x86_64")]
+            if lanes {
+                // SAFETY: the processor has AVX2 (lanes_available)
+                return unsafe { kick_drift_chunk_avx2(&mut c, &k, &d) };
+            }
+            kick_drift_chunk(&mut c, &k, &d, false)
         })
         .sum();
     drift_walls(walls, dt);
@@ -156,31 +158,95 @@ fn drift_walls(walls: &mut Walls, dt: f64) {
     walls.tool_x += dt * walls.tool_vx;
 }
 
-/// Calls `f(k0, w, lanes)` for the blocks `k0 .. k0 + w` of `n` spheres (w = [`BLOCK`] but
-/// for the last), compiled for AVX2 when `lanes` (and then `lanes` is passed on to the
-/// block functions, which may use the lanes only there).
+/// The blocks `k0 .. k0 + w` of a chunk of `n` spheres: w = [`BLOCK`] but for the last.
 #[inline(always)]
-fn blocks(n: usize, lanes: bool, mut f: impl FnMut(usize, usize, bool)) {
-    #[inline(always)]
-    fn each(n: usize, lanes: bool, f: &mut impl FnMut(usize, usize, bool)) {
-        let mut k0 = 0;
-        while k0 < n {
-            let w = (n - k0).min(BLOCK);
-            f(k0, w, lanes);
-            k0 += w;
-        }
+fn blocks(n: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..n).step_by(BLOCK).map(move |k0| (k0, (n - k0).min(BLOCK)))
+}
+
+/// Half kick of one chunk, block by block (by lanes when `lanes`).
+#[inline(always)]
+fn kick_chunk(c: &mut KickCols, k: &Kick, lanes: bool) {
+    for (k0, w) in blocks(c.vel.len()) {
+        kick_block(c, k0, w, k, lanes);
     }
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn each_avx2(n: usize, f: &mut impl FnMut(usize, usize, bool)) {
-        each(n, true, f)
+}
+
+/// Drift of one chunk, block by block (by lanes when `lanes`); returns the spheres removed.
+#[inline(always)]
+fn drift_chunk(c: &mut DriftCols, d: &Drift, lanes: bool) -> usize {
+    let mut removed = 0;
+    for (k0, w) in blocks(c.pos.len()) {
+        removed += drift_block(c, k0, w, d, lanes);
     }
-    #[cfg(target_arch = "x86_64")]
-    if lanes {
-        // SAFETY: `lanes` is only true on a processor with AVX2 (lanes_available)
-        return unsafe { each_avx2(n, &mut f) };
+    removed
+}
+
+/// One chunk's columns for [`kick_drift`].
+struct KickDriftCols<'a> {
+    pos: &'a mut [V3],
+    vel: &'a mut [V3],
+    quat: &'a mut [[f64; 4]],
+    om: &'a mut [V3],
+    f: &'a [V3],
+    t: &'a [V3],
+    m: &'a [f64],
+    r: &'a [f64],
+    st: &'a mut [u8],
+    sp: &'a [u8],
+    rm: &'a [bool],
+}
+
+/// Half kick then drift of one chunk, block by block: a block is kicked, then drifted with
+/// its kicked velocities, as the two passes would.
+#[inline(always)]
+fn kick_drift_chunk(c: &mut KickDriftCols, k: &Kick, d: &Drift, lanes: bool) -> usize {
+    let mut removed = 0;
+    for (k0, w) in blocks(c.pos.len()) {
+        let mut kick = KickCols {
+            vel: c.vel,
+            om: c.om,
+            f: c.f,
+            t: c.t,
+            m: c.m,
+            r: c.r,
+            st: c.st,
+            sp: c.sp,
+        };
+        kick_block(&mut kick, k0, w, k, lanes);
+        let mut drift = DriftCols {
+            pos: c.pos,
+            vel: c.vel,
+            quat: c.quat,
+            om: c.om,
+            st: c.st,
+            sp: c.sp,
+            rm: c.rm,
+        };
+        removed += drift_block(&mut drift, k0, w, d, lanes);
     }
-    each(n, false, &mut f)
+    removed
+}
+
+/// [`kick_chunk`] with the lanes, compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn kick_chunk_avx2(c: &mut KickCols, k: &Kick) {
+    kick_chunk(c, k, true)
+}
+
+/// [`drift_chunk`] with the lanes, compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn drift_chunk_avx2(c: &mut DriftCols, d: &Drift) -> usize {
+    drift_chunk(c, d, true)
+}
+
+/// [`kick_drift_chunk`] with the lanes, compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn kick_drift_chunk_avx2(c: &mut KickDriftCols, k: &Kick, d: &Drift) -> usize {
+    kick_drift_chunk(c, k, d, true)
 }
 
 /// The parameters of a half kick: ½·dt, the wall and tool velocities.
@@ -234,7 +300,7 @@ fn kick_block(c: &mut KickCols, k0: usize, w: usize, kick: &Kick, lanes: bool) {
     #[cfg(target_arch = "x86_64")]
     if lanes && w == BLOCK {
         let (m4, r4) = (m[k0..k0 + w].try_into().unwrap(), r[k0..k0 + w].try_into().unwrap());
-        // SAFETY: `lanes` only on a processor with AVX2, in code compiled for it (blocks)
+        // SAFETY: `lanes` only in the *_avx2 chunk functions, on a processor with AVX2
         factors = Some(unsafe { lanes::kick_factors(h, m4, r4) });
     }
     for l in 0..w {
@@ -322,7 +388,7 @@ fn drift_block(c: &mut DriftCols, k0: usize, w: usize, drift: &Drift, lanes: boo
     #[cfg(target_arch = "x86_64")]
     if lanes && rotation && w == BLOCK && st[k0..k0 + w].contains(&(Status::Free as u8)) {
         let (q4, w4) = (quat[k0..k0 + w].try_into().unwrap(), om[k0..k0 + w].try_into().unwrap());
-        // SAFETY: `lanes` only on a processor with AVX2, in code compiled for it (blocks)
+        // SAFETY: `lanes` only in the *_avx2 chunk functions, on a processor with AVX2
         turned = Some(unsafe { lanes::rotate_by(q4, w4, dt) });
     }
     for l in 0..w {
