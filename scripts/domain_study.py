@@ -10,9 +10,9 @@ Reads the LayerOfLittle analyses at the same damage state per area (N_d = 150 pe
   - work/domain32/seed*/at_detached_150.json  (pipelines/domain32.json, seeds 6-15)
   - work/domain48/seed*/at_detached_338.json  (pipelines/domain48.json, seeds 1-7)
   - work/domain64/seed*/at_detached_600.json  (pipelines/domain64.json, if run)
-and, when run, work/domain48t20/ and work/domain48t40/seed*/at_detached_338.json
-(pipelines/domain48t20.json and domain48t40.json: 48 x 48 with a first body 20 or 40 thick,
-each compared with thickness 30), and writes
+and, when run, work/domain48t20/, domain48t40/ and domain48t50/seed*/at_detached_338.json
+(pipelines/domain48t20.json, domain48t40.json, domain48t50.json: 48 x 48 with a first body
+20, 40 or 50 thick, compared with thickness 30 and with each other), and writes
 data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and Markdown tables on
 stdout.
 
@@ -20,6 +20,7 @@ The criterion is an equivalence test: for each metric, the relative difference
 (m32 - m48) / m48 and its 90 % confidence interval (Welch, delta method). 32 x 32 is
 "within 10 %" of 48 x 48 for a metric when the whole interval lies inside (-10 %, +10 %).
 Run: .venv/bin/python scripts/domain_study.py [--paper DIR] [--work DIR] [--csv F] [--figure F]
+     [--thickness-figure F]
 """
 
 import argparse
@@ -47,9 +48,10 @@ METRICS = [
 ]
 
 
-# the thickness variants at 48 x 48: pipelines/domain48t20.json and domain48t40.json
-# (work directory, box side, N_d, first-body thickness), each compared with thickness 30
-THICKNESSES = [("domain48t20", 48, 338, 20), ("domain48t40", 48, 338, 40)]
+# the thickness variants at 48 x 48: pipelines/domain48t20.json, domain48t40.json and
+# domain48t50.json (work directory, box side, N_d, first-body thickness), each compared with
+# thickness 30, and each thicker one with the one before it
+THICKNESSES = [("domain48t20", 48, 338, 20), ("domain48t40", 48, 338, 40), ("domain48t50", 48, 338, 50)]
 
 
 def thickness_rows(work, variant):
@@ -118,6 +120,7 @@ def main():
     ap.add_argument("--work", default=os.path.join(ROOT, "work"), help="holds domain32/ and domain48/")
     ap.add_argument("--csv", default=os.path.join(ROOT, "data", "accuracy", "domain_thick30.csv"))
     ap.add_argument("--figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_domain30.png"))
+    ap.add_argument("--thickness-figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_thickness48.png"))
     a = ap.parse_args()
     rs = rows(a.paper, a.work)
     for size in (32, 48):  # 64 is optional
@@ -138,13 +141,18 @@ def main():
         rb = [s for size, _, _, s in rs if size == large]
         print(f"\n({small} − {large}) / {large}:")
         table(f"{small} × {small}", f"{large} × {large}", ra, rb, small, large)
+    # thickness 30 is the domain study itself; the variants against it, then each thicker
+    # body against the next thinner one
+    by_thickness = {30: [s for sz, _, _, s in rs if sz == 48]}
     for variant in THICKNESSES:
-        other = thickness_rows(a.work, variant)
+        other = [s for *_, s in thickness_rows(a.work, variant)]
         if len(other) >= 2:
-            _, size, _, t = variant
-            thirty = [s for sz, _, _, s in rs if sz == size]
-            print(f"\n{size} × {size}: first body {t} thick against 30 (({t} − 30) / 30)")
-            table(f"thickness {t}", "thickness 30", [s for *_, s in other], thirty, size, size)
+            by_thickness[variant[3]] = other
+    done = sorted(by_thickness)
+    pairs = [(t, 30) for t in done if t != 30] + [(b, a_) for a_, b in zip(done, done[1:]) if 30 not in (a_, b)]
+    for t, ref in pairs:
+        print(f"\n48 × 48: first body {t} thick against {ref} (({t} − {ref}) / {ref})")
+        table(f"thickness {t}", f"thickness {ref}", by_thickness[t], by_thickness[ref], 48, 48)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -165,7 +173,25 @@ def main():
     fig.suptitle("LayerOfLittle at N_d = 150 per 1024 R², thickness 30: samples, and mean ± s.e.", fontsize=10)
     fig.tight_layout()
     fig.savefig(OUT_FIG, dpi=120)
-    print(f"\nwrote {OUT_CSV} and {OUT_FIG}")
+    written = [OUT_CSV, OUT_FIG]
+    if len(by_thickness) > 1:
+        # damage per area and the time to reach the state against the first body's thickness
+        panels = [("n_broken", "broken joints per R²", True), ("n_cracks", "cracks per R²", True), ("abrasion_time", "abrasion time to the state", False)]
+        fig, axes = plt.subplots(1, len(panels), figsize=(11, 3.2))
+        for ax, (key, label, per_area) in zip(axes, panels):
+            for t in done:
+                v = np.array([value(s, key, per_area, 48) for s in by_thickness[t]])
+                ax.plot(np.full(len(v), float(t)) + np.linspace(-0.8, 0.8, len(v)), v, "o", color="tab:blue", alpha=0.5, ms=4)
+                ax.errorbar([t + 2], [v.mean()], yerr=[v.std(ddof=1) / math.sqrt(len(v))], fmt="s", color="k", capsize=3)
+            ax.set_xticks(done)
+            ax.set_xlabel("first-body thickness (R)")
+            ax.set_title(label, fontsize=9)
+        fig.suptitle("48 × 48, LayerOfLittle at N_d = 338 (150 per 1024 R²): samples, and mean ± s.e.", fontsize=10)
+        fig.tight_layout()
+        os.makedirs(os.path.dirname(os.path.abspath(a.thickness_figure)), exist_ok=True)
+        fig.savefig(a.thickness_figure, dpi=120)
+        written.append(a.thickness_figure)
+    print(f"\nwrote {', '.join(written)}")
 
 
 if __name__ == "__main__":
