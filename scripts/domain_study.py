@@ -81,6 +81,37 @@ def table(label_a, label_b, ra, rb, size_a, size_b):
         print(f"| {label} | {fmt(va)} ({na}) | {fmt(vb)} ({nb}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} |")
 
 
+def mean_excess(summary, above):
+    """Mean depth of the broken joints below the depth `above` under h_r, from the summary's
+    broken-joint profile (bins of 1 R, at their centres). For depths exponentially
+    distributed with length λ it is λ whatever `above` (no memory): a test of the
+    exponential shape that the decay length assumes."""
+    p = summary.get("profiles")
+    if not p:
+        return float("nan")
+    h, rho = np.asarray(p["h"]), np.asarray(p["broken_density"])
+    start = summary["roughness_thickness"] + above
+    keep = h >= start
+    w = rho[keep]
+    return float(((h[keep] - start) * w).sum() / w.sum()) if w.sum() > 0 else float("nan")
+
+
+def excess_table(groups):
+    """Prints the mean depth excess of the broken joints at 0, 1 and 2 R below h_r, per group
+    (label, summaries): constant for an exponential profile, falling for a thinner tail."""
+    print("\n| samples | below h_r | below h_r + 1 | below h_r + 2 | between-sample CV at h_r |")
+    print("|---|---|---|---|---|")
+    for label, summaries in groups:
+        cells = []
+        for above in (0.0, 1.0, 2.0):
+            v = np.array([mean_excess(s, above) for s in summaries])
+            v = v[np.isfinite(v)]
+            cells.append(f"{v.mean():.2f} ± {v.std(ddof=1) / math.sqrt(len(v)):.2f}")
+            if above == 0.0:
+                cv = v.std(ddof=1) / v.mean()
+        print(f"| {label} ({len(summaries)}) | " + " | ".join(cells) + f" | {cv:.0%} |")
+
+
 def rows(paper, work):
     """One row per analysed sample: size, seed, source and the summary."""
     out = []
@@ -141,6 +172,9 @@ def main():
         rb = [s for size, _, _, s in rs if size == large]
         print(f"\n({small} − {large}) / {large}:")
         table(f"{small} × {small}", f"{large} × {large}", ra, rb, small, large)
+    # is the depth profile exponential? (the decay length assumes it)
+    print("\nMean depth of the broken joints below a threshold (R), thickness 30:")
+    excess_table([(f"{size} × {size}", [s for sz, _, _, s in rs if sz == size]) for size in sizes])
     # thickness 30 is the domain study itself; the variants against it, then each thicker
     # body against the next thinner one
     by_thickness = {30: [s for sz, _, _, s in rs if sz == 48]}
