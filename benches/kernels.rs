@@ -2,7 +2,7 @@
 //! 10,000 spheres (`stages::bench::fcc_block`, 5.5 joints per sphere) on one thread:
 //! the joint law (eq. 18-21) and the contact law (eq. 1-3) per call, the joint and contact
 //! kernels over the whole block (contacts over its neighbour pairs as if unbonded), the
-//! Verlet-list build, the integrator's half kick and drift, and a whole step.
+//! Verlet-list build, the integrator's passes, and a whole step.
 //! Run with `cargo bench --bench kernels`; `ssdem bench` gives the particle-steps/s figures.
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
@@ -120,8 +120,8 @@ fn kernels(c: &mut Criterion) {
     g.bench_function(format!("half kick ({n} spheres)"), |b| {
         b.iter(|| one_thread(|| integrate::half_kick(&mut moving, &walls, 0.1, true)))
     });
-    g.bench_function(format!("drift ({n} spheres, turning)"), |b| {
-        b.iter(|| one_thread(|| integrate::drift(&mut moving, &mut walls, 0.1, sys.lx, sys.ly, &removable, true)))
+    g.bench_function(format!("half kick and drift ({n} spheres, turning)"), |b| {
+        b.iter(|| one_thread(|| integrate::kick_drift(&mut moving, &mut walls, 0.1, sys.lx, sys.ly, &removable, true)))
     });
     // a whole step
     let mut e = Engine::new(sys.clone(), l, 0.1, 0.3, drive, u64::MAX);

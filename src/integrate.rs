@@ -67,46 +67,12 @@ pub fn wall_half_kick(walls: &mut Walls, dt: f64, layer_force_z: f64, pressure: 
     }
 }
 
-/// Drift of every sphere and of the walls (orientations only with `rotation`). A free silica
-/// sphere with `removable[i]` set that crosses an x boundary is removed (re-circulating flow,
-/// §3.1.5); returns how many were.
-pub fn drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, removable: &[bool], rotation: bool) -> usize {
-    let d = Drift::of(walls, dt, lx, ly, rotation);
-    let lanes = lanes_available();
-    let removed: usize = p
-        .pos
-        .par_chunks_mut(CHUNK)
-        .zip(p.vel.par_chunks_mut(CHUNK))
-        .zip(p.quat.par_chunks_mut(CHUNK))
-        .zip(p.omega.par_chunks_mut(CHUNK))
-        .zip(p.status.par_chunks_mut(CHUNK))
-        .zip(p.species.par_chunks(CHUNK))
-        .zip(removable.par_chunks(CHUNK))
-        .map(|((((((pos, vel), quat), om), st), sp), rm)| {
-            let mut c = DriftCols {
-                pos,
-                vel,
-                quat,
-                om,
-                st,
-                sp,
-                rm,
-            };
-            #[cfg(target_arch = "x86_64")]
-            if lanes {
-                // SAFETY: the processor has AVX2 (lanes_available)
-                return unsafe { drift_chunk_avx2(&mut c, &d) };
-            }
-            drift_chunk(&mut c, &d, false)
-        })
-        .sum();
-    drift_walls(walls, dt);
-    removed
-}
-
-/// [`half_kick`] then [`drift`] in one pass over the spheres (kick the walls first): each
-/// sphere takes the same operations in the same order, so the bits are those of the two
-/// passes, while its columns are read once instead of twice.
+/// [`half_kick`], then the drift of every sphere and of the walls (orientations only with
+/// `rotation`), in one pass over the spheres (kick the walls first). Each sphere is kicked,
+/// then drifted with its new velocities: the operations, and so the bits, of a kick pass
+/// followed by a drift pass, with the columns read once. A free silica sphere with
+/// `removable[i]` set that crosses an x boundary is removed (re-circulating flow, §3.1.5);
+/// returns how many were.
 pub fn kick_drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, removable: &[bool], rotation: bool) -> usize {
     let k = Kick::of(walls, dt, rotation);
     let d = Drift::of(walls, dt, lx, ly, rotation);
@@ -172,16 +138,6 @@ fn kick_chunk(c: &mut KickCols, k: &Kick, lanes: bool) {
     }
 }
 
-/// Drift of one chunk, block by block (by lanes when `lanes`); returns the spheres removed.
-#[inline(always)]
-fn drift_chunk(c: &mut DriftCols, d: &Drift, lanes: bool) -> usize {
-    let mut removed = 0;
-    for (k0, w) in blocks(c.pos.len()) {
-        removed += drift_block(c, k0, w, d, lanes);
-    }
-    removed
-}
-
 /// One chunk's columns for [`kick_drift`].
 struct KickDriftCols<'a> {
     pos: &'a mut [V3],
@@ -233,13 +189,6 @@ fn kick_drift_chunk(c: &mut KickDriftCols, k: &Kick, d: &Drift, lanes: bool) -> 
 #[target_feature(enable = "avx2")]
 fn kick_chunk_avx2(c: &mut KickCols, k: &Kick) {
     kick_chunk(c, k, true)
-}
-
-/// [`drift_chunk`] with the lanes, compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn drift_chunk_avx2(c: &mut DriftCols, d: &Drift) -> usize {
-    drift_chunk(c, d, true)
 }
 
 /// [`kick_drift_chunk`] with the lanes, compiled for AVX2.
