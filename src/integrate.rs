@@ -30,7 +30,7 @@ const BLOCK: usize = 4;
 /// first).
 pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64, rotation: bool) {
     let k = Kick::of(walls, dt, rotation);
-    let lanes = lanes_available();
+    let lanes = crate::lanes_available();
     p.vel
         .par_chunks_mut(CHUNK)
         .zip(p.omega.par_chunks_mut(CHUNK))
@@ -76,7 +76,7 @@ pub fn wall_half_kick(walls: &mut Walls, dt: f64, layer_force_z: f64, pressure: 
 pub fn kick_drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, removable: &[bool], rotation: bool) -> usize {
     let k = Kick::of(walls, dt, rotation);
     let d = Drift::of(walls, dt, lx, ly, rotation);
-    let lanes = lanes_available();
+    let lanes = crate::lanes_available();
     let removed: usize = p
         .pos
         .par_chunks_mut(CHUNK)
@@ -369,14 +369,6 @@ fn drift_block(c: &mut DriftCols, k0: usize, w: usize, drift: &Drift, lanes: boo
         }
     }
     removed
-}
-
-/// Whether the processor can run the four-lane paths (AVX2).
-fn lanes_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx2");
-    #[cfg(not(target_arch = "x86_64"))]
-    return false;
 }
 
 /// Kinetic energy of the free spheres (translation and rotation), summed in fixed chunks so

@@ -35,6 +35,15 @@ pub mod progress;
 pub mod scene;
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod simd;
+
+/// Whether the processor can run the four-lane kernels ([`engine`]'s joint lanes and
+/// [`integrate`]'s): AVX2. Either path gives the same bits.
+pub fn lanes_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    return false;
+}
 pub mod stages;
 
 /// Version string stored in every file's provenance.

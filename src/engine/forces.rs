@@ -111,7 +111,7 @@ pub fn joints_kernel(
         rest_length: &j.rest_length,
     };
     let kind = &j.kind;
-    let lanes = lanes && lanes_available();
+    let lanes = lanes && crate::lanes_available();
     let (seg, side, first) = (sums.seg, &sums.side, &sums.first);
     let pr: &Particles = p;
     let breaks = newly
@@ -280,14 +280,6 @@ pub struct Table<'a> {
     pub anchor_j: &'a [V3],
     /// Stress-free lengths.
     pub rest_length: &'a [f64],
-}
-
-/// Whether the processor can run the four-lane path (AVX2).
-pub fn lanes_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx2");
-    #[cfg(not(target_arch = "x86_64"))]
-    return false;
 }
 
 /// One segment of the joint table's mutable columns and its writer.
