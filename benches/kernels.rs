@@ -79,10 +79,10 @@ fn kernels(c: &mut Criterion) {
     let mut parts = sys.particles.clone();
     g.throughput(Throughput::Elements(joints.len() as u64));
     g.bench_function(format!("joints ({} joints)", joints.len()), |b| {
-        b.iter(|| one_thread(|| forces::joints_kernel(&l, &mut parts, &mut joints, 0, sys.lx, sys.ly, &mut sums, &mut newly, true)))
+        b.iter(|| one_thread(|| forces::joints_kernel(&l, &mut parts, &mut joints, 0, sys.lx, sys.ly, &mut sums, &mut newly, true, false)))
     });
     g.bench_function(format!("joints, scalar path only ({} joints)", joints.len()), |b| {
-        b.iter(|| one_thread(|| forces::joints_kernel(&l, &mut parts, &mut joints, 0, sys.lx, sys.ly, &mut sums, &mut newly, false)))
+        b.iter(|| one_thread(|| forces::joints_kernel(&l, &mut parts, &mut joints, 0, sys.lx, sys.ly, &mut sums, &mut newly, false, false)))
     });
 
     // neighbour list
@@ -107,7 +107,7 @@ fn kernels(c: &mut Criterion) {
     let mut ts: Vec<TorqueSlot> = vec![[0.0; 4]; nl.pairs.len()];
     g.throughput(Throughput::Elements(nl.pairs.len().max(1) as u64));
     g.bench_function(format!("contacts ({} candidate pairs)", nl.pairs.len()), |b| {
-        b.iter(|| one_thread(|| forces::contacts_kernel(&l, p, &nl.pairs, sys.lx, sys.ly, &mut cs, &mut ts)))
+        b.iter(|| one_thread(|| forces::contacts_kernel(&l, p, &nl.pairs, sys.lx, sys.ly, &mut cs, &mut ts, false)))
     });
     // the integrator, on spinning spheres (the drift turns every orientation)
     let mut moving = sys.particles.clone();

@@ -4,7 +4,8 @@
 //! Every function is one correctly rounded IEEE-754 operation per lane (or a select, or a
 //! sign flip), so a lane computes exactly what the same scalar expression computes, as long
 //! as the caller keeps the scalar order of operations. Rust never fuses a product and a
-//! sum, so nothing here contracts either.
+//! sum, so nothing here contracts either. [`prefetch`] is a cache hint, which changes no
+//! value.
 
 #![cfg(target_arch = "x86_64")]
 
@@ -187,4 +188,21 @@ pub fn lanes(a: F) -> [f64; W] {
     // SAFETY: `out` holds four f64
     unsafe { _mm256_storeu_pd(out.as_mut_ptr(), a) };
     out
+}
+
+/// Hints the processor to bring `a[i]` into the first-level cache (`prefetcht0`); out of
+/// range, nothing happens. A prefetch never faults and changes no value.
+#[inline(always)]
+pub fn prefetch<T>(a: &[T], i: usize) {
+    if i < a.len() {
+        // SAFETY: i is within the slice
+        prefetch_ptr(unsafe { a.as_ptr().add(i) });
+    }
+}
+
+/// [`prefetch`] of a pointer (SSE, part of every x86_64 processor).
+#[inline(always)]
+pub fn prefetch_ptr<T>(p: *const T) {
+    // SAFETY: a prefetch is a hint that reads nothing and never faults
+    unsafe { _mm_prefetch::<_MM_HINT_T0>(p as *const i8) }
 }

@@ -112,24 +112,31 @@ fn skin_does_not_change_a_bit() {
 /// the same bits. A change that moves bits on purpose updates the digest and says so.
 #[test]
 fn the_kernels_keep_their_bits_across_versions() {
+    use ssdem::engine::sums::Mode;
     use ssdem::engine::Engine;
     use ssdem::physics::Laws;
     use ssdem::scene::Scene;
     use ssdem::stages::bench;
-    let (sys, drive) = bench::build(&bench::fcc_block(3_000, 2));
-    let laws = Laws {
-        fy: 2e-4,
-        ..Laws::from_scene(&Scene::default())
-    };
-    let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);
-    e.prime();
-    for _ in 0..200 {
-        e.step();
+    // as the engine chooses at this size (no prefetching, per-joint sums), then with the
+    // prefetching of large scenes in both modes of the sums: hints that must move no bit
+    for (prefetch, sums) in [(None, None), (Some(true), Some(Mode::PerJoint)), (Some(true), Some(Mode::Routed))] {
+        let (sys, drive) = bench::build(&bench::fcc_block(3_000, 2));
+        let laws = Laws {
+            fy: 2e-4,
+            ..Laws::from_scene(&Scene::default())
+        };
+        let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);
+        e.prefetch = prefetch;
+        e.set_joint_sums(sums);
+        e.prime();
+        for _ in 0..200 {
+            e.step();
+        }
+        assert!(e.n_broken > 20, "{} joints broke", e.n_broken);
+        assert_eq!(
+            (bench::state_digest(&e.sys.particles).as_str(), e.n_broken),
+            ("5d6b1a149b19617c973543291c6b2fbb8f166145341dfd2036bd6345177793b0", 2744),
+            "the kernels' bits moved (prefetch {prefetch:?}, sums {sums:?})"
+        );
     }
-    assert!(e.n_broken > 20, "{} joints broke", e.n_broken);
-    assert_eq!(
-        (bench::state_digest(&e.sys.particles).as_str(), e.n_broken),
-        ("5d6b1a149b19617c973543291c6b2fbb8f166145341dfd2036bd6345177793b0", 2744),
-        "the kernels' bits moved"
-    );
 }

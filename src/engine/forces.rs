@@ -77,6 +77,7 @@ pub fn joints_kernel(
     sums: &mut JointSums,
     newly: &mut [u8],
     lanes: bool,
+    prefetch: bool,
 ) -> usize {
     let n = p.len();
     assert!(
@@ -114,6 +115,7 @@ pub fn joints_kernel(
     let lanes = lanes && crate::lanes_available();
     let (seg, side, first) = (sums.seg, &sums.side, &sums.first);
     let pr: &Particles = p;
+    let ahead = prefetch;
     let breaks = newly
         .par_chunks_mut(seg)
         .zip(j.broken.par_chunks_mut(seg))
@@ -132,6 +134,7 @@ pub fn joints_kernel(
                 Dest::PerJoint(unsafe { sums_out.per_joint(b0, new.len()) })
             };
             let mut ch = JointChunk {
+                ahead,
                 b0,
                 new,
                 broken,
@@ -205,6 +208,36 @@ enum Dest<'a> {
 }
 
 impl Dest<'_> {
+    /// Asks the processor to fetch what evaluating a joint with far sphere `m` will read of
+    /// it (its position, orientation, velocity, mass, radius and status) and, routed, the
+    /// sums its share will be added to. A hint only: nothing is read, and no bit changes.
+    #[inline(always)]
+    #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+    fn prefetch_far_end(&self, p: &Particles, m: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use crate::simd::prefetch;
+            if m >= p.len() {
+                return;
+            }
+            prefetch(&p.pos, m);
+            prefetch(&p.quat, m);
+            prefetch(&p.vel, m);
+            prefetch(&p.mass, m);
+            prefetch(&p.radius, m);
+            prefetch(&p.status, m);
+            if let Dest::Routed(o) = self {
+                if m < o.n {
+                    // SAFETY: m < n, the length of both sums; the pointers are only hinted
+                    unsafe {
+                        crate::simd::prefetch_ptr(o.force.0.add(m));
+                        crate::simd::prefetch_ptr(o.torque.0.add(m));
+                    }
+                }
+            }
+        }
+    }
+
     /// Stores the result `s` of the segment's joint `k` (spheres `pair`).
     #[inline(always)]
     fn emit(&mut self, k: usize, pair: [u32; 2], s: JointSlot) {
@@ -282,8 +315,21 @@ pub struct Table<'a> {
     pub rest_length: &'a [f64],
 }
 
+/// How many joints ahead of the one being evaluated the far sphere is prefetched.
+const AHEAD: usize = 32;
+
+/// The sphere count from which the far spheres are prefetched. The joints run in order of
+/// their first sphere, which the hardware prefetcher follows; the second sphere's columns
+/// and sums are scattered. Once the step's data (about 700 B per sphere) outgrows the last
+/// cache level, their loads wait on memory: prefetching them 32 joints ahead gained 10–15 %
+/// at 32,000 and 968,000 spheres (docs/performance.md). Below, the data stays cached and
+/// the extra instructions cost about 5 %.
+pub const PREFETCH_FROM: usize = 16_384;
+
 /// One segment of the joint table's mutable columns and its writer.
 struct JointChunk<'a> {
+    /// Whether the far spheres of the joints ahead are prefetched ([`PREFETCH_FROM`]).
+    ahead: bool,
     b0: usize,
     new: &'a mut [u8],
     broken: &'a mut [u8],
@@ -319,6 +365,12 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
     let mut k = 0;
     while k < len {
         let b = ch.b0 + k;
+        #[cfg(target_arch = "x86_64")]
+        if ch.ahead {
+            for a in b + AHEAD..(b + AHEAD + lanes::W).min(ch.b0 + len) {
+                ch.out.prefetch_far_end(p, t.pairs[a][1] as usize);
+            }
+        }
         #[cfg(target_arch = "x86_64")]
         if lanes && k + lanes::W <= len && kind[b + 1..b + lanes::W].iter().all(|&x| x == kind[b]) {
             let silica = kind[b] == joints::SILICA;
@@ -393,12 +445,26 @@ pub(super) fn joint_one(laws: &Laws, p: &Particles, t: Table, b: usize, kind: u8
 }
 
 /// Evaluates every candidate contact pair into `slots` (force on i; zero out of reach).
-pub fn contacts_kernel(laws: &Laws, p: &Particles, pairs: &[[u32; 2]], lx: f64, ly: f64, slots: &mut [V3], tslots: &mut [TorqueSlot]) {
+#[allow(clippy::too_many_arguments)]
+pub fn contacts_kernel(
+    laws: &Laws,
+    p: &Particles,
+    pairs: &[[u32; 2]],
+    lx: f64,
+    ly: f64,
+    slots: &mut [V3],
+    tslots: &mut [TorqueSlot],
+    prefetch: bool,
+) {
+    let ahead = prefetch;
     if laws.mu > 0.0 {
-        return frictional_kernel(laws, p, pairs, lx, ly, slots, tslots);
+        return frictional_kernel(laws, p, pairs, lx, ly, slots, tslots, ahead);
     }
     slots.par_chunks_mut(CHUNK).enumerate().for_each(|(c, slot)| {
         for k in 0..slot.len() {
+            if ahead {
+                prefetch_candidate(p, pairs, c * CHUNK + k + AHEAD);
+            }
             let [i, m] = pairs[c * CHUNK + k];
             let (i, m) = (i as usize, m as usize);
             slot[k] = [0.0; 3];
@@ -414,18 +480,46 @@ pub fn contacts_kernel(laws: &Laws, p: &Particles, pairs: &[[u32; 2]], lx: f64, 
     });
 }
 
+/// Prefetches what testing candidate pair `c` (if any) reads of its second sphere first:
+/// its status, position and radius (see [`PREFETCH_FROM`]; a hint, no bit changes).
+#[inline(always)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+fn prefetch_candidate(p: &Particles, pairs: &[[u32; 2]], c: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(&[_, m]) = pairs.get(c) {
+        use crate::simd::prefetch;
+        let m = m as usize;
+        prefetch(&p.status, m);
+        prefetch(&p.pos, m);
+        prefetch(&p.radius, m);
+    }
+}
+
 /// Per-contact torque slot of the frictional law: n × F_t and δ/2 (see
 /// [`contact::Frictional`]); each sphere's torque is (R − δ/2)·(n × F_t).
 pub type TorqueSlot = [f64; 4];
 
 /// [`contacts_kernel`] with Coulomb friction: the force slots and the torque slots.
-fn frictional_kernel(laws: &Laws, p: &Particles, pairs: &[[u32; 2]], lx: f64, ly: f64, slots: &mut [V3], tslots: &mut [TorqueSlot]) {
+#[allow(clippy::too_many_arguments)]
+fn frictional_kernel(
+    laws: &Laws,
+    p: &Particles,
+    pairs: &[[u32; 2]],
+    lx: f64,
+    ly: f64,
+    slots: &mut [V3],
+    tslots: &mut [TorqueSlot],
+    ahead: bool,
+) {
     slots
         .par_chunks_mut(CHUNK)
         .zip(tslots.par_chunks_mut(CHUNK))
         .enumerate()
         .for_each(|(c, (slot, tslot))| {
             for k in 0..slot.len() {
+                if ahead {
+                    prefetch_candidate(p, pairs, c * CHUNK + k + AHEAD);
+                }
                 let [i, m] = pairs[c * CHUNK + k];
                 let (i, m) = (i as usize, m as usize);
                 slot[k] = [0.0; 3];

@@ -308,7 +308,7 @@ mod tests {
         let (mut p, mut j) = (p.clone(), j0.clone());
         let mut sums = JointSums::with_mode(&j.pairs, p.len(), mode);
         let mut newly = vec![0u8; j.len()];
-        let breaks = forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes);
+        let breaks = forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes, false);
         (breaks, p, sums, newly, j.broken, j.broken_step)
     }
 

@@ -86,6 +86,10 @@ pub struct Engine {
     pub rotation: bool,
     /// Trajectory-frame cadence (see [`crate::model::frames`]); none by default.
     pub frames: crate::model::Cadence,
+    /// Whether the kernels prefetch the scattered second spheres of joints and candidate
+    /// contacts (`None`: from [`forces::PREFETCH_FROM`] spheres on). Either way the bits are
+    /// the same; only the speed differs.
+    pub prefetch: Option<bool>,
     /// Verlet list of candidate contacts.
     pub nl: VerletList,
     excl: Exclusions,
@@ -127,6 +131,7 @@ impl Engine {
             frames: Default::default(),
             scheme: Scheme::Verlet,
             rotation: true,
+            prefetch: None,
             nl: VerletList::new(skin),
             excl: Exclusions::default(),
             jsums: Default::default(),
@@ -260,6 +265,7 @@ impl Engine {
             self.tslots.resize(self.cslots.len(), [0.0; 4]);
         }
         let step = self.sys.step;
+        let prefetch = self.prefetch.unwrap_or(self.sys.particles.len() >= forces::PREFETCH_FROM);
         let breaks = forces::joints_kernel(
             &self.laws,
             &mut self.sys.particles,
@@ -270,6 +276,7 @@ impl Engine {
             &mut self.jsums,
             &mut self.jnew,
             true,
+            prefetch,
         );
         forces::contacts_kernel(
             &self.laws,
@@ -279,6 +286,7 @@ impl Engine {
             ly,
             &mut self.cslots,
             &mut self.tslots,
+            prefetch,
         );
         forces::gather(
             &self.laws,
