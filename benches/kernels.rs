@@ -121,7 +121,7 @@ fn kernels(c: &mut Criterion) {
         b.iter(|| one_thread(|| integrate::half_kick(&mut moving, &walls, 0.1, true)))
     });
     g.bench_function(format!("half kick and drift ({n} spheres, turning)"), |b| {
-        b.iter(|| one_thread(|| integrate::kick_drift(&mut moving, &mut walls, 0.1, sys.lx, sys.ly, &removable, true)))
+        b.iter(|| one_thread(|| integrate::kick_drift(&mut moving, &mut walls, 0.1, sys.lx, sys.ly, &removable, true, None)))
     });
     // a whole step
     let mut e = Engine::new(sys.clone(), l, 0.1, 0.3, drive, u64::MAX);

@@ -15,6 +15,8 @@
 
 use crate::math::{rotate_by, wrap, V3};
 use crate::model::{Particles, Species, Status, Walls};
+use crate::neighbors::verlet::moved_beyond;
+pub use crate::neighbors::verlet::Watch;
 use rayon::prelude::*;
 
 #[cfg(target_arch = "x86_64")]
@@ -60,6 +62,62 @@ pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64, rotation: bool) {
         });
 }
 
+/// The end-of-step half kick for a pass that has just completed the spheres' forces
+/// ([`crate::engine::forces::gather`]), chunk by chunk while they are in cache
+/// ([`EndKick::chunk`]): free spheres and the tool as [`half_kick`]; the layer is left to
+/// [`EndKick::layer`], as the wall's own kick needs the sum of the layer's forces first.
+/// Together, the operations and the bits of [`half_kick`] after the wall's kick.
+pub struct EndKick {
+    k: Kick,
+}
+
+impl EndKick {
+    /// The kick of a step `dt` (the tool's velocity is the walls' now).
+    pub fn new(walls: &Walls, dt: f64, rotation: bool) -> EndKick {
+        EndKick {
+            k: Kick {
+                layer: false,
+                ..Kick::of(walls, dt, rotation)
+            },
+        }
+    }
+
+    /// Kicks one chunk of spheres (all but the layer): their velocities, angular velocities,
+    /// forces, torques, masses, radii, statuses and species.
+    #[allow(clippy::too_many_arguments)]
+    pub fn chunk(&self, vel: &mut [V3], om: &mut [V3], f: &[V3], t: &[V3], m: &[f64], r: &[f64], st: &[u8], sp: &[u8]) {
+        let mut c = KickCols {
+            vel,
+            om,
+            f,
+            t,
+            m,
+            r,
+            st,
+            sp,
+        };
+        #[cfg(target_arch = "x86_64")]
+        if crate::lanes_available() {
+            // SAFETY: the processor has AVX2 (lanes_available)
+            return unsafe { kick_chunk_avx2(&mut c, &self.k) };
+        }
+        kick_chunk(&mut c, &self.k, false)
+    }
+
+    /// The layer's spheres (`layer`: their indices) take the upper wall's velocity, once the
+    /// wall is kicked.
+    pub fn layer(p: &mut Particles, layer: &[u32], walls: &Walls) {
+        for &i in layer {
+            let i = i as usize;
+            // as kick_block: the tool first, then the layer
+            if p.species[i] != Species::Tool as u8 && p.status[i] == Status::Layer as u8 {
+                p.vel[i] = [0.0, 0.0, walls.upper_vz];
+                p.omega[i] = [0.0; 3];
+            }
+        }
+    }
+}
+
 /// Half kick of the upper wall: v_w += ½·dt·(F_layer − P̄·A)/M_w.
 pub fn wall_half_kick(walls: &mut Walls, dt: f64, layer_force_z: f64, pressure: f64, area: f64) {
     if walls.has_upper() {
@@ -72,12 +130,25 @@ pub fn wall_half_kick(walls: &mut Walls, dt: f64, layer_force_z: f64, pressure: 
 /// then drifted with its new velocities: the operations, and so the bits, of a kick pass
 /// followed by a drift pass, with the columns read once. A free silica sphere with
 /// `removable[i]` set that crosses an x boundary is removed (re-circulating flow, §3.1.5);
-/// returns how many were.
-pub fn kick_drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f64, removable: &[bool], rotation: bool) -> usize {
+/// reports how many were and, with a `watch` on the neighbour list, whether a sphere left
+/// in the step moved beyond its reach (a rebuild is due).
+#[allow(clippy::too_many_arguments)]
+pub fn kick_drift(
+    p: &mut Particles,
+    walls: &mut Walls,
+    dt: f64,
+    lx: f64,
+    ly: f64,
+    removable: &[bool],
+    rotation: bool,
+    watch: Option<Watch>,
+) -> Drifted {
     let k = Kick::of(walls, dt, rotation);
     let d = Drift::of(walls, dt, lx, ly, rotation);
     let lanes = crate::lanes_available();
-    let removed: usize = p
+    let n = p.len();
+    let watch = watch.filter(|w| w.ref_pos.len() == n);
+    let out = p
         .pos
         .par_chunks_mut(CHUNK)
         .zip(p.vel.par_chunks_mut(CHUNK))
@@ -90,7 +161,12 @@ pub fn kick_drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f6
         .zip(p.status.par_chunks_mut(CHUNK))
         .zip(p.species.par_chunks(CHUNK))
         .zip(removable.par_chunks(CHUNK))
-        .map(|((((((((((pos, vel), quat), om), f), t), m), r), st), sp), rm)| {
+        .enumerate()
+        .map(|(ci, ((((((((((pos, vel), quat), om), f), t), m), r), st), sp), rm))| {
+            let watch = watch.map(|w| Watch {
+                ref_pos: &w.ref_pos[ci * CHUNK..ci * CHUNK + pos.len()],
+                lim2: w.lim2,
+            });
             let mut c = KickDriftCols {
                 pos,
                 vel,
@@ -103,6 +179,7 @@ pub fn kick_drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f6
                 st,
                 sp,
                 rm,
+                watch,
             };
             #[cfg(target_arch = "x86_64")]
             if lanes {
@@ -111,9 +188,22 @@ pub fn kick_drift(p: &mut Particles, walls: &mut Walls, dt: f64, lx: f64, ly: f6
             }
             kick_drift_chunk(&mut c, &k, &d, false)
         })
-        .sum();
+        .reduce(Drifted::default, |a, b| Drifted {
+            removed: a.removed + b.removed,
+            beyond_reach: a.beyond_reach || b.beyond_reach,
+        });
     drift_walls(walls, dt);
-    removed
+    out
+}
+
+/// What a [`kick_drift`] pass reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Drifted {
+    /// Spheres removed at an x boundary.
+    pub removed: usize,
+    /// Whether a sphere that is still in the step moved beyond the watched reach (false
+    /// without a watch).
+    pub beyond_reach: bool,
 }
 
 /// The walls' drift: the upper wall at its velocity, the tool at V̄_p.
@@ -151,13 +241,15 @@ struct KickDriftCols<'a> {
     st: &'a mut [u8],
     sp: &'a [u8],
     rm: &'a [bool],
+    watch: Option<Watch<'a>>,
 }
 
 /// Half kick then drift of one chunk, block by block: a block is kicked, then drifted with
-/// its kicked velocities, as the two passes would.
+/// its kicked velocities, as the two passes would; each sphere left in the step is then
+/// checked against the watch.
 #[inline(always)]
-fn kick_drift_chunk(c: &mut KickDriftCols, k: &Kick, d: &Drift, lanes: bool) -> usize {
-    let mut removed = 0;
+fn kick_drift_chunk(c: &mut KickDriftCols, k: &Kick, d: &Drift, lanes: bool) -> Drifted {
+    let mut out = Drifted::default();
     for (k0, w) in blocks(c.pos.len()) {
         let mut kick = KickCols {
             vel: c.vel,
@@ -179,9 +271,15 @@ fn kick_drift_chunk(c: &mut KickDriftCols, k: &Kick, d: &Drift, lanes: bool) -> 
             sp: c.sp,
             rm: c.rm,
         };
-        removed += drift_block(&mut drift, k0, w, d, lanes);
+        out.removed += drift_block(&mut drift, k0, w, d, lanes);
+        if let Some(watch) = &c.watch {
+            for k in k0..k0 + w {
+                // what VerletList::needs_rebuild tests of the active spheres
+                out.beyond_reach |= c.st[k] != Status::Removed as u8 && moved_beyond(&c.pos[k], &watch.ref_pos[k], d.lx, d.ly, watch.lim2);
+            }
+        }
     }
-    removed
+    out
 }
 
 /// [`kick_chunk`] with the lanes, compiled for AVX2.
@@ -194,16 +292,18 @@ fn kick_chunk_avx2(c: &mut KickCols, k: &Kick) {
 /// [`kick_drift_chunk`] with the lanes, compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn kick_drift_chunk_avx2(c: &mut KickDriftCols, k: &Kick, d: &Drift) -> usize {
+fn kick_drift_chunk_avx2(c: &mut KickDriftCols, k: &Kick, d: &Drift) -> Drifted {
     kick_drift_chunk(c, k, d, true)
 }
 
-/// The parameters of a half kick: ½·dt, the wall and tool velocities.
+/// The parameters of a half kick: ½·dt, the wall and tool velocities, and whether the
+/// layer takes the wall's velocity here.
 struct Kick {
     h: f64,
     vw: f64,
     vt: f64,
     rotation: bool,
+    layer: bool,
 }
 
 impl Kick {
@@ -213,6 +313,7 @@ impl Kick {
             vw: walls.upper_vz,
             vt: walls.tool_vx,
             rotation,
+            layer: true,
         }
     }
 }
@@ -234,7 +335,13 @@ struct KickCols<'a> {
 #[inline(always)]
 #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 fn kick_block(c: &mut KickCols, k0: usize, w: usize, kick: &Kick, lanes: bool) {
-    let Kick { h, vw, vt, rotation } = *kick;
+    let Kick {
+        h,
+        vw,
+        vt,
+        rotation,
+        layer,
+    } = *kick;
     let KickCols {
         vel,
         om,
@@ -258,8 +365,10 @@ fn kick_block(c: &mut KickCols, k0: usize, w: usize, kick: &Kick, lanes: bool) {
             vel[k] = [vt, 0.0, 0.0];
             om[k] = [0.0; 3];
         } else if st[k] == Status::Layer as u8 {
-            vel[k] = [0.0, 0.0, vw];
-            om[k] = [0.0; 3];
+            if layer {
+                vel[k] = [0.0, 0.0, vw];
+                om[k] = [0.0; 3];
+            }
         } else if st[k] == Status::Free as u8 {
             let a = factors.map_or_else(|| h / m[k], |(a, _)| a[l]);
             for c in 0..3 {
@@ -392,4 +501,128 @@ pub fn kinetic_energy(p: &Particles) -> f64 {
         })
         .collect();
     parts.iter().sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Particles, Species, Status, Walls};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Spheres of every kind the kick distinguishes (free, layer, removed; silica, abrasive,
+    /// tool), with random motion and loads.
+    fn mixed(n: usize) -> Particles {
+        let mut r = ChaCha8Rng::seed_from_u64(11);
+        let mut p = Particles::default();
+        for _ in 0..n {
+            let sp = [Species::Silica, Species::Abrasive, Species::Tool][r.gen_range(0..3)];
+            let i = p.push([0.0; 3], r.gen_range(0.5..1.5), sp, -1);
+            p.status[i] = [Status::Free, Status::Layer, Status::Removed][r.gen_range(0..3)] as u8;
+            let mut v3 = || std::array::from_fn(|_| r.gen_range(-1.0..1.0));
+            (p.vel[i], p.omega[i], p.force[i], p.torque[i]) = (v3(), v3(), v3(), v3());
+        }
+        p
+    }
+
+    #[test]
+    fn the_end_kick_in_chunks_gives_the_half_kicks_bits() {
+        let walls = Walls {
+            upper_vz: -0.3,
+            upper_mass: 2.0,
+            tool_vx: 0.01,
+            ..Default::default()
+        };
+        let p0 = mixed(3001);
+        let layer: Vec<u32> = (0..p0.len() as u32)
+            .filter(|&i| p0.status[i as usize] == Status::Layer as u8)
+            .collect();
+        for rotation in [true, false] {
+            let mut want = p0.clone();
+            half_kick(&mut want, &walls, 0.1, rotation);
+            // any chunking, as the gather's chunks may differ from the integrator's
+            for len in [512, 37] {
+                let mut got = p0.clone();
+                let k = EndKick::new(&walls, 0.1, rotation);
+                let p = &mut got;
+                for s in (0..p.len()).step_by(len) {
+                    let r = s..(s + len).min(p.len());
+                    let (vel, om) = (&mut p.vel[r.clone()], &mut p.omega[r.clone()]);
+                    k.chunk(
+                        vel,
+                        om,
+                        &p.force[r.clone()],
+                        &p.torque[r.clone()],
+                        &p.mass[r.clone()],
+                        &p.radius[r.clone()],
+                        &p.status[r.clone()],
+                        &p.species[r],
+                    );
+                }
+                EndKick::layer(p, &layer, &walls);
+                let bits = |q: &Particles| q.vel.iter().chain(&q.omega).flat_map(|v| v.map(f64::to_bits)).collect::<Vec<u64>>();
+                assert_eq!(bits(&got), bits(&want), "rotation {rotation}, chunks of {len}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_drifts_watch_calls_the_rebuilds_the_list_would() {
+        let walls = Walls {
+            upper_vz: -0.3,
+            upper_mass: 2.0,
+            tool_vx: 0.01,
+            ..Default::default()
+        };
+        let (lx, ly) = (20.0, 20.0);
+        let mut r = ChaCha8Rng::seed_from_u64(5);
+        let mut p0 = mixed(3001);
+        for i in 0..p0.len() {
+            // some close to the x boundaries (crossing it removes a removable sphere)
+            let x = if i % 10 == 0 {
+                r.gen_range(0.0..0.02)
+            } else {
+                r.gen_range(0.0..lx)
+            };
+            p0.pos[i] = [x, r.gen_range(0.0..ly), r.gen_range(0.0..10.0)];
+        }
+        let removable: Vec<bool> = (0..p0.len()).map(|_| r.gen_bool(0.3)).collect();
+        let (mut rebuilt, mut kept) = (0, 0);
+        for skin in [0.05, 0.2, 0.5, 1.0, 2.0] {
+            let mut nl = crate::neighbors::VerletList::new(skin);
+            // the last build's positions, up to ±0.3 away (across the x boundary too)
+            nl.ref_pos = p0
+                .pos
+                .iter()
+                .map(|x| [(x[0] + r.gen_range(-0.3..0.3)).rem_euclid(lx), x[1], x[2]])
+                .collect();
+            let (mut p, mut w) = (p0.clone(), walls.clone());
+            let n = p.len();
+            let d = kick_drift(&mut p, &mut w, 0.1, lx, ly, &removable, true, nl.watch(n));
+            let active: Vec<bool> = p.status.iter().map(|&s| s != Status::Removed as u8).collect();
+            assert!(d.removed > 0);
+            assert_eq!(d.beyond_reach, nl.needs_rebuild(&p.pos, &active, lx, ly), "skin {skin}");
+            if d.beyond_reach {
+                rebuilt += 1;
+            } else {
+                kept += 1;
+            }
+        }
+        assert!(rebuilt > 0 && kept > 0, "both outcomes: {rebuilt} rebuilt, {kept} kept");
+        // the spheres removed in the drift have left the list: their displacement does not
+        // count, however large
+        let mut nl = crate::neighbors::VerletList::new(1.0);
+        nl.ref_pos = p0.pos.clone();
+        let (mut p, mut w) = (p0.clone(), walls.clone());
+        let n = p.len();
+        kick_drift(&mut p, &mut w, 0.1, lx, ly, &removable, true, nl.watch(n));
+        for i in 0..n {
+            if p.status[i] == Status::Removed as u8 && p0.status[i] != Status::Removed as u8 {
+                nl.ref_pos[i][2] += 5.0;
+            }
+        }
+        let (mut p, mut w) = (p0.clone(), walls.clone());
+        let d = kick_drift(&mut p, &mut w, 0.1, lx, ly, &removable, true, nl.watch(n));
+        assert!(d.removed > 0 && !d.beyond_reach);
+    }
 }

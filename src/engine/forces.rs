@@ -17,6 +17,7 @@
 #[cfg(target_arch = "x86_64")]
 use super::lanes;
 use super::sums::{flip_sign, JointSums, Mode, SideSlot};
+use crate::integrate::EndKick;
 use crate::math::{a, separation, v, Vector3, V3};
 use crate::model::{joints, Particles, Status};
 use crate::physics::{contact, joint, walls, Laws};
@@ -549,7 +550,9 @@ pub struct External {
 }
 
 /// Completes each particle's force and torque from the sums [`joints_kernel`] left: its side
-/// slots, then its contact slots, in the fixed order, then the external terms.
+/// slots, then its contact slots, in the fixed order, then the external terms. With `kick`,
+/// each chunk of spheres then takes the step's closing half kick (all but the layer; see
+/// [`EndKick`]) while its forces are in cache.
 #[allow(clippy::too_many_arguments)]
 pub fn gather(
     laws: &Laws,
@@ -562,24 +565,30 @@ pub fn gather(
     cslots: &[V3],
     tslots: &[TorqueSlot],
     ext: &External,
+    kick: Option<&EndKick>,
 ) {
     let Particles {
         force,
         torque,
         pos,
         vel,
+        omega,
         radius,
         mass,
         status,
         species,
         ..
     } = p;
-    let (pos, vel, radius, mass, status, species) = (&*pos, &*vel, &*radius, &*mass, &*status, &*species);
+    let (pos, radius, mass, status, species) = (&*pos, &*radius, &*mass, &*status, &*species);
     force
         .par_chunks_mut(CHUNK)
         .zip(torque.par_chunks_mut(CHUNK))
+        .zip(vel.par_chunks_mut(CHUNK))
+        .zip(omega.par_chunks_mut(CHUNK))
         .enumerate()
-        .for_each(|(c, (fch, tch))| {
+        .for_each(|(c, (((fch, tch), vch), och))| {
+            let vel = &*vch;
+            let i0 = c * CHUNK;
             for k in 0..fch.len() {
                 let i = c * CHUNK + k;
                 let mut f = [0.0f64; 3];
@@ -610,18 +619,32 @@ pub fn gather(
                     let free = status[i] == Status::Free as u8 && species[i] != crate::model::Species::Tool as u8;
                     if free {
                         if let Some(pl) = ext.planes {
-                            f[2] += walls::plane_force(laws, pos[i][2], radius[i], mass[i], vel[i][2], pl.lo, 0.0, true);
-                            f[2] += walls::plane_force(laws, pos[i][2], radius[i], mass[i], vel[i][2], pl.hi, pl.v_hi, false);
+                            f[2] += walls::plane_force(laws, pos[i][2], radius[i], mass[i], vel[k][2], pl.lo, 0.0, true);
+                            f[2] += walls::plane_force(laws, pos[i][2], radius[i], mass[i], vel[k][2], pl.hi, pl.v_hi, false);
                         }
                         if ext.drag != 0.0 {
                             for d in 0..3 {
-                                f[d] -= ext.drag * mass[i] * vel[i][d];
+                                f[d] -= ext.drag * mass[i] * vel[k][d];
                             }
                         }
                     }
                 }
                 fch[k] = f;
                 tch[k] = t;
+            }
+            if let Some(kick) = kick {
+                // the chunk's forces are complete and still in cache
+                let r = i0..i0 + fch.len();
+                kick.chunk(
+                    vch,
+                    och,
+                    fch,
+                    tch,
+                    &mass[r.clone()],
+                    &radius[r.clone()],
+                    &status[r.clone()],
+                    &species[r],
+                );
             }
         });
 }

@@ -252,10 +252,18 @@ impl Engine {
 
     /// Evaluates the forces of the current state (joints may break, as in any evaluation).
     pub fn compute_forces(&mut self) {
+        self.evaluate(None, None);
+    }
+
+    /// [`Engine::compute_forces`]; `rebuild` says whether the neighbour list is due for a
+    /// rebuild when the step's drift has already told (`None`: test it here); with `kick`,
+    /// the gather gives the spheres (but the layer) the step's closing half kick.
+    fn evaluate(&mut self, rebuild: Option<bool>, kick: Option<integrate::EndKick>) {
         let (lx, ly) = (self.sys.lx, self.sys.ly);
         // `active` follows the statuses: set by update_attached, which runs whenever a
         // sphere is removed or the topology changes
-        if self.nl.needs_rebuild(&self.sys.particles.pos, &self.active, lx, ly) {
+        let rebuild = rebuild.unwrap_or_else(|| self.nl.needs_rebuild(&self.sys.particles.pos, &self.active, lx, ly));
+        if rebuild {
             let p = &self.sys.particles;
             self.nl
                 .build(&p.pos, &p.radius, &self.active, &self.excl, &self.sys.joints.pairs, lx, ly);
@@ -299,6 +307,7 @@ impl Engine {
             &self.cslots,
             &self.tslots,
             &self.drive.external,
+            kick.as_ref(),
         );
         if breaks > 0 {
             self.record_breaks();
@@ -370,7 +379,10 @@ impl Engine {
         }
         self.wall_kick(pressure, area);
         self.cap_wall_speed();
-        let removed = integrate::kick_drift(
+        // the drift also tells whether the neighbour list is due (VerletList::needs_rebuild)
+        let watch = self.nl.watch(self.sys.particles.len());
+        let watched = watch.is_some();
+        let drifted = integrate::kick_drift(
             &mut self.sys.particles,
             &mut self.sys.walls,
             dt,
@@ -378,7 +390,10 @@ impl Engine {
             self.sys.ly,
             &self.removable,
             self.rotation,
+            watch,
         );
+        let removed = drifted.removed;
+        let rebuild = !watched || drifted.beyond_reach;
         if let Some(pl) = self.drive.external.planes.as_mut() {
             pl.hi += dt * pl.v_hi;
         }
@@ -387,11 +402,22 @@ impl Engine {
         }
         self.sys.step += 1;
         self.sys.time += dt;
-        self.compute_forces();
-        if self.scheme == Scheme::Verlet {
+        // velocity Verlet's closing half kick runs in the gather, chunk by chunk while the
+        // forces are in cache, but for the layer, which follows the wall once it is kicked;
+        // not with sintering's planes, whose reaction (Engine::sums) reads the velocities
+        // of before the kick
+        let verlet = self.scheme == Scheme::Verlet;
+        let fused = verlet && self.drive.external.planes.is_none();
+        let kick = fused.then(|| integrate::EndKick::new(&self.sys.walls, dt, self.rotation));
+        self.evaluate(Some(rebuild), kick);
+        if verlet {
             self.wall_kick(pressure, area);
             self.cap_wall_speed();
-            integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt, self.rotation);
+            if fused {
+                integrate::EndKick::layer(&mut self.sys.particles, &self.layer, &self.sys.walls);
+            } else {
+                integrate::half_kick(&mut self.sys.particles, &self.sys.walls, dt, self.rotation);
+            }
         }
         if (self.sys.step as u64).is_multiple_of(self.series_every) {
             self.record_series();

@@ -41,6 +41,26 @@ impl Exclusions {
     }
 }
 
+/// Whether position `x` lies more than √`lim2` (minimum image in x and y) from `r`.
+#[inline(always)]
+pub fn moved_beyond(x: &V3, r: &V3, lx: f64, ly: f64, lim2: f64) -> bool {
+    let dx = min_image(x[0] - r[0], lx);
+    let dy = min_image(x[1] - r[1], ly);
+    let dz = x[2] - r[2];
+    dx * dx + dy * dy + dz * dz > lim2
+}
+
+/// The positions at the last build and (skin/2)²: with them, the pass that moves the spheres
+/// tells whether a rebuild is due as it goes ([`moved_beyond`] on each sphere it leaves in
+/// the step), the same test as [`VerletList::needs_rebuild`] without a pass of its own.
+#[derive(Clone, Copy, Debug)]
+pub struct Watch<'a> {
+    /// Positions at the last build.
+    pub ref_pos: &'a [V3],
+    /// (skin/2)².
+    pub lim2: f64,
+}
+
 /// The list and the CSR adjacency used to gather pair forces per particle.
 #[derive(Clone, Debug, Default)]
 pub struct VerletList {
@@ -73,18 +93,25 @@ impl VerletList {
         if self.ref_pos.len() != pos.len() {
             return true;
         }
-        let lim2 = 0.25 * self.skin * self.skin;
+        let lim2 = self.reach2();
         pos.par_iter()
             .zip(self.ref_pos.par_iter())
             .zip(active.par_iter())
-            .any(|((x, r), &a)| {
-                a && {
-                    let dx = min_image(x[0] - r[0], lx);
-                    let dy = min_image(x[1] - r[1], ly);
-                    let dz = x[2] - r[2];
-                    dx * dx + dy * dy + dz * dz > lim2
-                }
-            })
+            .any(|((x, r), &a)| a && moved_beyond(x, r, lx, ly, lim2))
+    }
+
+    /// (skin/2)²: the squared displacement from the last build beyond which a rebuild is due.
+    pub fn reach2(&self) -> f64 {
+        0.25 * self.skin * self.skin
+    }
+
+    /// What a pass that moves the spheres needs to tell whether a rebuild is due (see
+    /// [`Watch`]); `None` when one is due anyway (never built, or `n` spheres now).
+    pub fn watch(&self, n: usize) -> Option<Watch<'_>> {
+        (self.ref_pos.len() == n).then(|| Watch {
+            ref_pos: &self.ref_pos,
+            lim2: self.reach2(),
+        })
     }
 
     /// Rebuilds the list from the cell grid; `pairs` are the joints of `excl`.
