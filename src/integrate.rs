@@ -53,13 +53,19 @@ pub fn half_kick(p: &mut Particles, walls: &Walls, dt: f64, rotation: bool) {
                 st,
                 sp,
             };
-            #[cfg(target_arch = "x86_64")]
-            if lanes {
-                // SAFETY: the processor has AVX2 (lanes_available)
-                return unsafe { kick_chunk_avx2(&mut c, &k) };
-            }
-            kick_chunk(&mut c, &k, false)
+            kick_cols(&mut c, &k, lanes)
         });
+}
+
+/// Half kick of one chunk's columns: by lanes where `lanes` ([`crate::lanes_available`]).
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+fn kick_cols(c: &mut KickCols, k: &Kick, lanes: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if lanes {
+        // SAFETY: the caller found AVX2 (lanes_available)
+        return unsafe { kick_chunk_avx2(c, k) };
+    }
+    kick_chunk(c, k, false)
 }
 
 /// The end-of-step half kick for a pass that has just completed the spheres' forces
@@ -96,12 +102,7 @@ impl EndKick {
             st,
             sp,
         };
-        #[cfg(target_arch = "x86_64")]
-        if crate::lanes_available() {
-            // SAFETY: the processor has AVX2 (lanes_available)
-            return unsafe { kick_chunk_avx2(&mut c, &self.k) };
-        }
-        kick_chunk(&mut c, &self.k, false)
+        kick_cols(&mut c, &self.k, crate::lanes_available())
     }
 
     /// The layer's spheres (`layer`: their indices) take the upper wall's velocity, once the
