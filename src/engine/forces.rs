@@ -116,7 +116,6 @@ pub fn joints_kernel(
     let lanes = lanes && crate::lanes_available();
     let (seg, side, first) = (sums.seg, &sums.side, &sums.first);
     let pr: &Particles = p;
-    let ahead = prefetch;
     let breaks = newly
         .par_chunks_mut(seg)
         .zip(j.broken.par_chunks_mut(seg))
@@ -135,7 +134,7 @@ pub fn joints_kernel(
                 Dest::PerJoint(unsafe { sums_out.per_joint(b0, new.len()) })
             };
             let mut ch = JointChunk {
-                ahead,
+                ahead: prefetch,
                 b0,
                 new,
                 broken,
@@ -457,13 +456,12 @@ pub fn contacts_kernel(
     tslots: &mut [TorqueSlot],
     prefetch: bool,
 ) {
-    let ahead = prefetch;
     if laws.mu > 0.0 {
-        return frictional_kernel(laws, p, pairs, lx, ly, slots, tslots, ahead);
+        return frictional_kernel(laws, p, pairs, lx, ly, slots, tslots, prefetch);
     }
     slots.par_chunks_mut(CHUNK).enumerate().for_each(|(c, slot)| {
         for k in 0..slot.len() {
-            if ahead {
+            if prefetch {
                 prefetch_candidate(p, pairs, c * CHUNK + k + AHEAD);
             }
             let [i, m] = pairs[c * CHUNK + k];
@@ -510,7 +508,7 @@ fn frictional_kernel(
     ly: f64,
     slots: &mut [V3],
     tslots: &mut [TorqueSlot],
-    ahead: bool,
+    prefetch: bool,
 ) {
     slots
         .par_chunks_mut(CHUNK)
@@ -518,7 +516,7 @@ fn frictional_kernel(
         .enumerate()
         .for_each(|(c, (slot, tslot))| {
             for k in 0..slot.len() {
-                if ahead {
+                if prefetch {
                     prefetch_candidate(p, pairs, c * CHUNK + k + AHEAD);
                 }
                 let [i, m] = pairs[c * CHUNK + k];
@@ -590,7 +588,7 @@ pub fn gather(
             let vel = &*vch;
             let i0 = c * CHUNK;
             for k in 0..fch.len() {
-                let i = c * CHUNK + k;
+                let i = i0 + k;
                 let mut f = [0.0f64; 3];
                 let mut t = [0.0f64; 3];
                 if status[i] != Status::Removed as u8 {
