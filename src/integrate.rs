@@ -526,14 +526,19 @@ mod tests {
         p
     }
 
-    #[test]
-    fn the_end_kick_in_chunks_gives_the_half_kicks_bits() {
-        let walls = Walls {
+    /// An attached upper wall moving down and a moving tool.
+    fn moving_walls() -> Walls {
+        Walls {
             upper_vz: -0.3,
             upper_mass: 2.0,
             tool_vx: 0.01,
             ..Default::default()
-        };
+        }
+    }
+
+    #[test]
+    fn the_end_kick_in_chunks_gives_the_half_kicks_bits() {
+        let walls = moving_walls();
         let p0 = mixed(3001);
         let layer: Vec<u32> = (0..p0.len() as u32)
             .filter(|&i| p0.status[i as usize] == Status::Layer as u8)
@@ -569,12 +574,7 @@ mod tests {
 
     #[test]
     fn the_drifts_watch_calls_the_rebuilds_the_list_would() {
-        let walls = Walls {
-            upper_vz: -0.3,
-            upper_mass: 2.0,
-            tool_vx: 0.01,
-            ..Default::default()
-        };
+        let walls = moving_walls();
         let (lx, ly) = (20.0, 20.0);
         let mut r = ChaCha8Rng::seed_from_u64(5);
         let mut p0 = mixed(3001);
