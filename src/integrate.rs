@@ -15,8 +15,7 @@
 
 use crate::math::{rotate_by, wrap, V3};
 use crate::model::{Particles, Species, Status, Walls};
-use crate::neighbors::verlet::moved_beyond;
-pub use crate::neighbors::verlet::Watch;
+use crate::neighbors::verlet::{moved_beyond, Watch};
 use rayon::prelude::*;
 
 #[cfg(target_arch = "x86_64")]
@@ -75,6 +74,7 @@ fn kick_cols(c: &mut KickCols, k: &Kick, lanes: bool) {
 /// Together, the operations and the bits of [`half_kick`] after the wall's kick.
 pub struct EndKick {
     k: Kick,
+    lanes: bool,
 }
 
 impl EndKick {
@@ -85,6 +85,7 @@ impl EndKick {
                 layer: false,
                 ..Kick::of(walls, dt, rotation)
             },
+            lanes: crate::lanes_available(),
         }
     }
 
@@ -102,7 +103,7 @@ impl EndKick {
             st,
             sp,
         };
-        kick_cols(&mut c, &self.k, crate::lanes_available())
+        kick_cols(&mut c, &self.k, self.lanes)
     }
 
     /// The layer's spheres (`layer`: their indices) take the upper wall's velocity, once the
@@ -148,7 +149,8 @@ pub fn kick_drift(
     let d = Drift::of(walls, dt, lx, ly, rotation);
     let lanes = crate::lanes_available();
     let n = p.len();
-    let watch = watch.filter(|w| w.ref_pos.len() == n);
+    // a watch of other spheres would tell nothing true (VerletList::watch checks the count)
+    assert!(watch.is_none_or(|w| w.ref_pos.len() == n), "a watch made for another sphere count");
     let out = p
         .pos
         .par_chunks_mut(CHUNK)
