@@ -9,6 +9,7 @@ use std::path::Path;
 fn damaged(dir: &Path, src: &Path, name: &str, damage: impl FnOnce(&hdf5::File)) -> String {
     let p = dir.join(name);
     std::fs::copy(src, &p).unwrap();
+    let _no_spawn = files();
     let f = hdf5::File::open_rw(&p).unwrap();
     damage(&f);
     drop(f);
@@ -72,7 +73,10 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
     refuse(&u.display().to_string(), "dataset /ssdem/config: expected UTF-8 text");
     // not an ssdem file at all
     let o = d.join("other.h5");
-    hdf5::File::create(&o).unwrap().create_group("data").unwrap();
+    {
+        let _no_spawn = files();
+        hdf5::File::create(&o).unwrap().create_group("data").unwrap();
+    }
     refuse(&o.display().to_string(), "not an ssdem snapshot");
 }
 

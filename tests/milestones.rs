@@ -67,17 +67,16 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     let bad = d.join("bad.h5");
     std::fs::copy(d.join("b.h5"), &bad).unwrap();
     {
+        let _no_spawn = files();
         let f = hdf5::File::open_rw(&bad).unwrap();
         let ds = f.dataset("/ssdem/milestones/kind").unwrap();
         let mut k: Vec<u8> = ds.read_raw().unwrap();
         k[0] = 3;
         ds.write_raw(&k).unwrap();
     }
-    let out = std::process::Command::new(python())
+    let out = run(std::process::Command::new(python())
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_snapshot.py"))
-        .arg(&bad)
-        .output()
-        .unwrap();
+        .arg(&bad));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(!out.status.success() && text.contains("/ssdem/milestones/kind"), "{text}");
     // a point never reached is a clear error; one without a milestone falls back to a frame

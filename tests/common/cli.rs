@@ -2,11 +2,33 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output, Stdio};
+use std::sync::{Mutex, MutexGuard};
+
+/// A child inherits every descriptor that was not opened close-on-exec, and the HDF5 library
+/// opens files without that flag. A child spawned while another test of the same binary has
+/// a snapshot open for writing would keep that file's lock for its whole run, and a later
+/// child opening the file would be refused ("unable to lock file"). Spawning ([`run`]) and
+/// writing a file in the test process ([`files`]) therefore never overlap.
+static FILES: Mutex<()> = Mutex::new(());
+
+/// Holds off every spawn while the test process writes an HDF5 file (see [`FILES`]).
+pub fn files() -> MutexGuard<'static, ()> {
+    FILES.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Runs `cmd` to its end, its output captured; spawned while no test writes a file.
+pub fn run(cmd: &mut Command) -> Output {
+    let child = {
+        let _no_writer = files();
+        cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn()
+    };
+    child.and_then(|c| c.wait_with_output()).expect("the command runs")
+}
 
 /// Runs ssdem with `args`; panics with its stderr when it fails.
 pub fn ssdem(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args).output().expect("ssdem runs");
+    let out = run(Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args));
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(out.status.success(), "ssdem {args:?} failed:\n{err}");
     err + &String::from_utf8_lossy(&out.stdout)
@@ -14,7 +36,7 @@ pub fn ssdem(args: &[&str]) -> String {
 
 /// Runs ssdem expecting failure; returns stderr.
 pub fn ssdem_fails(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args).output().expect("ssdem runs");
+    let out = run(Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args));
     assert!(!out.status.success(), "ssdem {args:?} should have failed");
     String::from_utf8_lossy(&out.stderr).to_string()
 }
@@ -99,7 +121,7 @@ pub fn python() -> String {
 /// Runs a script of `scripts/` with [`python`]; asserts success and returns its output.
 pub fn script(name: &str, args: &[&str]) -> String {
     let path = format!("{}/scripts/{name}", env!("CARGO_MANIFEST_DIR"));
-    let out = Command::new(python()).arg(&path).args(args).output().expect("python runs");
+    let out = run(Command::new(python()).arg(&path).args(args));
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{name} {args:?} failed:\n{text}");
     text
