@@ -96,8 +96,11 @@ pub fn joints_kernel(
     assert!(force.len() == n && torque.len() == n);
     let routed = sums.mode == Mode::Routed;
     if routed {
-        force.par_chunks_mut(CHUNK).for_each(|c| c.fill([0.0; 3]));
-        torque.par_chunks_mut(CHUNK).for_each(|c| c.fill([0.0; 3]));
+        // one parallel pass for both (each pass costs a fork and a join)
+        force.par_chunks_mut(CHUNK).zip(torque.par_chunks_mut(CHUNK)).for_each(|(f, t)| {
+            f.fill([0.0; 3]);
+            t.fill([0.0; 3]);
+        });
     }
     let sums_out = Sums {
         force: Ptr(force.as_mut_ptr()),
