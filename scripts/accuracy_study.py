@@ -42,7 +42,8 @@ SCENE = {
     "silica": {"thickness": 16.0, "order": "insertion"},
     "abrasive": {"grains": 22, "sphere_diameter": 2.0, "spheres_per_grain": 4},
     "abrade": {"pressure": 7e-6, "velocity": 1e-2},
-    "sinter": {"drag": 0.1},
+    # and sintered with the unloading checked every 50 steps (sinter.unload_check_every)
+    "sinter": {"drag": 0.1, "unload_check_every": 50},
     "compact": {"max_steps": 150000},
     "output": {"frame_every": 0},
 }

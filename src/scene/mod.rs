@@ -189,6 +189,13 @@ pub struct Sinter {
     pub max_pressure: f64,
     /// A jammed sample is unloaded to this ceiling pressure before the joints are made.
     pub bond_pressure: f64,
+    /// Steps between the pressure checks that end the unloading (default 1: within a step
+    /// of `bond_pressure`). The pressure falls fast once the ceiling lifts off, so with
+    /// checks 50 steps apart, as every sample made before this key, it can overshoot to
+    /// 1/100 of `bond_pressure` or to zero, and a body's joints per sphere, hence its
+    /// strength, depend on where a check fell (`docs/accuracy.md` §6c). A document
+    /// without the key means 1; the pipelines of the committed studies pin 50.
+    pub unload_check_every: u64,
     /// Mean kinetic energy per sphere under which the compressed sample is at rest.
     pub rest_kinetic: f64,
     /// Upper bound on the sintering steps.
@@ -371,6 +378,7 @@ impl Default for Sinter {
             drag: 0.1,
             max_pressure: 1e-4,
             bond_pressure: 5e-6,
+            unload_check_every: 1,
             rest_kinetic: 1e-9,
             max_steps: 400_000,
         }

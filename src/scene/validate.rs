@@ -210,6 +210,12 @@ pub fn validate(s: &Scene) -> Result<()> {
         s.sinter.max_pressure.to_string(),
     );
     need(
+        s.sinter.unload_check_every > 0,
+        "sinter.unload_check_every",
+        "a number of steps > 0",
+        s.sinter.unload_check_every.to_string(),
+    );
+    need(
         s.output.series_every > 0,
         "output.series_every",
         "a number of steps > 0",

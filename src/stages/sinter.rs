@@ -178,7 +178,10 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             if steps.is_multiple_of(super::HEALTH_EVERY) {
                 super::check_blow_up("sinter", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
             }
-            if steps.is_multiple_of(50) {
+            // the unloading ends at its own cadence (sinter.unload_check_every); every
+            // other phase is checked every 50 steps
+            let unloading = phase == Phase::Unload && steps.is_multiple_of(s.sinter.unload_check_every);
+            if steps.is_multiple_of(50) || unloading {
                 let pl = e.drive.external.planes.expect("sintering planes");
                 packing = slab_packing(&e.sys, pl.lo + 2.0, pl.hi - 2.0);
                 let pressure = e.ceiling_force / area;
@@ -196,7 +199,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                             phase = Phase::Unload;
                         }
                     }
-                    Phase::Unload if pressure <= s.sinter.bond_pressure => {
+                    Phase::Unload if unloading && pressure <= s.sinter.bond_pressure => {
                         reason.push_str(&format!(", unloaded to {pressure:.2e}"));
                         phase = Phase::Settle;
                     }
@@ -224,13 +227,15 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let wall = bar.finish();
         let steps = done(&e);
         let pl = e.drive.external.planes.expect("planes");
+        // the ceiling's pressure when the joints are made, after the settling
+        let bonded_at = e.ceiling_force / area;
         let made = bond(&mut e.sys, s.joint.bond_gap);
         e.drive.external = External { planes: None, drag: 0.0 };
         e.topology_changed();
         e.record_series();
         let jpp = e.sys.joints_per_particle();
         eprintln!(
-            "sinter: {steps} steps ({reason}); bulk packing {packing:.4}, slab {:.2} thick; {made} joints, {jpp:.2} joints per particle; {} -> {}",
+            "sinter: {steps} steps ({reason}); bulk packing {packing:.4}, slab {:.2} thick; bonded at wall pressure {bonded_at:.2e}; {made} joints, {jpp:.2} joints per particle; {} -> {}",
             pl.hi - pl.lo,
             super::rate((steps as f64) * n as f64, wall),
             out.display()
