@@ -24,7 +24,8 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     let d = dir.path();
     let c = c.display().to_string();
     let ms = ["--set", "output.milestones_detached=[5]", "--set", "output.milestones_time=[200]"];
-    // run A stops at N_d = 5; run B goes on to t = 1500 and N_d = 5, in two commands
+    // run A stops at N_d = 5 (about t = 1750); run B goes on to t = 2500 and N_d = 5, in
+    // two commands
     ssdem(
         &[
             &["abrade", &c, "-o", &at(d, "a.h5"), "--until-detached", "5", "--quiet"][..],
@@ -32,7 +33,7 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
         ]
         .concat(),
     );
-    let long = ["--until-detached", "5", "--until-time", "1500", "--until-all", "--quiet"];
+    let long = ["--until-detached", "5", "--until-time", "2500", "--until-all", "--quiet"];
     ssdem(
         &[
             &["abrade", &c, "-o", &at(d, "b1.h5"), "--steps", "3000"][..],
@@ -46,7 +47,7 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     assert_same_state(&d.join("b.h5"), &d.join("u.h5"));
     let b = ssdem::io::read(&d.join("b.h5")).unwrap();
     assert!(
-        b.sys.abrasion_time() >= 1499.9 && b.sys.abrasion_time() < 1500.1,
+        b.sys.abrasion_time() >= 2499.9 && b.sys.abrasion_time() < 2500.1,
         "{}",
         b.sys.abrasion_time()
     );
