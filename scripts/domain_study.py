@@ -12,7 +12,11 @@ Reads the LayerOfLittle analyses at the same damage state per area (N_d = 150 pe
   - work/domain64/seed*/at_detached_600.json  (pipelines/domain64.json, if run)
 and, when run, work/domain48t20/, domain48t40/ and domain48t50/seed*/at_detached_338.json
 (pipelines/domain48t20.json, domain48t40.json, domain48t50.json: 48 x 48 with a first body
-20, 40 or 50 thick, compared with thickness 30 and with each other), and writes
+20, 40 or 50 thick, compared with thickness 30 and with each other),
+work/domain48t50m30/seed*/at_detached_338.json (pipelines/domain48t50m30.json: the 50-thick
+samples under the 30-thick body's upper-wall mass, which separates the thickness from the
+wall's mass), and work/domain48t30u1/, domain48t50u1/ (pipelines/domain48t30u1.json,
+domain48t50u1.json: 30 and 50 thick, bonded at one pressure), and writes
 data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and Markdown tables on
 stdout.
 
@@ -54,9 +58,21 @@ METRICS = [
 THICKNESSES = [("domain48t20", 48, 338, 20), ("domain48t40", 48, 338, 40), ("domain48t50", 48, 338, 50)]
 
 
+# the wall-mass variant (issue 5, 1d): work directory, box side, N_d, first-body thickness,
+# upper-wall mass, and the thickness whose own wall has that mass (MODEL.md's choice: the
+# first body's mass, 10,727 at thickness 30 and 17,876 at 50)
+WALL_MASSES = [("domain48t50m30", 48, 338, 50, 10727.0, 30)]
+
+
+# bodies bonded at one pressure (sinter.unload_check_every = 1; docs/accuracy.md §6c): work
+# directory, box side, N_d, thickness, and the run of the same loose samples sintered with
+# the pressure checked every 50 steps
+BONDED = [("domain48t30u1", 48, 338, 30, "domain48"), ("domain48t50u1", 48, 338, 50, "domain48t50")]
+
+
 def thickness_rows(work, variant):
     """The samples of one thickness variant, as rows."""
-    name, size, nd, _ = variant
+    name, size, nd = variant[:3]
     out = []
     for f in sorted(glob.glob(os.path.join(work, name, "seed*", f"at_detached_{nd}.json"))):
         seed = int(os.path.basename(os.path.dirname(f))[4:])
@@ -79,6 +95,95 @@ def table(label_a, label_b, ra, rb, size_a, size_b):
         ok = lo > -0.10 and hi < 0.10
         fmt = lambda v: f"{np.nanmean(v):.3g} ± {np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum()):.2g}"
         print(f"| {label} | {fmt(va)} ({na}) | {fmt(vb)} ({nb}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} |")
+
+
+def paired_table(label_a, label_b, ra, rb, size):
+    """Prints the Markdown comparison of two runs of the same samples (`ra`, `rb`: seed →
+    summary, box side `size`): relative difference of the means, with a 90 % interval from
+    the per-sample differences (delta method, t with n − 1 degrees of freedom)."""
+    seeds = sorted(set(ra) & set(rb))
+    print(f"\n| metric | {label_a} | {label_b} | relative difference (n = {len(seeds)} pairs) | 90 % interval | within 10 % |")
+    print("|---|---|---|---|---|---|")
+    for key, label, per_area in METRICS + [("abrasion_time", "abrasion time to the state", False)]:
+        a = np.array([value(ra[k], key, per_area, size) for k in seeds])
+        b = np.array([value(rb[k], key, per_area, size) for k in seeds])
+        ok = np.isfinite(a) & np.isfinite(b)
+        a, b = a[ok], b[ok]
+        if len(a) < 2:
+            print(f"| {label} | (not in these summaries) | | | | |")
+            continue
+        r = a.mean() / b.mean()
+        se = (a - r * b).std(ddof=1) / math.sqrt(len(a)) / b.mean()
+        t = stats.t.ppf(0.95, len(a) - 1)
+        lo, hi = r - 1 - t * se, r - 1 + t * se
+        fmt = lambda v: f"{v.mean():.3g} ± {v.std(ddof=1) / math.sqrt(len(v)):.2g}"
+        print(f"| {label} | {fmt(a)} | {fmt(b)} | {r - 1:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if lo > -0.10 and hi < 0.10 else 'no'} |")
+
+
+def own_run(work, rs, name):
+    """Seed → summary of the 48 x 48 run `name` (domain48 from the domain rows `rs`)."""
+    if name == "domain48":
+        return {seed: s for size, seed, src, s in rs if src == "pipelines/domain48.json"}
+    return {seed: s for _, seed, _, s in thickness_rows(work, (name, 48, 338))}
+
+
+def bottom_coordination(snapshot, lo=2.0, hi=12.0):
+    """Mean intact silica joints per silica sphere whose centre lies between `lo` and `hi`
+    above the first body's lowest sphere: the coordination of the material that the
+    abrasion reaches, read from a snapshot made before it (compact.h5)."""
+    import h5py
+
+    with h5py.File(snapshot, "r") as f:
+        z = f["ssdem/state/position"][:, 2]
+        silica = f["particles/all/species"][:] == 0
+        pairs = f["ssdem/joints/pairs"][:]
+        intact = f["ssdem/joints/broken"][:] == 0
+    intact &= silica[pairs[:, 0]] & silica[pairs[:, 1]]
+    c = np.zeros(len(z))
+    np.add.at(c, pairs[intact, 0], 1)
+    np.add.at(c, pairs[intact, 1], 1)
+    z0 = z[silica].min()
+    sel = silica & (z > z0 + lo) & (z < z0 + hi)
+    return float(c[sel].mean())
+
+
+# the metrics regressed on the coordination and the thickness
+REGRESSED = [("n_broken", "broken joints per R²", True), ("n_cracks", "cracks per R²", True), ("abrasion_time", "abrasion time to the state", False)]
+
+
+def coordination_regression(samples):
+    """Least squares of each damage metric on the coordination under the surface and the
+    first body's thickness, over samples (thickness, coordination, summary) of 48 x 48:
+    separates what the sintered material does from what the thickness does. Prints the
+    coefficients with their standard errors; returns them, metric key → (b0, b_coord, b_thick)."""
+    t = np.array([x[0] for x in samples], dtype=float)
+    c = np.array([x[1] for x in samples])
+    print(f"\n| metric (48 × 48, n = {len(samples)}) | at coordination 5.6, thickness 35 | per +0.1 coordination | per +10 R of thickness |")
+    print("|---|---|---|---|")
+    fits = {}
+    for key, label, per_area in REGRESSED:
+        y = np.array([value(x[2], key, per_area, 48) for x in samples])
+        X = np.c_[np.ones(len(y)), c - 5.6, t - 35.0]
+        b, *_ = np.linalg.lstsq(X, y, rcond=None)
+        r = y - X @ b
+        se = np.sqrt(np.diag(r @ r / (len(y) - 3) * np.linalg.inv(X.T @ X)))
+        rel = lambda v, e: f"{v:+.3g} ± {e:.2g} ({v / b[0]:+.1%})"
+        print(f"| {label} | {b[0]:.4g} ± {se[0]:.2g} | {rel(0.1 * b[1], 0.1 * se[1])} | {rel(10 * b[2], 10 * se[2])} |")
+        fits[key] = b
+    return fits
+
+
+def predicted(fits, samples):
+    """Prints, per metric, the mean that `fits` predicts for `samples` (their own coordination
+    and thickness) against the mean measured: a test of the fit on samples it did not see."""
+    print(f"\n| metric | predicted mean | measured mean (n = {len(samples)}) | measured − predicted |")
+    print("|---|---|---|---|")
+    for key, label, per_area in REGRESSED:
+        b = fits[key]
+        pred = np.mean([b[0] + b[1] * (x[1] - 5.6) + b[2] * (x[0] - 35.0) for x in samples])
+        y = np.array([value(x[2], key, per_area, 48) for x in samples])
+        se = y.std(ddof=1) / math.sqrt(len(y))
+        print(f"| {label} | {pred:.4g} | {y.mean():.4g} ± {se:.2g} | {y.mean() / pred - 1:+.1%} |")
 
 
 def mean_excess(summary, above):
@@ -152,6 +257,7 @@ def main():
     ap.add_argument("--csv", default=os.path.join(ROOT, "data", "accuracy", "domain_thick30.csv"))
     ap.add_argument("--figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_domain30.png"))
     ap.add_argument("--thickness-figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_thickness48.png"))
+    ap.add_argument("--coordination-figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_coordination48.png"))
     a = ap.parse_args()
     rs = rows(a.paper, a.work)
     for size in (32, 48):  # 64 is optional
@@ -162,10 +268,14 @@ def main():
         os.makedirs(os.path.dirname(os.path.abspath(f)), exist_ok=True)
     with open(OUT_CSV, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["size", "thickness", "seed", "source", "n_silica", "n_detached", "abrasion_time"] + [k for k, _, _ in METRICS] + ["decay_fit_r2"])
-        for t, group in [(30, rs)] + [(v[3], thickness_rows(a.work, v)) for v in THICKNESSES]:
+        w.writerow(["size", "thickness", "seed", "source", "n_silica", "n_detached", "abrasion_time"] + [k for k, _, _ in METRICS] + ["decay_fit_r2", "upper_mass"])
+        # upper_mass empty: the first body's own mass (MODEL.md's choice)
+        groups = [(30, None, rs)] + [(v[3], None, thickness_rows(a.work, v)) for v in THICKNESSES]
+        groups += [(v[3], v[4], thickness_rows(a.work, v)) for v in WALL_MASSES]
+        groups += [(v[3], None, thickness_rows(a.work, v)) for v in BONDED]
+        for t, mass, group in groups:
             for size, seed, src, s in group:
-                w.writerow([size, t, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2")])
+                w.writerow([size, t, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2"), mass if mass else ""])
     sizes = [size for size, _ in SIZES if sum(1 for s, *_ in rs if s == size) >= 2]
     for small, large in zip(sizes, sizes[1:]):
         ra = [s for size, _, _, s in rs if size == small]
@@ -187,6 +297,54 @@ def main():
     for t, ref in pairs:
         print(f"\n48 × 48: first body {t} thick against {ref} (({t} − {ref}) / {ref})")
         table(f"thickness {t}", f"thickness {ref}", by_thickness[t], by_thickness[ref], 48, 48)
+    # the sintered material against the thickness: every 48 x 48 sample with its
+    # coordination under the surface (from its compact.h5)
+    # (thickness, coordination, summary, group label, seed)
+    samples = []
+    for name, t, label in [("domain48", 30, "checked every 50 steps")] + [(v[0], v[3], "checked every 50 steps") for v in THICKNESSES] + [(v[0], v[3], "bonded at one pressure") for v in BONDED]:
+        for f in sorted(glob.glob(os.path.join(a.work, name, "seed*", "at_detached_338.json"))):
+            snap = os.path.join(os.path.dirname(f), "compact.h5")
+            if os.path.exists(snap):
+                seed = int(os.path.basename(os.path.dirname(f))[4:])
+                samples.append((t, bottom_coordination(snap), json.load(open(f)), label, seed, name))
+    if len(samples) >= 4:
+        print("\nCoordination 2–12 R above the first body's bottom (mean ± s.e.):")
+        for name in dict.fromkeys(x[5] for x in samples):
+            v = np.array([x[1] for x in samples if x[5] == name])
+            print(f"  {name}: {v.mean():.3f} ± {v.std(ddof=1) / math.sqrt(len(v)):.3f} ({len(v)} samples, {v.min():.3f} … {v.max():.3f})")
+        print("\nDamage against the coordination and the thickness, bodies unloaded with checks every 50 steps:")
+        fits = coordination_regression([x for x in samples if x[3] == "checked every 50 steps"])
+        for name in dict.fromkeys(x[5] for x in samples if x[3] == "bonded at one pressure"):
+            group = [x for x in samples if x[5] == name]
+            if len(group) >= 2:
+                print(f"\nThat fit, on the samples of {name} (bonded at one pressure), which it did not see:")
+                predicted(fits, group)
+        if any(x[3] == "bonded at one pressure" for x in samples):
+            print("\nThe same regression, all samples:")
+            coordination_regression(samples)
+    # bodies bonded at one pressure: the thicknesses against each other, and each against
+    # the same loose samples unloaded with checks every 50 steps (paired)
+    bonded = {}
+    for v in BONDED:
+        got = {seed: s for _, seed, _, s in thickness_rows(a.work, v)}
+        if len(got) >= 2:
+            bonded[v[3]] = got
+            before = {seed: s for seed, s in own_run(a.work, rs, v[4]).items()}
+            print(f"\n48 × 48, {v[3]} thick: bonded at one pressure against the same loose samples unloaded with checks every 50 steps (paired)")
+            paired_table("one pressure", "every 50 steps", got, before, 48)
+    if 30 in bonded and 50 in bonded:
+        print("\n48 × 48, bonded at one pressure: first body 50 thick against 30 ((50 − 30) / 30)")
+        table("50 thick", "30 thick", list(bonded[50].values()), list(bonded[30].values()), 48, 48)
+    # the wall's mass against the body's thickness: each variant against the same samples
+    # under their own wall (paired)
+    own = {30: own_run(a.work, rs, "domain48"), 50: own_run(a.work, rs, "domain48t50")}
+    by_mass = {}
+    for v in WALL_MASSES:
+        got = {seed: s for _, seed, _, s in thickness_rows(a.work, v)}
+        if len(got) >= 2:
+            by_mass[v[3]] = (v[4], v[5], got)
+            print(f"\n48 × 48, {v[3]} thick: upper-wall mass {v[4]:,.0f} against the same samples under their own wall (paired)")
+            paired_table(f"wall {v[4]:,.0f}", "own wall", got, own[v[3]], 48)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -217,14 +375,43 @@ def main():
                 v = np.array([value(s, key, per_area, 48) for s in by_thickness[t]])
                 ax.plot(np.full(len(v), float(t)) + np.linspace(-0.8, 0.8, len(v)), v, "o", color="tab:blue", alpha=0.5, ms=4)
                 ax.errorbar([t + 2], [v.mean()], yerr=[v.std(ddof=1) / math.sqrt(len(v))], fmt="s", color="k", capsize=3)
+            for t, (mass, other, got) in by_mass.items():
+                v = np.array([value(s, key, per_area, 48) for s in got.values()])
+                ax.plot(np.full(len(v), float(t)) + np.linspace(-0.8, 0.8, len(v)), v, "^", color="tab:red", alpha=0.5, ms=4)
+                ax.errorbar([t + 3.5], [v.mean()], yerr=[v.std(ddof=1) / math.sqrt(len(v))], fmt="^", color="tab:red", capsize=3, label=f"{t} thick under the {other}-thick body's wall" if key == "n_cracks" else None)
+            for t, got in bonded.items():
+                v = np.array([value(s, key, per_area, 48) for s in got.values()])
+                ax.plot(np.full(len(v), float(t)) + np.linspace(-0.8, 0.8, len(v)), v, "D", color="tab:green", mfc="none", alpha=0.7, ms=4)
+                ax.errorbar([t - 3.5], [v.mean()], yerr=[v.std(ddof=1) / math.sqrt(len(v))], fmt="D", color="tab:green", capsize=3, label="bonded at one pressure (§6c)" if key == "n_cracks" and t == min(bonded) else None)
+            if (by_mass or bonded) and key == "n_cracks":
+                ax.legend(fontsize=7)
             ax.set_xticks(done)
             ax.set_xlabel("first-body thickness (R)")
             ax.set_title(label, fontsize=9)
-        fig.suptitle("48 × 48, LayerOfLittle at N_d = 338 (150 per 1024 R²): samples, and mean ± s.e.", fontsize=10)
+        fig.suptitle("48 × 48, LayerOfLittle at N_d = 338 (150 per 1024 R²): samples, and mean ± s.e. (black: the pressure checked every 50 steps)", fontsize=9)
         fig.tight_layout()
         os.makedirs(os.path.dirname(os.path.abspath(a.thickness_figure)), exist_ok=True)
         fig.savefig(a.thickness_figure, dpi=120)
         written.append(a.thickness_figure)
+    if len(samples) >= 4:
+        # damage against the coordination under the surface, by thickness and protocol
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+        colours = {20: "tab:purple", 30: "tab:blue", 40: "tab:orange", 50: "tab:green"}
+        for ax, (key, label) in zip(axes, [("n_broken", "broken joints per R²"), ("n_cracks", "cracks per R²")]):
+            for t in sorted(colours):
+                for proto, marker in [("checked every 50 steps", "o"), ("bonded at one pressure", "D")]:
+                    pts = [(x[1], value(x[2], key, True, 48)) for x in samples if x[0] == t and x[3] == proto]
+                    if pts:
+                        c, y = zip(*pts)
+                        filled = marker == "o"
+                        ax.plot(c, y, marker, ls="", color=colours[t], mfc=colours[t] if filled else "none", ms=5, label=f"{t} thick, {proto}")
+            ax.set_xlabel("joints per sphere 2–12 R above the first body's bottom")
+            ax.set_title(label, fontsize=9)
+        axes[1].legend(fontsize=6.5)
+        fig.suptitle("48 × 48, LayerOfLittle at N_d = 338: damage against the sintered body's coordination", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(a.coordination_figure, dpi=120)
+        written.append(a.coordination_figure)
     print(f"\nwrote {', '.join(written)}")
 
 
