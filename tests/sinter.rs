@@ -7,6 +7,7 @@
 
 mod common;
 use common::cli::*;
+use std::path::Path;
 
 /// The pressure the unloading ended at and the joints per particle, from sinter's report.
 fn unloaded(report: &str) -> (f64, f64) {
@@ -16,6 +17,17 @@ fn unloaded(report: &str) -> (f64, f64) {
     (p.parse().expect("a pressure"), jpp.parse().expect("joints per particle"))
 }
 
+/// `sinter g.h5 -o OUT --quiet EXTRA...` in `d`, as arguments.
+fn sinter_args(d: &Path, out: &str, extra: &[&str]) -> Vec<String> {
+    let mut v = vec!["sinter".to_string(), at(d, "g.h5"), "-o".into(), at(d, out), "--quiet".into()];
+    v.extend(extra.iter().map(|s| s.to_string()));
+    v
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
 #[test]
 fn unloading_checked_every_step_ends_at_the_bond_pressure() {
     let dir = tempfile::tempdir().unwrap();
@@ -23,7 +35,7 @@ fn unloading_checked_every_step_ends_at_the_bond_pressure() {
     let d = dir.path();
     ssdem(&["generate", "--config", scene, "-o", &at(d, "g.h5")]);
     let bond_pressure = 5e-6; // the scene default
-    let every_step = ssdem(&["sinter", &at(d, "g.h5"), "-o", &at(d, "s1.h5"), "--quiet"]);
+    let every_step = ssdem(&strs(&sinter_args(d, "s1.h5", &[])));
     let (p1, jpp1) = unloaded(&every_step);
     assert!(
         p1 <= bond_pressure && p1 >= 0.5 * bond_pressure,
@@ -31,30 +43,14 @@ fn unloading_checked_every_step_ends_at_the_bond_pressure() {
     );
     // the earlier cadence may stop far below; on this sample it stops at zero, and the
     // body loses joints
-    let old = ssdem(&[
-        "sinter",
-        &at(d, "g.h5"),
-        "-o",
-        &at(d, "s50.h5"),
-        "--quiet",
-        "--set",
-        "sinter.unload_check_every=50",
-    ]);
+    let old = ssdem(&strs(&sinter_args(d, "s50.h5", &["--set", "sinter.unload_check_every=50"])));
     let (p50, jpp50) = unloaded(&old);
     assert!(p50 <= bond_pressure, "unloaded to {p50}:\n{old}");
     assert!(
         p50 < 0.5 * bond_pressure && jpp50 < jpp1,
         "checks every 50 steps no longer overshoot here ({p50}, {jpp50} against {jpp1}): update docs/accuracy.md §6c"
     );
-    let e = ssdem_fails(&[
-        "sinter",
-        &at(d, "g.h5"),
-        "-o",
-        &at(d, "s0.h5"),
-        "--quiet",
-        "--set",
-        "sinter.unload_check_every=0",
-    ]);
+    let e = ssdem_fails(&strs(&sinter_args(d, "s0.h5", &["--set", "sinter.unload_check_every=0"])));
     assert!(
         e.contains("sinter.unload_check_every") && e.contains("a number of steps > 0"),
         "{e}"
