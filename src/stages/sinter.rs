@@ -182,8 +182,11 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             // other phase is checked every 50 steps
             let unloading = phase == Phase::Unload && steps.is_multiple_of(s.sinter.unload_check_every);
             if steps.is_multiple_of(50) || unloading {
-                let pl = e.drive.external.planes.expect("sintering planes");
-                packing = slab_packing(&e.sys, pl.lo + 2.0, pl.hi - 2.0);
+                if steps.is_multiple_of(50) {
+                    // the unloading's own checks need only the pressure
+                    let pl = e.drive.external.planes.expect("sintering planes");
+                    packing = slab_packing(&e.sys, pl.lo + 2.0, pl.hi - 2.0);
+                }
                 let pressure = e.ceiling_force / area;
                 let ke = e.kinetic() / n as f64;
                 match phase {
