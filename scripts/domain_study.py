@@ -329,7 +329,7 @@ def main():
         got = {seed: s for _, seed, _, s in thickness_rows(a.work, v)}
         if len(got) >= 2:
             bonded[v[3]] = got
-            before = {seed: s for seed, s in own_run(a.work, rs, v[4]).items()}
+            before = own_run(a.work, rs, v[4])
             print(f"\n48 × 48, {v[3]} thick: bonded at one pressure against the same loose samples unloaded with checks every 50 steps (paired)")
             paired_table("one pressure", "every 50 steps", got, before, 48)
     if 30 in bonded and 50 in bonded:
