@@ -107,7 +107,22 @@ fn kernels(c: &mut Criterion) {
     let mut ts: Vec<TorqueSlot> = vec![[0.0; 4]; nl.pairs.len()];
     g.throughput(Throughput::Elements(nl.pairs.len().max(1) as u64));
     g.bench_function(format!("contacts ({} candidate pairs)", nl.pairs.len()), |b| {
-        b.iter(|| one_thread(|| forces::contacts_kernel(&l, p, &nl.pairs, sys.lx, sys.ly, &mut cs, &mut ts, false)))
+        b.iter(|| {
+            one_thread(|| {
+                forces::contacts_kernel(
+                    forces::Candidates {
+                        laws: &l,
+                        p,
+                        pairs: &nl.pairs,
+                        lx: sys.lx,
+                        ly: sys.ly,
+                        prefetch: false,
+                    },
+                    &mut cs,
+                    &mut ts,
+                )
+            })
+        })
     });
     // the integrator, on spinning spheres (the drift turns every orientation)
     let mut moving = sys.particles.clone();

@@ -447,35 +447,66 @@ pub(super) fn joint_one(laws: &Laws, p: &Particles, t: Table, b: usize, kind: u8
     (broke, out)
 }
 
-/// Evaluates every candidate contact pair into `slots` (force on i; zero out of reach).
-#[allow(clippy::too_many_arguments)]
-pub fn contacts_kernel(
-    laws: &Laws,
-    p: &Particles,
-    pairs: &[[u32; 2]],
-    lx: f64,
-    ly: f64,
-    slots: &mut [V3],
-    tslots: &mut [TorqueSlot],
-    prefetch: bool,
-) {
-    if laws.mu > 0.0 {
-        return frictional_kernel(laws, p, pairs, lx, ly, slots, tslots, prefetch);
+/// What a contact pass reads: the laws, the spheres, the candidate pairs of the neighbour
+/// list, the periodic box, and whether to prefetch (see [`PREFETCH_FROM`]).
+#[derive(Clone, Copy)]
+pub struct Candidates<'a> {
+    /// The force laws.
+    pub laws: &'a Laws,
+    /// The spheres.
+    pub p: &'a Particles,
+    /// The candidate pairs (i, m), i < m.
+    pub pairs: &'a [[u32; 2]],
+    /// Box length in x.
+    pub lx: f64,
+    /// Box length in y.
+    pub ly: f64,
+    /// Prefetch each pair's second sphere ahead.
+    pub prefetch: bool,
+}
+
+/// The geometry of one candidate pair of a contact pass: the spheres' indices, their
+/// separation x_m − x_i (minimum image) and relative velocity v_m − v_i; `None` for an
+/// inert pair, which adds +0.
+struct PairGeometry {
+    i: usize,
+    m: usize,
+    d: Vector3<f64>,
+    vrel: Vector3<f64>,
+}
+
+impl Candidates<'_> {
+    /// Candidate `c`'s geometry (prefetching the one `AHEAD` of it first, when asked).
+    #[inline(always)]
+    fn geometry(&self, c: usize) -> Option<PairGeometry> {
+        let p = self.p;
+        if self.prefetch {
+            prefetch_candidate(p, self.pairs, c + AHEAD);
+        }
+        let [i, m] = self.pairs[c];
+        let (i, m) = (i as usize, m as usize);
+        if inert(p, i, m) {
+            return None;
+        }
+        let d = separation(&p.pos[i], &p.pos[m], self.lx, self.ly);
+        let vrel = v(&p.vel[m]) - v(&p.vel[i]);
+        Some(PairGeometry { i, m, d, vrel })
     }
-    slots.par_chunks_mut(CHUNK).enumerate().for_each(|(c, slot)| {
+}
+
+/// Evaluates every candidate contact pair into `slots` (force on i; zero out of reach), and,
+/// with Coulomb friction (μ > 0), its torque terms into `tslots`.
+pub fn contacts_kernel(c: Candidates, slots: &mut [V3], tslots: &mut [TorqueSlot]) {
+    if c.laws.mu > 0.0 {
+        return frictional_kernel(c, slots, tslots);
+    }
+    let (laws, p) = (c.laws, c.p);
+    slots.par_chunks_mut(CHUNK).enumerate().for_each(|(k0, slot)| {
         for k in 0..slot.len() {
-            if prefetch {
-                prefetch_candidate(p, pairs, c * CHUNK + k + AHEAD);
-            }
-            let [i, m] = pairs[c * CHUNK + k];
-            let (i, m) = (i as usize, m as usize);
             slot[k] = [0.0; 3];
-            if inert(p, i, m) {
-                continue;
-            }
-            let d = separation(&p.pos[i], &p.pos[m], lx, ly);
-            let vrel = v(&p.vel[m]) - v(&p.vel[i]);
-            if let Some(f) = contact::force_on_i(laws, &d, p.radius[i], p.radius[m], &vrel, p.mass[i], p.mass[m]) {
+            let Some(g) = c.geometry(k0 * CHUNK + k) else { continue };
+            let (i, m) = (g.i, g.m);
+            if let Some(f) = contact::force_on_i(laws, &g.d, p.radius[i], p.radius[m], &g.vrel, p.mass[i], p.mass[m]) {
                 slot[k] = a(&f);
             }
         }
@@ -502,40 +533,23 @@ fn prefetch_candidate(p: &Particles, pairs: &[[u32; 2]], c: usize) {
 pub type TorqueSlot = [f64; 4];
 
 /// [`contacts_kernel`] with Coulomb friction: the force slots and the torque slots.
-#[allow(clippy::too_many_arguments)]
-fn frictional_kernel(
-    laws: &Laws,
-    p: &Particles,
-    pairs: &[[u32; 2]],
-    lx: f64,
-    ly: f64,
-    slots: &mut [V3],
-    tslots: &mut [TorqueSlot],
-    prefetch: bool,
-) {
+fn frictional_kernel(c: Candidates, slots: &mut [V3], tslots: &mut [TorqueSlot]) {
+    let (laws, p) = (c.laws, c.p);
     slots
         .par_chunks_mut(CHUNK)
         .zip(tslots.par_chunks_mut(CHUNK))
         .enumerate()
-        .for_each(|(c, (slot, tslot))| {
+        .for_each(|(k0, (slot, tslot))| {
             for k in 0..slot.len() {
-                if prefetch {
-                    prefetch_candidate(p, pairs, c * CHUNK + k + AHEAD);
-                }
-                let [i, m] = pairs[c * CHUNK + k];
-                let (i, m) = (i as usize, m as usize);
                 slot[k] = [0.0; 3];
                 tslot[k] = [0.0; 4];
-                if inert(p, i, m) {
-                    continue;
-                }
-                let d = separation(&p.pos[i], &p.pos[m], lx, ly);
-                let vrel = v(&p.vel[m]) - v(&p.vel[i]);
+                let Some(g) = c.geometry(k0 * CHUNK + k) else { continue };
+                let (i, m) = (g.i, g.m);
                 let (wi, wm) = (v(&p.omega[i]), v(&p.omega[m]));
                 let (ri, rm) = (p.radius[i], p.radius[m]);
-                if let Some(c) = contact::frictional_on_i(laws, &d, ri, rm, &vrel, &wi, &wm, p.mass[i], p.mass[m]) {
-                    slot[k] = a(&c.f);
-                    tslot[k] = [c.n_cross_ft[0], c.n_cross_ft[1], c.n_cross_ft[2], c.half_overlap];
+                if let Some(f) = contact::frictional_on_i(laws, &g.d, ri, rm, &g.vrel, &wi, &wm, p.mass[i], p.mass[m]) {
+                    slot[k] = a(&f.f);
+                    tslot[k] = [f.n_cross_ft[0], f.n_cross_ft[1], f.n_cross_ft[2], f.half_overlap];
                 }
             }
         });

@@ -286,16 +286,15 @@ impl Engine {
             true,
             prefetch,
         );
-        forces::contacts_kernel(
-            &self.laws,
-            &self.sys.particles,
-            &self.nl.pairs,
+        let candidates = forces::Candidates {
+            laws: &self.laws,
+            p: &self.sys.particles,
+            pairs: &self.nl.pairs,
             lx,
             ly,
-            &mut self.cslots,
-            &mut self.tslots,
             prefetch,
-        );
+        };
+        forces::contacts_kernel(candidates, &mut self.cslots, &mut self.tslots);
         forces::gather(
             &self.laws,
             &mut self.sys.particles,
