@@ -16,7 +16,9 @@ and, when run, work/domain48t20/, domain48t40/ and domain48t50/seed*/at_detached
 work/domain48t50m30/seed*/at_detached_338.json (pipelines/domain48t50m30.json: the 50-thick
 samples under the 30-thick body's upper-wall mass, which separates the thickness from the
 wall's mass), and work/domain48t30u1/, domain48t50u1/ (pipelines/domain48t30u1.json,
-domain48t50u1.json: 30 and 50 thick, bonded at one pressure), and writes
+domain48t50u1.json: 30 and 50 thick, bonded at one pressure), work/domain64u1/
+(pipelines/domain64u1.json: 64 x 64 bonded at one pressure, against 48 x 48 bonded alike),
+and writes
 data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and Markdown tables on
 stdout.
 
@@ -69,6 +71,11 @@ WALL_MASSES = [("domain48t50m30", 48, 338, 50, 10727.0, 30)]
 # the pressure checked every 50 steps
 BONDED = [("domain48t30u1", 48, 338, 30, "domain48"), ("domain48t50u1", 48, 338, 50, "domain48t50")]
 
+# the box study again with bodies bonded at one pressure (the default since §6c): work
+# directory, box side, N_d, thickness, and the run of the same loose samples unloaded with
+# checks every 50 steps; compared with domain48t30u1 (48 x 48, bonded alike)
+BONDED_BOXES = [("domain64u1", 64, 600, 30, "domain64")]
+
 
 def thickness_rows(work, variant):
     """The samples of one thickness variant, as rows."""
@@ -120,11 +127,12 @@ def paired_table(label_a, label_b, ra, rb, size):
         print(f"| {label} | {fmt(a)} | {fmt(b)} | {r - 1:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if lo > -0.10 and hi < 0.10 else 'no'} |")
 
 
-def own_run(work, rs, name):
-    """Seed → summary of the 48 x 48 run `name` (domain48 from the domain rows `rs`)."""
-    if name == "domain48":
-        return {seed: s for size, seed, src, s in rs if src == "pipelines/domain48.json"}
-    return {seed: s for _, seed, _, s in thickness_rows(work, (name, 48, 338))}
+def own_run(work, rs, name, size=48, nd=338):
+    """Seed → summary of the run `name` at box side `size`, analysed at N_d = `nd` (the
+    domain study's own runs, domain48 and domain64, from its rows `rs`)."""
+    if name == f"domain{size}":
+        return {seed: s for sz, seed, src, s in rs if src == f"pipelines/{name}.json"}
+    return {seed: s for _, seed, _, s in thickness_rows(work, (name, size, nd))}
 
 
 def bottom_coordination(snapshot, lo=2.0, hi=12.0):
@@ -272,7 +280,7 @@ def main():
         # upper_mass empty: the first body's own mass (MODEL.md's choice)
         groups = [(30, None, rs)] + [(v[3], None, thickness_rows(a.work, v)) for v in THICKNESSES]
         groups += [(v[3], v[4], thickness_rows(a.work, v)) for v in WALL_MASSES]
-        groups += [(v[3], None, thickness_rows(a.work, v)) for v in BONDED]
+        groups += [(v[3], None, thickness_rows(a.work, v)) for v in BONDED + BONDED_BOXES]
         for t, mass, group in groups:
             for size, seed, src, s in group:
                 w.writerow([size, t, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2"), mass if mass else ""])
@@ -335,6 +343,24 @@ def main():
     if 30 in bonded and 50 in bonded:
         print("\n48 × 48, bonded at one pressure: first body 50 thick against 30 ((50 − 30) / 30)")
         table("50 thick", "30 thick", list(bonded[50].values()), list(bonded[30].values()), 48, 48)
+    # the box sizes again, bodies bonded at one pressure: each larger box against its own
+    # loose samples unloaded with checks every 50 steps (paired), and 48 x 48 against it
+    bonded_boxes = {48: bonded[30]} if 30 in bonded else {}
+    for v in BONDED_BOXES:
+        name, size, nd = v[:3]
+        got = {seed: s for _, seed, _, s in thickness_rows(a.work, v)}
+        if len(got) < 2:
+            continue
+        bonded_boxes[size] = got
+        before = own_run(a.work, rs, v[4], size, nd)
+        print(f"\n{size} × {size}, 30 thick: bonded at one pressure against the same loose samples unloaded with checks every 50 steps (paired)")
+        paired_table("one pressure", "every 50 steps", got, before, size)
+        if 48 in bonded_boxes:
+            print(f"\nBonded at one pressure: 48 × 48 against {size} × {size} ((48 − {size}) / {size})")
+            table("48 × 48", f"{size} × {size}", list(bonded_boxes[48].values()), list(got.values()), 48, size)
+    if len(bonded_boxes) > 1:
+        print("\nMean depth of the broken joints below a threshold (R), bodies bonded at one pressure:")
+        excess_table([(f"{size} × {size}", list(got.values())) for size, got in sorted(bonded_boxes.items())])
     # the wall's mass against the body's thickness: each variant against the same samples
     # under their own wall (paired)
     own = {30: own_run(a.work, rs, "domain48"), 50: own_run(a.work, rs, "domain48t50")}
@@ -359,10 +385,20 @@ def main():
             x = np.full(len(v), float(size)) + np.linspace(-1.5, 1.5, len(v))
             ax.plot(x, v, "o", color=colour, alpha=0.6, ms=4)
             ax.errorbar([size + 3], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="s", color="k", capsize=3)
+        for size, got in bonded_boxes.items():
+            v = np.array([value(s, key, per_area, size) for s in got.values()])
+            if np.isfinite(v).sum() < 2:
+                continue
+            x = np.full(len(v), float(size)) + np.linspace(-1.5, 1.5, len(v))
+            ax.plot(x, v, "D", color="tab:green", mfc="none", alpha=0.7, ms=4)
+            lab = "bonded at one pressure (§6c)" if key == "n_cracks" and size == min(bonded_boxes) else None
+            ax.errorbar([size - 3], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="D", color="tab:green", capsize=3, label=lab)
+        if bonded_boxes and key == "n_cracks":
+            ax.legend(fontsize=7)
         ax.set_xticks(sizes)
         ax.set_xlabel("lx = ly (R)")
         ax.set_title(label, fontsize=9)
-    fig.suptitle("LayerOfLittle at N_d = 150 per 1024 R², thickness 30: samples, and mean ± s.e.", fontsize=10)
+    fig.suptitle("LayerOfLittle at N_d = 150 per 1024 R², thickness 30: samples, and mean ± s.e. (black: the pressure checked every 50 steps)", fontsize=10)
     fig.tight_layout()
     fig.savefig(OUT_FIG, dpi=120)
     written = [OUT_CSV, OUT_FIG]
