@@ -225,7 +225,7 @@ enum Cmd {
         /// Benchmark scene (text, optionally gzipped, e.g. ../shared/bench/scene8k.txt.gz) or a snapshot
         #[arg(long)]
         scene: Option<PathBuf>,
-        /// Also run generated bonded blocks of 1e4, 1e5 and 1e6 spheres
+        /// Also run generated bonded blocks of 1e4, 1e5 and 1e6 spheres, and 1e7 if the memory available holds it
         #[arg(long)]
         scale: bool,
         /// Steps to time (default 5000 for the scene; about 5e7 particle-steps per block)

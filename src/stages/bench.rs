@@ -8,7 +8,8 @@
 //!   joints stress-free at the given rest lengths, unbreakable for the measurement; K = 1,
 //!   dt = 0.1, α = 0.3. Only the stepping loop is timed.
 //! - `ssdem bench --scale` does the same on generated bonded FCC blocks of 1e4, 1e5 and 1e6
-//!   spheres (radii 0.95–1, all nearest neighbours joined), one line each.
+//!   spheres (radii 0.95–1, all nearest neighbours joined), one line each, and on 1e7 where
+//!   the memory available holds it, judged from the 1e6 block's peak (else a line says why not).
 //! - `ssdem bench --scene FILE --tile N` steps the scene repeated N × N times in x and y
 //!   (N = 11 makes the 8k scene 968,000 spheres): the same structure, so the rate per sphere
 //!   compares with the scene's own, while the FCC blocks have nearly twice its joints per
@@ -252,7 +253,7 @@ pub fn measure(b: BenchScene, steps: u64, scene: &Scene, joint_sums: Option<crat
 pub struct Options {
     /// The benchmark scene (text) or a snapshot.
     pub scene: Option<std::path::PathBuf>,
-    /// Also the generated blocks of 1e4, 1e5 and 1e6 spheres.
+    /// Also the generated blocks of 1e4, 1e5 and 1e6 spheres, and 1e7 if memory allows.
     pub scale: bool,
     /// Steps to time.
     pub steps: Option<u64>,
@@ -324,6 +325,28 @@ fn print_rate(label: &str, r: &Rate, threads: usize) {
     println!("state digest: {}", &r.digest[..16]);
 }
 
+/// Spheres of the blocks that `bench --scale` always runs.
+pub const SCALE_SIZES: [usize; 3] = [10_000, 100_000, 1_000_000];
+
+/// The block `bench --scale` adds when memory allows (the "1e7 if memory allows").
+pub const SCALE_LARGEST: usize = 10_000_000;
+
+/// How much more memory than the 1e6 block's peak per sphere, scaled to [`SCALE_LARGEST`],
+/// must be available before that block is built.
+pub const SCALE_HEADROOM: f64 = 1.2;
+
+/// The memory available to a new allocation now (Linux `MemAvailable`), in bytes.
+pub fn mem_available() -> Option<f64> {
+    meminfo_bytes("MemAvailable:")
+}
+
+/// A field of `/proc/meminfo` (given in kB there), in bytes.
+fn meminfo_bytes(field: &str) -> Option<f64> {
+    let t = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb: f64 = t.lines().find(|l| l.starts_with(field))?.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
 /// `ssdem bench [--scene FILE] [--scale] [--terms] [--steps S] [--set KEY=VALUE]`.
 pub fn run(o: &Options, c: &Common) -> Result<()> {
     let laws_of = |extra: &[&str]| -> Result<Scene> {
@@ -363,7 +386,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
             }
         }
         if o.scale {
-            for &n in &[10_000usize, 100_000, 1_000_000] {
+            let block = |n: usize| -> Rate {
                 let b = fcc_block(n, 1);
                 let b = if o.morton { morton_numbered(&b) } else { b };
                 let s = o.steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
@@ -380,6 +403,25 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
                     sums_label(&r),
                     &r.digest[..16]
                 );
+                r
+            };
+            let mut last = None;
+            for &n in &SCALE_SIZES {
+                last = Some(block(n));
+            }
+            // the largest block only where the 1e6 block's peak, scaled, fits in the memory
+            // available now (with SCALE_HEADROOM to spare)
+            let per_sphere = last.map_or(0.0, |r| r.bytes_per_particle);
+            let need = SCALE_LARGEST as f64 * per_sphere * SCALE_HEADROOM;
+            match mem_available() {
+                Some(avail) if avail >= need => {
+                    block(SCALE_LARGEST);
+                }
+                avail => println!(
+                    "scale {SCALE_LARGEST:>8} particles skipped: needs about {:.1} GB ({per_sphere:.0} B per sphere at 1e6, {SCALE_HEADROOM}× to spare), {} available",
+                    need / 1e9,
+                    avail.map_or("unknown".into(), |a| format!("{:.1} GB", a / 1e9))
+                ),
             }
         }
         if o.scene.is_none() && !o.scale {
@@ -387,4 +429,21 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 1e7 block is judged by the memory available: on Linux it is read, positive and
+    /// no more than the machine's total.
+    #[test]
+    fn memory_available_is_read_and_bounded_by_the_total() {
+        if !std::path::Path::new("/proc/meminfo").exists() {
+            return;
+        }
+        let avail = mem_available().expect("MemAvailable in /proc/meminfo");
+        let total = meminfo_bytes("MemTotal:").expect("MemTotal in /proc/meminfo");
+        assert!(avail > 0.0 && avail <= total, "{avail} of {total} B");
+    }
 }
