@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Domain-size convergence (issue 5, item 1d): is 32 x 32 within 10 % of 48 x 48 (and 48 of 64)?
 
-The SSD depth p90 (the depth above which 90 % of the sub-surface cracks lie) is in the
-summaries analysed since it was added; samples without it are left out of its row.
+The SSD depth p90 (the depth above which 90 % of the sub-surface cracks lie) and the
+maximum-likelihood decay length are in the summaries analysed since they were added
+(scripts/reanalyze.sh brings older samples up to date); samples without them are left out
+of their rows.
 
 Reads the LayerOfLittle analyses at the same damage state per area (N_d = 150 per
 1024 R², the paper's Fig. 10 point) from
@@ -50,6 +52,7 @@ METRICS = [
     ("n_cracks", "cracks per R²", True),
     ("ssd_thickness", "SSD thickness (R)", False),
     ("decay_length", "decay length (R)", False),
+    ("decay_length_ml", "decay length, max. likelihood (R)", False),
     ("ssd_depth_p90", "SSD depth p90 (R)", False),
 ]
 

@@ -10,7 +10,12 @@
 //!   grows with the sampled area (docs/accuracy.md §6b).
 //! - SSD depth p90: the depth below h_r above which 90 % of the sub-surface cracks lie, a
 //!   quantile of their distribution that does not grow with the area.
-//! - Decay length: exponential fit ρ_b(h) = A·exp(−h/λ) of the nonzero broken-joint bins.
+//! - Decay length: exponential fit ρ_b(h) = A·exp(−h/λ) of the nonzero broken-joint bins
+//!   (least squares of ln ρ_b, every nonzero bin weighing alike).
+//! - Maximum-likelihood decay length: the same exponential fitted to the broken-joint counts
+//!   per bin as Poisson counts, empty bins included ([`exp_ml`]). Each bin weighs by what it
+//!   holds, so a tail bin with one broken joint no longer pulls the slope as hard as a bin of
+//!   hundreds; between samples it scatters about half as much (docs/accuracy.md §6d).
 
 use crate::math::separation;
 use crate::model::{joints, Species, Status, System};
@@ -43,6 +48,11 @@ pub struct Profiles {
     pub decay_length: f64,
     /// R² of the fit of ln ρ_b against h.
     pub decay_fit_r2: f64,
+    /// Maximum-likelihood decay length of the broken-joint counts (NaN when there is no
+    /// decay to fit; see [`exp_ml`]).
+    pub decay_length_ml: f64,
+    /// Its standard error from the Fisher information (Poisson counts).
+    pub decay_length_ml_se: f64,
 }
 
 /// Computes the profiles of `sys` given the attached flags.
@@ -115,6 +125,8 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
     let highest = crack_heights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let ssd = if highest.is_finite() { (highest - h_r).max(0.0) } else { 0.0 };
     let (decay_length, r2) = exp_fit(&h, &bd);
+    let counts: Vec<f64> = bd.iter().map(|x| (x * vol).round()).collect();
+    let (decay_length_ml, decay_length_ml_se) = exp_ml(&h, &counts);
     Profiles {
         h,
         particle_density: pd,
@@ -128,6 +140,8 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
         n_cracks: crack_heights.len(),
         decay_length,
         decay_fit_r2: r2,
+        decay_length_ml,
+        decay_length_ml_se,
     }
 }
 
@@ -172,9 +186,65 @@ pub fn exp_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
     (-1.0 / slope, r2)
 }
 
+/// Maximum-likelihood fit of counts n_k ~ Poisson(A·exp(−x_k/λ)) at the points x_k, every
+/// point included (an empty bin says as much as a full one); returns (λ, its standard error),
+/// NaN when there are fewer than two counts or no decay.
+///
+/// With A eliminated, the likelihood equation says that the model's mean position equals the
+/// counts' mean position: Σ x_k·e^{s·x_k} / Σ e^{s·x_k} = Σ n_k·x_k / Σ n_k, with s = −1/λ.
+/// The left side rises with s (its derivative is the model's variance of x), so the root is
+/// found by bisection, to the last bit, in a fixed number of steps. The Fisher information
+/// for s is N·Var_s(x) (N = Σ n_k), so se(λ) = λ²/√(N·Var_s(x)).
+pub fn exp_ml(x: &[f64], n: &[f64]) -> (f64, f64) {
+    let total: f64 = n.iter().sum();
+    if x.len() < 2 || total < 2.0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let observed = x.iter().zip(n).map(|(x, n)| x * n).sum::<f64>() / total;
+    // the model's mean and variance of x at slope s (shifted by x_0 against overflow)
+    let x0 = x[0];
+    let moments = |s: f64| -> (f64, f64) {
+        let (mut w, mut m1, mut m2) = (0.0, 0.0, 0.0);
+        for &xk in x {
+            let e = (s * (xk - x0)).exp();
+            w += e;
+            m1 += e * xk;
+            m2 += e * xk * xk;
+        }
+        let mean = m1 / w;
+        (mean, (m2 / w - mean * mean).max(0.0))
+    };
+    // no decay: the counts lie no lower than a uniform spread (s = 0) would put them
+    if observed >= moments(0.0).0 {
+        return (f64::NAN, f64::NAN);
+    }
+    // the steepest slope worth telling apart: a decay length of 1/1000 of the spacing
+    let spacing = (x[x.len() - 1] - x0) / (x.len() - 1) as f64;
+    let (mut lo, mut hi) = (-1000.0 / spacing, 0.0);
+    if moments(lo).0 > observed {
+        return (f64::NAN, f64::NAN);
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if moments(mid).0 < observed {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let s = 0.5 * (lo + hi);
+    let lambda = -1.0 / s;
+    let var = moments(s).1;
+    (lambda, lambda * lambda / (total * var).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
 
     #[test]
     fn depth_quantile_interpolates_the_sub_surface_cracks() {
@@ -187,6 +257,42 @@ mod tests {
         // a quantile, unlike the deepest crack, does not grow when the sample is repeated
         let twice: Vec<f64> = h.iter().chain(&h).cloned().collect();
         assert!((depth_quantile(&twice, 2.0, 0.9) - 9.0).abs() < 0.5);
+    }
+
+    #[test]
+    fn maximum_likelihood_recovers_decay_and_its_error() {
+        // expected counts of an exponential with λ = 2.5 over 30 bins: the root is exact
+        let x: Vec<f64> = (0..30).map(|k| k as f64 + 0.5).collect();
+        let mu: Vec<f64> = x.iter().map(|x| 400.0 * (-x / 2.5f64).exp()).collect();
+        let (l, se) = exp_ml(&x, &mu);
+        assert!((l - 2.5).abs() < 1e-9, "{l}");
+        // for a long range, Var(x) → λ², so se → λ/√N
+        let total: f64 = mu.iter().sum();
+        assert!((se / (2.5 / total.sqrt()) - 1.0).abs() < 0.02, "{se}");
+        // Poisson draws: within a few standard errors, and the empty tail bins count
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let draws: Vec<f64> = mu.iter().map(|&m| poisson(&mut rng, m)).collect();
+        assert!(draws.iter().filter(|&&c| c == 0.0).count() > 5, "empty bins in the tail");
+        let (l, se) = exp_ml(&x, &draws);
+        assert!((l - 2.5).abs() < 4.0 * se && se < 0.2, "{l} ± {se}");
+        // no decay, or too little to fit
+        assert!(exp_ml(&x, &vec![3.0; 30]).0.is_nan());
+        assert!(exp_ml(&x, &[1.0]).0.is_nan());
+        let mut one = vec![0.0; 30];
+        one[0] = 1.0;
+        assert!(exp_ml(&x, &one).0.is_nan());
+    }
+
+    /// A Poisson draw by inversion (small means only).
+    fn poisson(rng: &mut impl rand::Rng, m: f64) -> f64 {
+        let (mut k, mut p, mut cdf) = (0.0, (-m).exp(), (-m).exp());
+        let u: f64 = rng.gen();
+        while u > cdf && k < 10_000.0 {
+            k += 1.0;
+            p *= m / k;
+            cdf += p;
+        }
+        k
     }
 
     #[test]

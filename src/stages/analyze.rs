@@ -148,6 +148,8 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
         "highest_crack": pr.highest_crack,
         "decay_length": num(pr.decay_length),
         "decay_fit_r2": num(pr.decay_fit_r2),
+        "decay_length_ml": num(pr.decay_length_ml),
+        "decay_length_ml_se": num(pr.decay_length_ml_se),
         "tool_travel": sys.walls.tool_x,
         "abrasive": {
             "grains": s.abrasive.grains,
@@ -200,7 +202,7 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
         })?;
     }
     eprintln!(
-        "analyze: {}abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; decay length {:.2} (R² {:.2}) -> {}",
+        "analyze: {}abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; decay length {:.2} (R² {:.2}; maximum likelihood {:.2} ± {:.2}) -> {}",
         if at == At::Final { String::new() } else { format!("{} (step {}): ", summary["at"]["point"].as_str().unwrap_or(""), summary["step"]) },
         summary["abrasion_time"].as_f64().unwrap_or(f64::NAN),
         summary["n_detached"],
@@ -211,6 +213,8 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
         pr.ssd_thickness,
         pr.decay_length,
         pr.decay_fit_r2,
+        pr.decay_length_ml,
+        pr.decay_length_ml_se,
         out.display()
     );
     Ok(())

@@ -358,6 +358,7 @@ fn run_stages(
         );
         println!("  SSD thickness         {:.2}", v["ssd_thickness"].as_f64().unwrap_or(f64::NAN));
         println!("  decay length          {}", v["decay_length"]);
+        println!("  decay length (ML)     {} ± {}", v["decay_length_ml"], v["decay_length_ml_se"]);
     }
     Ok(outputs)
 }

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Re-runs the analysis of finished pipeline samples with the current binary, e.g. after the
+# analysis gained a metric (the maximum-likelihood decay length), without stepping anything:
+#
+#   scripts/reanalyze.sh N WORKDIR...
+#
+# For every WORKDIR/seed*/abrade.h5 it analyses the exact state at N detached particles into
+# at_detached_N.h5 and at_detached_N.json beside it (both written atomically, as `analyze`
+# always does). The next `ssdem run` of the pipeline sees those outputs as made outside it
+# and analyses them again, to the same values. SSDEM overrides the binary
+# (default target/release/ssdem).
+set -euo pipefail
+[ $# -ge 2 ] || { sed -n '2,11p' "$0"; exit 2; }
+n=$1; shift
+bin=${SSDEM:-$(dirname "$0")/../target/release/ssdem}
+for w in "$@"; do
+  for d in "$w"/seed*/; do
+    [ -f "$d/abrade.h5" ] || continue
+    "$bin" analyze "$d/abrade.h5" -o "$d/at_detached_$n.h5" --json "$d/at_detached_$n.json" --at-detached "$n" --force --quiet
+  done
+done
