@@ -93,18 +93,37 @@ def thickness_rows(work, variant):
 def table(label_a, label_b, ra, rb, size_a, size_b):
     """Prints the Markdown comparison of the summaries `ra` (box side `size_a`) against `rb`
     (`size_b`): relative difference of the means and its 90 % interval, per metric."""
-    print(f"\n| metric | {label_a} (n) | {label_b} (n) | relative difference | 90 % interval | within 10 % |")
-    print("|---|---|---|---|---|---|")
+    print(f"\n| metric | {label_a} (n) | {label_b} (n) | relative difference | 90 % interval | within 10 % | samples per side for a verdict |")
+    print("|---|---|---|---|---|---|---|")
     for key, label, per_area in METRICS:
         va = [value(s, key, per_area, size_a) for s in ra]
         vb = [value(s, key, per_area, size_b) for s in rb]
         if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) < 2:
-            print(f"| {label} | (not in these summaries) | | | | |")
+            print(f"| {label} | (not in these summaries) | | | | | |")
             continue
         rel, lo, hi, na, nb = compare(va, vb)
         ok = lo > -0.10 and hi < 0.10
         fmt = lambda v: f"{np.nanmean(v):.3g} ± {np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum()):.2g}"
-        print(f"| {label} | {fmt(va)} ({na}) | {fmt(vb)} ({nb}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} |")
+        print(f"| {label} | {fmt(va)} ({na}) | {fmt(vb)} ({nb}) | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if ok else 'no'} | {samples_for_verdict(va, vb)} |")
+
+
+def samples_for_verdict(a, b, margin=0.10):
+    """How many samples on each side would put the whole 90 % interval of (m_a − m_b)/m_b
+    inside ±margin, if the means and the spreads stayed as measured (a planning figure, not a
+    promise): "–" when the centre itself lies outside."""
+    a, b = np.asarray(a), np.asarray(b)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    ma, mb = a.mean(), b.mean()
+    rel = ma / mb - 1.0
+    if abs(rel) >= margin:
+        return "–"
+    spread = math.sqrt(a.var(ddof=1) + (ma / mb) ** 2 * b.var(ddof=1)) / mb
+    n = 2
+    while n < 10_000:
+        if abs(rel) + stats.t.ppf(0.95, 2 * n - 2) * spread / math.sqrt(n) < margin:
+            return str(n)
+        n += 1
+    return "> 10,000"
 
 
 def paired_table(label_a, label_b, ra, rb, size):
