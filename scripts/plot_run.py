@@ -309,7 +309,17 @@ def draw_decay(ax, prof, summary):
         ax.semilogy(hs, amp * np.exp(-hs / decay), "k--",
                     label=(f"fit: {amp:.3g} exp(-h / {decay:.3g}), "
                            f"R² = {fmt(r2, '.2f')}"))
-    else:
+    ml = number(summary, "decay_length_ml")
+    if ml is not None and ml > 0 and pos.any():
+        # the maximum-likelihood amplitude: the model holds as many broken joints as the
+        # profile, over every bin (src/analysis/profiles.rs, exp_ml)
+        amp = rho.sum() / np.exp(-h / ml).sum()
+        hs = np.linspace(h.min(), h.max(), 200)
+        se = number(summary, "decay_length_ml_se")
+        ax.semilogy(hs, amp * np.exp(-hs / ml), ":", color="tab:blue",
+                    label=(f"maximum likelihood: λ = {ml:.3g}"
+                           f" ± {fmt(se, '.2g')}"))
+    if decay is None or decay <= 0 or not pos.any():
         why = ("decay_length null" if pos.any()
                else "no bin with broken joints")
         ax.text(0.5, 0.5, f"no exponential fit ({why})",
@@ -352,6 +362,8 @@ def text_summary(summary):
         f"SSD thickness   {fmt(ssd, '.2f', ' R')}",
         f"decay length    {fmt(number(summary, 'decay_length'), '.2f', ' R')}"
         f" (R² {fmt(number(summary, 'decay_fit_r2'), '.2f')})",
+        f"decay length ML {fmt(number(summary, 'decay_length_ml'), '.2f', ' R')}"
+        f" ± {fmt(number(summary, 'decay_length_ml_se'), '.2f')}",
     ])
 
 
