@@ -45,7 +45,8 @@ fn the_paper_scripts_run_on_a_miniature_study() {
 
 /// `domain_study.py` calls 32 × 32 "within 10 %" of 48 × 48 only when the 90 % interval of
 /// the relative difference lies inside ±10 %: on synthetic summaries, equal per-area damage
-/// passes, an SSD thickness 30 % deeper at 48 fails, and a noisy metric is inconclusive.
+/// passes, an SSD thickness 30 % deeper at 48 fails, and a noisy metric is inconclusive; the
+/// samples a verdict would need are a few for the settled metric and none for the failed one.
 #[test]
 fn the_domain_study_judges_equivalence_by_its_interval() {
     let dir = tempfile::tempdir().unwrap();
@@ -96,25 +97,25 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
             &at(d, "out/domain.png"),
         ],
     );
-    let verdict = |label: &str| {
+    // the cells of a metric's row: metric, the two sides, difference, interval, verdict,
+    // samples per side that would settle it
+    let cells = |label: &str| -> Vec<String> {
         let line = said
             .lines()
             .find(|l| l.starts_with(&format!("| {label}")))
             .unwrap_or_else(|| panic!("{said}"));
-        line.trim_end()
-            .trim_end_matches('|')
-            .trim()
-            .rsplit('|')
-            .next()
-            .unwrap()
-            .trim()
-            .to_string()
+        line.trim().trim_matches('|').split('|').map(|c| c.trim().to_string()).collect()
     };
+    let verdict = |label: &str| cells(label)[5].clone();
     assert_eq!(verdict("broken joints per R²"), "yes", "{said}");
     assert_eq!(verdict("cracks per R²"), "yes", "{said}");
     assert_eq!(verdict("SSD thickness"), "no", "{said}");
     assert_eq!(verdict("decay length"), "no", "{said}");
     assert!(said.contains("| -23."), "8 / 10.4 − 1 = −23 %:\n{said}");
+    // settled already: a handful of samples would do; centred outside ±10 %: none would
+    let needed: usize = cells("broken joints per R²")[6].parse().unwrap_or_else(|_| panic!("{said}"));
+    assert!((2..=11).contains(&needed), "{said}");
+    assert_eq!(cells("SSD thickness")[6], "–", "{said}");
     assert_eq!(std::fs::read_to_string(d.join("out/domain.csv")).unwrap().lines().count(), 17);
     assert!(d.join("out/domain.png").metadata().unwrap().len() > 10_000);
 }
