@@ -117,10 +117,13 @@ def samples_for_verdict(a, b, margin=0.10):
     rel = ma / mb - 1.0
     if abs(rel) >= margin:
         return "–"
-    spread = math.sqrt(a.var(ddof=1) + (ma / mb) ** 2 * b.var(ddof=1)) / mb
+    va, vb = a.var(ddof=1), (ma / mb) ** 2 * b.var(ddof=1)
+    spread = math.sqrt(va + vb) / mb
     n = 2
     while n < 10_000:
-        if abs(rel) + stats.t.ppf(0.95, 2 * n - 2) * spread / math.sqrt(n) < margin:
+        # Welch's degrees of freedom with n samples a side, as compare() would use
+        df = (va + vb) ** 2 * (n - 1) / (va**2 + vb**2)
+        if abs(rel) + stats.t.ppf(0.95, df) * spread / math.sqrt(n) < margin:
             return str(n)
         n += 1
     return "> 10,000"

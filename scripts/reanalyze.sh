@@ -13,9 +13,19 @@ set -euo pipefail
 [ $# -ge 2 ] || { sed -n '2,11p' "$0"; exit 2; }
 n=$1; shift
 bin=${SSDEM:-$(dirname "$0")/../target/release/ssdem}
+failed=0
 for w in "$@"; do
   for d in "$w"/seed*/; do
+    d=${d%/}
     [ -f "$d/abrade.h5" ] || continue
-    "$bin" analyze "$d/abrade.h5" -o "$d/at_detached_$n.h5" --json "$d/at_detached_$n.json" --at-detached "$n" --force --quiet
+    # one sample that cannot be analysed (e.g. it never reached N) does not stop the rest
+    if ! "$bin" analyze "$d/abrade.h5" -o "$d/at_detached_$n.h5" --json "$d/at_detached_$n.json" --at-detached "$n" --force --quiet; then
+      echo "reanalyze: $d failed" >&2
+      failed=$((failed + 1))
+    elif ! grep -q '"decay_length_ml"' "$d/at_detached_$n.json"; then
+      echo "reanalyze: $bin wrote no decay_length_ml into $d/at_detached_$n.json: rebuild it" >&2
+      exit 1
+    fi
   done
 done
+[ "$failed" -eq 0 ] || { echo "reanalyze: $failed samples failed" >&2; exit 1; }

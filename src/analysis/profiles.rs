@@ -194,51 +194,68 @@ pub fn exp_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
 /// counts' mean position: Σ x_k·e^{s·x_k} / Σ e^{s·x_k} = Σ n_k·x_k / Σ n_k, with s = −1/λ.
 /// The left side rises with s (its derivative is the model's variance of x), so the root is
 /// found by bisection, to the last bit, in a fixed number of steps. The Fisher information
-/// for s is N·Var_s(x) (N = Σ n_k), so se(λ) = λ²/√(N·Var_s(x)).
+/// for s is N·Var_s(x) (N = Σ n_k), so se(λ) = λ²/√(N·Var_s(x)). That error assumes
+/// independent Poisson counts; broken joints come in clusters, so it is a lower bound, and
+/// the spread between samples is the error to compare them by.
 pub fn exp_ml(x: &[f64], n: &[f64]) -> (f64, f64) {
+    assert_eq!(x.len(), n.len(), "exp_ml: {} points and {} counts", x.len(), n.len());
+    let none = (f64::NAN, f64::NAN);
     let total: f64 = n.iter().sum();
-    if x.len() < 2 || total < 2.0 {
-        return (f64::NAN, f64::NAN);
+    if x.len() < 2 || total.is_nan() || total < 2.0 {
+        return none;
     }
     let observed = x.iter().zip(n).map(|(x, n)| x * n).sum::<f64>() / total;
-    // the model's mean and variance of x at slope s (shifted by x_0 against overflow)
     let x0 = x[0];
-    let moments = |s: f64| -> (f64, f64) {
-        let (mut w, mut m1, mut m2) = (0.0, 0.0, 0.0);
+    // every count at the first point (or a NaN): the likelihood rises without bound towards
+    // λ = 0, so there is no decay length to give
+    if !observed.is_finite() || observed <= x0 {
+        return none;
+    }
+    // the model's weights at slope s, shifted by x_0 against overflow (s ≤ 0 and x rises)
+    let weight = |s: f64, xk: f64| (s * (xk - x0)).exp();
+    let mean_at = |s: f64| -> f64 {
+        let (mut w, mut m1) = (0.0, 0.0);
         for &xk in x {
-            let e = (s * (xk - x0)).exp();
+            let e = weight(s, xk);
             w += e;
             m1 += e * xk;
-            m2 += e * xk * xk;
         }
-        let mean = m1 / w;
-        (mean, (m2 / w - mean * mean).max(0.0))
+        m1 / w
     };
     // no decay: the counts lie no lower than a uniform spread (s = 0) would put them
-    if observed >= moments(0.0).0 {
-        return (f64::NAN, f64::NAN);
+    if observed >= mean_at(0.0) {
+        return none;
     }
     // the steepest slope worth telling apart: a decay length of 1/1000 of the spacing
     let spacing = (x[x.len() - 1] - x0) / (x.len() - 1) as f64;
-    let (mut lo, mut hi) = (-1000.0 / spacing, 0.0);
-    if moments(lo).0 > observed {
-        return (f64::NAN, f64::NAN);
-    }
+    let bound = -1000.0 / spacing;
+    let (mut lo, mut hi) = (bound, 0.0);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
         if mid <= lo || mid >= hi {
             break;
         }
-        if moments(mid).0 < observed {
+        if mean_at(mid) < observed {
             lo = mid;
         } else {
             hi = mid;
         }
     }
+    // the root at or beyond the steepest slope: lo never moved
+    if lo == bound {
+        return none;
+    }
     let s = 0.5 * (lo + hi);
     let lambda = -1.0 / s;
-    let var = moments(s).1;
-    (lambda, lambda * lambda / (total * var).sqrt())
+    // the model's variance of x at s, about its mean (no cancellation)
+    let mean = mean_at(s);
+    let (mut w, mut m2) = (0.0, 0.0);
+    for &xk in x {
+        let e = weight(s, xk);
+        w += e;
+        m2 += e * (xk - mean) * (xk - mean);
+    }
+    (lambda, lambda * lambda / (total * m2 / w).sqrt())
 }
 
 #[cfg(test)]
@@ -259,28 +276,49 @@ mod tests {
         assert!((depth_quantile(&twice, 2.0, 0.9) - 9.0).abs() < 0.5);
     }
 
+    /// The profile log-likelihood of the slope s (A eliminated), for checking the error.
+    fn log_likelihood(x: &[f64], n: &[f64], s: f64) -> f64 {
+        let total: f64 = n.iter().sum();
+        let z: f64 = x.iter().map(|x| (s * x).exp()).sum();
+        x.iter().zip(n).map(|(x, n)| n * s * x).sum::<f64>() - total * z.ln()
+    }
+
     #[test]
     fn maximum_likelihood_recovers_decay_and_its_error() {
-        // expected counts of an exponential with λ = 2.5 over 30 bins: the root is exact
+        // expected counts of an exponential with λ = 2.5: the root is exact, over a long
+        // range and over five bins, where the truncation matters
+        for bins in [30usize, 5] {
+            let x: Vec<f64> = (0..bins).map(|k| k as f64 + 0.5).collect();
+            let mu: Vec<f64> = x.iter().map(|x| 400.0 * (-x / 2.5f64).exp()).collect();
+            let (l, se) = exp_ml(&x, &mu);
+            assert!((l - 2.5).abs() < 1e-9, "{bins} bins: {l}");
+            // the error from the curvature of the log-likelihood at the root
+            let (s, h) = (-1.0 / l, 1e-4);
+            let curv = (log_likelihood(&x, &mu, s + h) - 2.0 * log_likelihood(&x, &mu, s) + log_likelihood(&x, &mu, s - h)) / (h * h);
+            let want = l * l / (-curv).sqrt();
+            assert!((se / want - 1.0).abs() < 1e-4, "{bins} bins: {se} against {want}");
+        }
+        // over five bins the error is well above λ/√N: the truncated range tells less
+        let x: Vec<f64> = (0..5).map(|k| k as f64 + 0.5).collect();
+        let mu: Vec<f64> = x.iter().map(|x| 400.0 * (-x / 2.5f64).exp()).collect();
+        let total: f64 = mu.iter().sum();
+        assert!(exp_ml(&x, &mu).1 > 1.5 * 2.5 / total.sqrt());
+        // Poisson draws: within a few standard errors, and the empty tail bins count
         let x: Vec<f64> = (0..30).map(|k| k as f64 + 0.5).collect();
         let mu: Vec<f64> = x.iter().map(|x| 400.0 * (-x / 2.5f64).exp()).collect();
-        let (l, se) = exp_ml(&x, &mu);
-        assert!((l - 2.5).abs() < 1e-9, "{l}");
-        // for a long range, Var(x) → λ², so se → λ/√N
-        let total: f64 = mu.iter().sum();
-        assert!((se / (2.5 / total.sqrt()) - 1.0).abs() < 0.02, "{se}");
-        // Poisson draws: within a few standard errors, and the empty tail bins count
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let draws: Vec<f64> = mu.iter().map(|&m| poisson(&mut rng, m)).collect();
         assert!(draws.iter().filter(|&&c| c == 0.0).count() > 5, "empty bins in the tail");
         let (l, se) = exp_ml(&x, &draws);
         assert!((l - 2.5).abs() < 4.0 * se && se < 0.2, "{l} ± {se}");
-        // no decay, or too little to fit
+        // no decay, too little to fit, everything in the first bin, a NaN count
         assert!(exp_ml(&x, &vec![3.0; 30]).0.is_nan());
-        assert!(exp_ml(&x, &[1.0]).0.is_nan());
-        let mut one = vec![0.0; 30];
-        one[0] = 1.0;
-        assert!(exp_ml(&x, &one).0.is_nan());
+        assert!(exp_ml(&x[..1], &[1.0]).0.is_nan());
+        let mut first = vec![0.0; 30];
+        first[0] = 5.0;
+        assert!(exp_ml(&x, &first).0.is_nan() && exp_ml(&x, &first).1.is_nan());
+        first[3] = f64::NAN;
+        assert!(exp_ml(&x, &first).0.is_nan());
     }
 
     /// A Poisson draw by inversion (small means only).

@@ -335,9 +335,16 @@ pub const SCALE_LARGEST: usize = 10_000_000;
 /// must be available before that block is built.
 pub const SCALE_HEADROOM: f64 = 1.2;
 
-/// The memory available to a new allocation now (Linux `MemAvailable`), in bytes.
+/// The memory available to a new allocation now, in bytes: Linux's `MemAvailable`, or less
+/// where this process's control group (cgroup v2) allows less.
 pub fn mem_available() -> Option<f64> {
-    meminfo_bytes("MemAvailable:")
+    let host = meminfo_bytes("MemAvailable:")?;
+    let read = |f: &str| -> Option<f64> { std::fs::read_to_string(format!("/sys/fs/cgroup/{f}")).ok()?.trim().parse().ok() };
+    // memory.max is "max" where the group sets no limit
+    match (read("memory.max"), read("memory.current")) {
+        (Some(max), Some(current)) => Some(host.min((max - current).max(0.0))),
+        _ => Some(host),
+    }
 }
 
 /// A field of `/proc/meminfo` (given in kB there), in bytes.
@@ -414,8 +421,11 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
             let per_sphere = last.map_or(0.0, |r| r.bytes_per_particle);
             let need = SCALE_LARGEST as f64 * per_sphere * SCALE_HEADROOM;
             match mem_available() {
-                Some(avail) if avail >= need => {
+                Some(avail) if per_sphere > 0.0 && avail >= need => {
                     block(SCALE_LARGEST);
+                }
+                _ if per_sphere <= 0.0 => {
+                    println!("scale {SCALE_LARGEST:>8} particles skipped: the 1e6 block's peak memory could not be read")
                 }
                 avail => println!(
                     "scale {SCALE_LARGEST:>8} particles skipped: needs about {:.1} GB ({per_sphere:.0} B per sphere at 1e6, {SCALE_HEADROOM}× to spare), {} available",
