@@ -345,14 +345,18 @@ def main():
         for name in dict.fromkeys(x[5] for x in samples):
             v = np.array([x[1] for x in samples if x[5] == name])
             print(f"  {name}: {v.mean():.3f} ± {v.std(ddof=1) / math.sqrt(len(v)):.3f} ({len(v)} samples, {v.min():.3f} … {v.max():.3f})")
-        print("\nDamage against the coordination and the thickness, bodies unloaded with checks every 50 steps:")
-        fits = coordination_regression([x for x in samples if x[3] == "checked every 50 steps"])
-        for name in dict.fromkeys(x[5] for x in samples if x[3] == "bonded at one pressure"):
-            group = [x for x in samples if x[5] == name]
-            if len(group) >= 2:
-                print(f"\nThat fit, on the samples of {name} (bonded at one pressure), which it did not see:")
-                predicted(fits, group)
-        if any(x[3] == "bonded at one pressure" for x in samples):
+        # the regression separates coordination and thickness only over two thicknesses or more
+        fittable = lambda group: len(group) > 3 and len({x[0] for x in group}) > 1
+        old = [x for x in samples if x[3] == "checked every 50 steps"]
+        if fittable(old):
+            print("\nDamage against the coordination and the thickness, bodies unloaded with checks every 50 steps:")
+            fits = coordination_regression(old)
+            for name in dict.fromkeys(x[5] for x in samples if x[3] == "bonded at one pressure"):
+                group = [x for x in samples if x[5] == name]
+                if len(group) >= 2:
+                    print(f"\nThat fit, on the samples of {name} (bonded at one pressure), which it did not see:")
+                    predicted(fits, group)
+        if any(x[3] == "bonded at one pressure" for x in samples) and fittable(samples):
             print("\nThe same regression, all samples:")
             coordination_regression(samples)
     # bodies bonded at one pressure: the thicknesses against each other, and each against
