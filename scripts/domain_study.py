@@ -419,9 +419,9 @@ def main():
             if np.isfinite(v).sum() < 2:
                 continue
             x = np.full(len(v), float(size)) + np.linspace(-1.5, 1.5, len(v))
-            ax.plot(x, v, "D", color="tab:green", mfc="none", alpha=0.7, ms=4)
-            lab = "bonded at one pressure (§6c)" if key == "n_cracks" and size == min(bonded_boxes) else None
-            ax.errorbar([size - 3], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="D", color="tab:green", capsize=3, label=lab)
+            ax.plot(x, v, "D", color="tab:red", mfc="none", alpha=0.7, ms=4)
+            lab = "bonded at one pressure (§6c, §6e)" if key == "n_cracks" and size == min(bonded_boxes) else None
+            ax.errorbar([size - 3], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="D", color="tab:red", capsize=3, label=lab)
         if bonded_boxes and key == "n_cracks":
             ax.legend(fontsize=7)
         ax.set_xticks(sizes)
