@@ -88,6 +88,8 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
         }
     }
     let mut bd = vec![0.0; nbins];
+    // the same broken joints as counts, for the maximum-likelihood fit
+    let mut counts = vec![0.0; nbins];
     let mut cd = vec![0.0; nbins];
     let mut crack_heights = Vec::new();
     let j = &sys.joints;
@@ -106,6 +108,7 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
         // broken joints below the lowest attached centre count in the first bin
         let k = bin_of(h.max(0.0)).expect("clamped");
         bd[k] += 1.0 / vol;
+        counts[k] += 1.0;
         if crack {
             cd[k] += 1.0 / vol;
             crack_heights.push(h);
@@ -125,7 +128,6 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
     let highest = crack_heights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let ssd = if highest.is_finite() { (highest - h_r).max(0.0) } else { 0.0 };
     let (decay_length, r2) = exp_fit(&h, &bd);
-    let counts: Vec<f64> = bd.iter().map(|x| (x * vol).round()).collect();
     let (decay_length_ml, decay_length_ml_se) = exp_ml(&h, &counts);
     Profiles {
         h,
