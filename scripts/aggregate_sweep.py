@@ -18,7 +18,7 @@ import re
 import sys
 from pathlib import Path
 
-METRICS = ["n_detached", "n_broken", "n_cracks", "roughness_thickness", "ssd_thickness", "decay_length", "decay_fit_r2", "decay_length_ml", "bulk_density"]
+METRICS = ["n_detached", "n_broken", "n_cracks", "roughness_thickness", "ssd_thickness", "decay_length", "decay_fit_r2", "decay_length_ml", "mean_surface", "crack_depth_p90", "bulk_density"]
 LEAF = re.compile(r"seed(?P<seed>\d+)/(?P<case>[A-Za-z0-9_]+)/P(?P<p>[^_/]+)_V(?P<v>[^/]+)/summary\.json$")
 # two-sided 95 % Student t quantiles for 1..30 degrees of freedom
 T95 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,

@@ -54,6 +54,7 @@ METRICS = [
     ("decay_length", "decay length (R)", False),
     ("decay_length_ml", "decay length, max. likelihood (R)", False),
     ("ssd_depth_p90", "SSD depth p90 (R)", False),
+    ("crack_depth_p90", "crack depth p90 below h_s (R)", False),
 ]
 
 

@@ -36,6 +36,10 @@ fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {
         "ssd_thickness",
         "decay_length",
         "decay_fit_r2",
+        "decay_length_ml",
+        "ssd_depth_p90",
+        "mean_surface",
+        "crack_depth_p90",
         "profiles",
     ] {
         assert!(summary.get(key).is_some(), "summary lacks {key}");
@@ -45,6 +49,9 @@ fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {
     assert!(summary["n_broken"].as_u64().unwrap() > 0, "joints must break in the quick pipeline");
     let bulk = summary["bulk_density"].as_f64().unwrap();
     assert!((0.12..0.18).contains(&bulk), "bulk density {bulk}");
+    // the Gibbs surface lies in the rough layer, a sphere or a few above the lowest centre
+    let h_s = summary["mean_surface"].as_f64().unwrap();
+    assert!((0.0..6.0).contains(&h_s), "mean surface {h_s}");
     // a second run does nothing
     let again = ssdem(&["run", pipeline, "--workdir", &work.display().to_string(), "--quiet"]);
     assert_eq!(again.matches("is up to date").count(), 5, "{again}");

@@ -10,6 +10,12 @@
 //!   grows with the sampled area (docs/accuracy.md §6b).
 //! - SSD depth p90: the depth below h_r above which 90 % of the sub-surface cracks lie, a
 //!   quantile of their distribution that does not grow with the area.
+//! - Mean surface h_s: the height of the flat surface of a body at bulk density that holds as
+//!   many attached spheres below the bulk region as the sample does (a Gibbs dividing
+//!   surface). h_r is quantised to bins and jumps by whole sphere layers from sample to
+//!   sample (docs/accuracy.md §6d); h_s is an integral of the profile and moves smoothly.
+//! - Crack depth p90: the depth below h_s above which 90 % of all cracks lie, measured
+//!   without the cut at h_r (depths in the roughness part are small or negative).
 //! - Decay length: exponential fit ρ_b(h) = A·exp(−h/λ) of the nonzero broken-joint bins
 //!   (least squares of ln ρ_b, every nonzero bin weighing alike).
 //! - Maximum-likelihood decay length: the same exponential fitted to the broken-joint counts
@@ -40,6 +46,10 @@ pub struct Profiles {
     pub ssd_thickness: f64,
     /// Depth (above h_r) under which 90 % of the sub-surface cracks lie (0 if none).
     pub ssd_depth_p90: f64,
+    /// Mean surface h_s (Gibbs dividing surface of the attached silica).
+    pub mean_surface: f64,
+    /// Depth below h_s above which 90 % of the cracks lie (0 if none).
+    pub crack_depth_p90: f64,
     /// Height of the highest crack (−1 if none).
     pub highest_crack: f64,
     /// Number of cracks.
@@ -123,6 +133,14 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
     } else {
         in_bulk.iter().map(|&k| pd[k]).sum::<f64>() / in_bulk.len() as f64
     };
+    // the mean surface: the spheres below the bulk region, spread at bulk density
+    let bulk_from = in_bulk.first().map_or(0.5 * top, |&k| k as f64 * bin);
+    let below = (0..p.len()).filter(|&i| silica_attached(i) && p.pos[i][2] - h0 < bulk_from).count();
+    let h_s = if bulk > 0.0 {
+        bulk_from - below as f64 / (bulk * sys.lx * sys.ly)
+    } else {
+        0.0
+    };
     let first_dense = (0..nbins).find(|&k| pd[k] >= bulk_fraction * bulk).unwrap_or(0);
     let h_r = first_dense as f64 * bin;
     let highest = crack_heights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -138,6 +156,8 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
         roughness_thickness: h_r,
         ssd_thickness: ssd,
         ssd_depth_p90: depth_quantile(&crack_heights, h_r, 0.9),
+        mean_surface: h_s,
+        crack_depth_p90: quantile(crack_heights.iter().map(|&h| h - h_s).collect(), 0.9),
         highest_crack: if highest.is_finite() { highest } else { -1.0 },
         n_cracks: crack_heights.len(),
         decay_length,
@@ -147,10 +167,13 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
     }
 }
 
-/// The `q` quantile of the depths h − h_r of the cracks at h ≥ h_r (linear interpolation
-/// between order statistics; 0 when there is none).
+/// The `q` quantile of the depths h − h_r of the cracks at h ≥ h_r (0 when there is none).
 pub fn depth_quantile(heights: &[f64], h_r: f64, q: f64) -> f64 {
-    let mut d: Vec<f64> = heights.iter().filter(|&&h| h >= h_r).map(|&h| h - h_r).collect();
+    quantile(heights.iter().filter(|&&h| h >= h_r).map(|&h| h - h_r).collect(), q)
+}
+
+/// The `q` quantile of `d`, interpolating linearly between order statistics (0 when empty).
+pub fn quantile(mut d: Vec<f64>, q: f64) -> f64 {
     if d.is_empty() {
         return 0.0;
     }
@@ -264,6 +287,60 @@ pub fn exp_ml(x: &[f64], n: &[f64]) -> (f64, f64) {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    /// A simple cubic body of spacing 1 on a 10 × 10 box, 21 layers, with the lowest three
+    /// layers thinned to the fractions `kept`, and broken joints between layers 5 and 6.
+    fn thinned_lattice(kept: [f64; 3]) -> System {
+        let mut sys = System {
+            lx: 10.0,
+            ly: 10.0,
+            ..Default::default()
+        };
+        for z in 0..21 {
+            for n in 0..100 {
+                // keep the first kept·100 sites of a thinned layer
+                if z < 3 && n as f64 >= kept[z] * 100.0 {
+                    continue;
+                }
+                let (x, y) = ((n % 10) as f64 + 0.5, (n / 10) as f64 + 0.5);
+                sys.particles.push([x, y, 100.0 + z as f64], 0.5, Species::Silica, -1);
+            }
+        }
+        let at = |z: usize, n: usize| -> usize {
+            (0..z)
+                .map(|l| if l < 3 { (kept[l] * 100.0).ceil() as usize } else { 100 })
+                .sum::<usize>()
+                + n
+        };
+        for n in 0..4 {
+            sys.joints.push(at(5, n), at(6, n), joints::SILICA, [0.0; 3], [0.0; 3], 1.0);
+            let last = sys.joints.len() - 1;
+            sys.joints.broken[last] = 1;
+        }
+        sys
+    }
+
+    #[test]
+    fn mean_surface_is_the_gibbs_surface_and_moves_smoothly() {
+        let sys = thinned_lattice([0.25, 0.5, 0.75]);
+        let attached = vec![true; sys.particles.len()];
+        let pr = profiles(&sys, &attached, 1.0, 0.9);
+        assert!((pr.bulk_density - 1.0).abs() < 1e-12, "{}", pr.bulk_density);
+        // 1.5 layers missing below the bulk: the flat surface of equal content lies at 1.5
+        assert!((pr.mean_surface - 1.5).abs() < 1e-12, "{}", pr.mean_surface);
+        assert_eq!(pr.roughness_thickness, 3.0);
+        // all four cracks at the midpoint 5.5: depth 4 below h_s, 2.5 below h_r
+        assert_eq!(pr.n_cracks, 4);
+        assert!((pr.crack_depth_p90 - 4.0).abs() < 1e-12, "{}", pr.crack_depth_p90);
+        assert!((pr.ssd_depth_p90 - 2.5).abs() < 1e-12, "{}", pr.ssd_depth_p90);
+        // the third layer filled to 90 % instead of 75 %: h_r jumps by a whole layer, h_s
+        // moves by the 0.15 layer added
+        let sys = thinned_lattice([0.25, 0.5, 0.9]);
+        let pr = profiles(&sys, &vec![true; sys.particles.len()], 1.0, 0.9);
+        assert_eq!(pr.roughness_thickness, 2.0);
+        assert!((pr.mean_surface - 1.35).abs() < 1e-12, "{}", pr.mean_surface);
+        assert!((pr.crack_depth_p90 - 4.15).abs() < 1e-12, "{}", pr.crack_depth_p90);
+    }
 
     #[test]
     fn depth_quantile_interpolates_the_sub_surface_cracks() {

@@ -145,6 +145,8 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
         "roughness_thickness": pr.roughness_thickness,
         "ssd_thickness": pr.ssd_thickness,
         "ssd_depth_p90": pr.ssd_depth_p90,
+        "mean_surface": pr.mean_surface,
+        "crack_depth_p90": pr.crack_depth_p90,
         "highest_crack": pr.highest_crack,
         "decay_length": num(pr.decay_length),
         "decay_fit_r2": num(pr.decay_fit_r2),
@@ -202,7 +204,7 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
         })?;
     }
     eprintln!(
-        "analyze: {}abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; decay length {:.2} (R² {:.2}; maximum likelihood {:.2} ± {:.2}) -> {}",
+        "analyze: {}abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; crack depth p90 {:.1} below the mean surface {:.2}; decay length {:.2} (R² {:.2}; maximum likelihood {:.2} ± {:.2}) -> {}",
         if at == At::Final { String::new() } else { format!("{} (step {}): ", summary["at"]["point"].as_str().unwrap_or(""), summary["step"]) },
         summary["abrasion_time"].as_f64().unwrap_or(f64::NAN),
         summary["n_detached"],
@@ -211,6 +213,8 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
         pr.bulk_density,
         pr.roughness_thickness,
         pr.ssd_thickness,
+        pr.crack_depth_p90,
+        pr.mean_surface,
         pr.decay_length,
         pr.decay_fit_r2,
         pr.decay_length_ml,

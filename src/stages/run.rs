@@ -357,6 +357,11 @@ fn run_stages(
             v["roughness_thickness"].as_f64().unwrap_or(f64::NAN)
         );
         println!("  SSD thickness         {:.2}", v["ssd_thickness"].as_f64().unwrap_or(f64::NAN));
+        println!("  mean surface h_s      {:.2}", v["mean_surface"].as_f64().unwrap_or(f64::NAN));
+        println!(
+            "  crack depth p90       {:.2} below h_s",
+            v["crack_depth_p90"].as_f64().unwrap_or(f64::NAN)
+        );
         println!("  decay length          {}", v["decay_length"]);
         println!("  decay length (ML)     {} ± {}", v["decay_length_ml"], v["decay_length_ml_se"]);
     }
