@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Domain-size convergence (issue 5, item 1d): is 32 x 32 within 10 % of 48 x 48 (and 48 of 64)?
 
-The SSD depth p90 (the depth above which 90 % of the sub-surface cracks lie) and the
-maximum-likelihood decay length are in the summaries analysed since they were added
+The SSD depth p90 (the depth above which 90 % of the sub-surface cracks lie), the crack
+depth p90 below the mean surface and the maximum-likelihood decay length are in the
+summaries analysed since they were added
 (scripts/reanalyze.sh brings older samples up to date); samples without them are left out
 of their rows.
 
@@ -18,7 +19,8 @@ and, when run, work/domain48t20/, domain48t40/ and domain48t50/seed*/at_detached
 work/domain48t50m30/seed*/at_detached_338.json (pipelines/domain48t50m30.json: the 50-thick
 samples under the 30-thick body's upper-wall mass, which separates the thickness from the
 wall's mass), and work/domain48t30u1/, domain48t50u1/ (pipelines/domain48t30u1.json,
-domain48t50u1.json: 30 and 50 thick, bonded at one pressure), work/domain64u1/
+domain48t50u1.json: 30 and 50 thick, bonded at one pressure; domain48t70u1/, 70 thick, if
+run), work/domain64u1/
 (pipelines/domain64u1.json: 64 x 64 bonded at one pressure, against 48 x 48 bonded alike),
 and writes
 data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and Markdown tables on
@@ -73,7 +75,7 @@ WALL_MASSES = [("domain48t50m30", 48, 338, 50, 10727.0, 30)]
 # bodies bonded at one pressure (sinter.unload_check_every = 1; docs/accuracy.md §6c): work
 # directory, box side, N_d, thickness, and the run of the same loose samples sintered with
 # the pressure checked every 50 steps
-BONDED = [("domain48t30u1", 48, 338, 30, "domain48"), ("domain48t50u1", 48, 338, 50, "domain48t50")]
+BONDED = [("domain48t30u1", 48, 338, 30, "domain48"), ("domain48t50u1", 48, 338, 50, "domain48t50"), ("domain48t70u1", 48, 338, 70, None)]
 
 # the box study again with bodies bonded at one pressure (the default since §6c): work
 # directory, box side, N_d, thickness, and the run of the same loose samples unloaded with
@@ -367,12 +369,17 @@ def main():
         got = {seed: s for _, seed, _, s in thickness_rows(a.work, v)}
         if len(got) >= 2:
             bonded[v[3]] = got
+            if v[4] is None:  # no run of these loose samples with checks every 50 steps
+                continue
             before = own_run(a.work, rs, v[4])
             print(f"\n48 × 48, {v[3]} thick: bonded at one pressure against the same loose samples unloaded with checks every 50 steps (paired)")
             paired_table("one pressure", "every 50 steps", got, before, 48)
-    if 30 in bonded and 50 in bonded:
-        print("\n48 × 48, bonded at one pressure: first body 50 thick against 30 ((50 − 30) / 30)")
-        table("50 thick", "30 thick", list(bonded[50].values()), list(bonded[30].values()), 48, 48)
+    # each thicker body against 30, and against the next thinner one
+    done = sorted(bonded)
+    pairs = [(t, done[0]) for t in done[1:]] + [(b, a_) for a_, b in zip(done[1:], done[2:])]
+    for t, ref in pairs:
+        print(f"\n48 × 48, bonded at one pressure: first body {t} thick against {ref} (({t} − {ref}) / {ref})")
+        table(f"{t} thick", f"{ref} thick", list(bonded[t].values()), list(bonded[ref].values()), 48, 48)
     # the box sizes again, bodies bonded at one pressure: each larger box against its own
     # loose samples unloaded with checks every 50 steps (paired), and 48 x 48 against it
     bonded_boxes = {48: bonded[30]} if 30 in bonded else {}
