@@ -253,6 +253,24 @@ def excess_table(groups):
         print(f"| {label} ({len(summaries)}) | " + " | ".join(cells) + f" | {cv:.0%} |")
 
 
+def depth_scatter_table(groups):
+    """Prints, per group (label, summaries), the between-sample standard deviation of the two
+    surface references and of the crack depths measured from each: h_r and the SSD depth p90
+    below it, the mean surface h_s and the crack depth p90 below it (docs/accuracy.md §6f)."""
+    keys = ["roughness_thickness", "ssd_depth_p90", "mean_surface", "crack_depth_p90"]
+    print("\n| samples | h_r | SSD depth p90 below h_r | h_s | crack depth p90 below h_s |")
+    print("|---|---|---|---|---|")
+    for label, summaries in groups:
+        got = [s for s in summaries if all(k in s for k in keys)]
+        if len(got) < 2:
+            continue
+        cells = []
+        for k in keys:
+            v = np.array([s[k] for s in got], dtype=float)
+            cells.append(f"{v.mean():.2f} (s.d. {v.std(ddof=1):.2f})")
+        print(f"| {label} ({len(got)}) | " + " | ".join(cells) + " |")
+
+
 def rows(paper, work):
     """One row per analysed sample: size, seed, source and the summary."""
     out = []
@@ -375,8 +393,8 @@ def main():
             print(f"\n48 × 48, {v[3]} thick: bonded at one pressure against the same loose samples unloaded with checks every 50 steps (paired)")
             paired_table("one pressure", "every 50 steps", got, before, 48)
     # each thicker body against 30, and against the next thinner one
-    done = sorted(bonded)
-    pairs = [(t, done[0]) for t in done[1:]] + [(b, a_) for a_, b in zip(done[1:], done[2:])]
+    thick = sorted(bonded)
+    pairs = [(t, thick[0]) for t in thick[1:]] + [(b, a_) for a_, b in zip(thick[1:], thick[2:])]
     for t, ref in pairs:
         print(f"\n48 × 48, bonded at one pressure: first body {t} thick against {ref} (({t} − {ref}) / {ref})")
         table(f"{t} thick", f"{ref} thick", list(bonded[t].values()), list(bonded[ref].values()), 48, 48)
@@ -398,6 +416,13 @@ def main():
     if len(bonded_boxes) > 1:
         print("\nMean depth of the broken joints below a threshold (R), bodies bonded at one pressure:")
         excess_table([(f"{size} × {size}", list(got.values())) for size, got in sorted(bonded_boxes.items())])
+    # the surface references and the crack depths below them, set by set
+    print("\nBetween-sample scatter of the surface references and of the crack depths (R), mean (s.d.):")
+    sets = [(f"{size} × {size} × 30", [s for sz, _, _, s in rs if sz == size]) for size in sizes]
+    sets += [(f"48 × 48 × {t}", by_thickness[t]) for t in done if t != 30]
+    sets += [(f"48 × 48 × {t}, bonded at one pressure", list(got.values())) for t, got in sorted(bonded.items())]
+    sets += [(f"{size} × {size} × 30, bonded at one pressure", list(got.values())) for size, got in sorted(bonded_boxes.items()) if size != 48]
+    depth_scatter_table(sets)
     # the wall's mass against the body's thickness: each variant against the same samples
     # under their own wall (paired)
     own = {30: own_run(a.work, rs, "domain48"), 50: own_run(a.work, rs, "domain48t50")}
