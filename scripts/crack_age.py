@@ -1,0 +1,86 @@
+#!/usr/bin/env python3
+"""How old are the deepest cracks? (docs/accuracy.md §6f)
+
+For every analysed sample given (an analysis snapshot such as
+work/domain64u1/seed1/at_detached_600.h5), finds the attached silica (the spheres joined to
+the upper wall's layer by intact joints, as `ssdem analyze` does), the cracks (broken silica
+joints between two attached spheres) at the midpoint of their spheres, and splits them by
+age: broken in the last `--recent` of the abrasion's steps to the state, or before. Prints,
+per sample, the crack depth p90 below the mean surface (from the summary beside the file),
+the share of young cracks, and the 90 % depth of the young and of the old ones; then the
+correlation, over the samples, between the p90 and the young cracks' share.
+
+Run: .venv/bin/python scripts/crack_age.py [--recent 0.1] SNAPSHOT.h5...
+"""
+
+import argparse
+import json
+import os
+
+import h5py
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+SILICA, LAYER, REMOVED = 0, 1, 2
+
+
+def cracks(path):
+    """(height above the lowest attached centre, break step) of every crack, the abrasion's
+    first step, and the state's step."""
+    with h5py.File(path, "r") as f:
+        pos = f["particles/all/position/value"][0]
+        status = f["particles/all/status/value"][0]
+        species = f["particles/all/species"][:]
+        lx = f["particles/all/box/edges/value"][0][0]
+        ly = f["particles/all/box/edges/value"][0][1]
+        j = f["ssdem/joints"]
+        pairs, broken, kind, step = j["pairs"][:], j["broken"][:], j["kind"][:], j["broken_step"][:]
+        summary = json.loads(f["ssdem/analysis/summary"][()])
+        dt = json.loads(f["ssdem/config"][()])["integration"]["dt"]
+    n = len(pos)
+    intact = broken == 0
+    g = coo_matrix((np.ones(intact.sum()), (pairs[intact, 0], pairs[intact, 1])), shape=(n, n))
+    _, label = connected_components(g, directed=False)
+    anchored = np.unique(label[status == LAYER])
+    attached = np.isin(label, anchored) & (status != REMOVED)
+    silica = attached & (species == SILICA)
+    h0 = pos[silica, 2].min()
+    sel = (broken != 0) & (kind == SILICA)
+    i, m = pairs[sel, 0], pairs[sel, 1]
+    crack = attached[i] & attached[m]
+    i, m, st = i[crack], m[crack], step[sel][crack]
+    d = pos[m] - pos[i]
+    d[:, 0] -= lx * np.round(d[:, 0] / lx)
+    d[:, 1] -= ly * np.round(d[:, 1] / ly)
+    h = pos[i, 2] + 0.5 * d[:, 2] - h0
+    return h, st, summary, dt
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--recent", type=float, default=0.1, help="the young cracks' share of the abrasion's steps")
+    ap.add_argument("snapshots", nargs="+")
+    a = ap.parse_args()
+    print(f"| sample | cracks | crack depth p90 below h_s | young (last {a.recent:.0%} of the steps) | 90 % depth, young | 90 % depth, old |")
+    print("|---|---|---|---|---|---|")
+    p90s, shares, young_depths = [], [], []
+    for path in a.snapshots:
+        h, st, s, dt = cracks(path)
+        start, end = s["step"] - round(s["abrasion_time"] / dt), s["step"]
+        young = st > end - a.recent * (end - start)
+        hs = s.get("mean_surface")
+        if hs is None or len(h) == 0:
+            continue
+        q = lambda x: np.percentile(x - hs, 90) if len(x) else float("nan")
+        p90s.append(s["crack_depth_p90"])
+        shares.append(young.mean())
+        young_depths.append(q(h[young]))
+        name = os.path.relpath(path)
+        print(f"| {name} | {len(h)} | {s['crack_depth_p90']:.2f} | {young.mean():.0%} | {q(h[young]):.2f} | {q(h[~young]):.2f} |")
+    if len(p90s) > 2:
+        print(f"\ncorrelation of the crack depth p90, over {len(p90s)} samples, with the young cracks' share: {np.corrcoef(p90s, shares)[0, 1]:+.2f}; with their 90 % depth: {np.corrcoef(p90s, young_depths)[0, 1]:+.2f}")
+
+
+if __name__ == "__main__":
+    main()
