@@ -3,7 +3,7 @@
 
 For every analysed sample given (an analysis snapshot such as
 work/domain64u1/seed1/at_detached_600.h5), finds the attached silica (the spheres joined to
-the upper wall's layer by intact joints, as `ssdem analyze` does), the cracks (broken silica
+the upper wall's layer by intact silica joints, as `ssdem analyze` does), the cracks (broken silica
 joints between two attached spheres) at the midpoint of their spheres, and splits them by
 age: broken in the last `--recent` of the abrasion's steps to the state, or before. Prints,
 per sample, the crack depth p90 below the mean surface (from the summary beside the file),
@@ -29,17 +29,31 @@ def cracks(path):
     """(height above the lowest attached centre, break step) of every crack, the abrasion's
     first step, and the state's step."""
     with h5py.File(path, "r") as f:
-        pos = f["particles/all/position/value"][0]
-        status = f["particles/all/status/value"][0]
+        summary = json.loads(f["ssdem/analysis/summary"][()])
+        dt = json.loads(f["ssdem/config"][()])["integration"]["dt"]
+        at = summary["at"]
+        # an analysis snapshot is its input with the analysis added: the analysed state is
+        # the final one, or a milestone kept in it (`ssdem analyze --at-detached/--at-time`)
+        if at.get("source") == "milestone":
+            steps = f["ssdem/milestones/step"][:]
+            k = int(np.flatnonzero(steps == at["step"])[0])
+            pos = f["ssdem/milestones/position"][k]
+            status = f["ssdem/milestones/status"][k]
+        elif at["point"] == "final":
+            pos = f["particles/all/position/value"][0]
+            status = f["particles/all/status/value"][0]
+        else:
+            raise SystemExit(f"{path}: the analysed state ({at}) is neither the final state nor a milestone")
         species = f["particles/all/species"][:]
         lx = f["particles/all/box/edges/value"][0][0]
         ly = f["particles/all/box/edges/value"][0][1]
         j = f["ssdem/joints"]
         pairs, broken, kind, step = j["pairs"][:], j["broken"][:], j["kind"][:], j["broken_step"][:]
-        summary = json.loads(f["ssdem/analysis/summary"][()])
-        dt = json.loads(f["ssdem/config"][()])["integration"]["dt"]
+    # the joints broken by then
+    broken = np.where(step <= summary["step"], broken, 0)
     n = len(pos)
-    intact = broken == 0
+    # paths of intact silica joints that avoid the removed spheres, as ssdem's detach.rs
+    intact = (broken == 0) & (kind == SILICA) & (status[pairs[:, 0]] != REMOVED) & (status[pairs[:, 1]] != REMOVED)
     g = coo_matrix((np.ones(intact.sum()), (pairs[intact, 0], pairs[intact, 1])), shape=(n, n))
     _, label = connected_components(g, directed=False)
     anchored = np.unique(label[status == LAYER])
@@ -78,8 +92,14 @@ def main():
         young_depths.append(q(h[young]))
         name = os.path.relpath(path)
         print(f"| {name} | {len(h)} | {s['crack_depth_p90']:.2f} | {young.mean():.0%} | {q(h[young]):.2f} | {q(h[~young]):.2f} |")
-    if len(p90s) > 2:
-        print(f"\ncorrelation of the crack depth p90, over {len(p90s)} samples, with the young cracks' share: {np.corrcoef(p90s, shares)[0, 1]:+.2f}; with their 90 % depth: {np.corrcoef(p90s, young_depths)[0, 1]:+.2f}")
+    p90s, shares, young_depths = map(np.asarray, (p90s, shares, young_depths))
+    ok = np.isfinite(young_depths)
+    if ok.sum() > 2:
+        print(
+            f"\ncorrelation of the crack depth p90, over {ok.sum()} samples with young cracks, with the young"
+            f" cracks' share: {np.corrcoef(p90s[ok], shares[ok])[0, 1]:+.2f}; with their 90 % depth:"
+            f" {np.corrcoef(p90s[ok], young_depths[ok])[0, 1]:+.2f}"
+        )
 
 
 if __name__ == "__main__":

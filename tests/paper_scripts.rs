@@ -41,6 +41,37 @@ fn the_paper_scripts_run_on_a_miniature_study() {
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(text.contains("findings agree") && text.contains("Supplementary verdicts"), "{text}");
     assert_eq!(text.matches("![Fig.").count(), 4, "{text}");
+    // crack_age.py finds the analysed state (a milestone before the final state), the
+    // attached spheres and the cracks on its own: it must count the cracks that `analyze`
+    // counted, sample by sample
+    let mut snaps = Vec::new();
+    for seed in std::fs::read_dir(&work).unwrap() {
+        let seed = seed.unwrap().path();
+        for case in ["DiscreteBig", "LayerOfLittle", "DiscreteLittle", "LayerOfBig"] {
+            for state in ["at_time_300.h5", "at_detached_6.h5"] {
+                snaps.push(seed.join(case).join(state).display().to_string());
+            }
+        }
+    }
+    assert_eq!(snaps.len(), 16, "{snaps:?}");
+    let args: Vec<&str> = snaps.iter().map(String::as_str).collect();
+    let ages = script("crack_age.py", &args);
+    for h5 in &snaps {
+        let json = h5.replace(".h5", ".json");
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let n = summary["n_cracks"].as_u64().unwrap();
+        // the row ends its path with seed/case/state
+        let tail: Vec<&str> = h5.rsplit('/').take(3).collect();
+        let tail = format!("{}/{}/{}", tail[2], tail[1], tail[0]);
+        let row = ages.lines().find(|l| l.contains(&tail));
+        // a sample without a crack has no row
+        if n > 0 {
+            let row = row.unwrap_or_else(|| panic!("no row for {h5}:\n{ages}"));
+            assert_eq!(row.split('|').nth(2).unwrap().trim(), n.to_string(), "{h5}: {row}");
+        } else {
+            assert!(row.is_none(), "{h5}: no crack, but {row:?}");
+        }
+    }
 }
 
 /// `domain_study.py` calls 32 × 32 "within 10 %" of 48 × 48 only when the 90 % interval of
