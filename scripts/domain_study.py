@@ -22,6 +22,7 @@ wall's mass), and work/domain48t30u1/, domain48t50u1/ (pipelines/domain48t30u1.j
 domain48t50u1.json: 30 and 50 thick, bonded at one pressure; domain48t70u1/, 70 thick, if
 run), work/domain64u1/
 (pipelines/domain64u1.json: 64 x 64 bonded at one pressure, against 48 x 48 bonded alike),
+work/domain80u1/ (pipelines/domain80u1.json: 80 x 80 bonded alike, against 64 x 64, if run),
 and writes
 data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and Markdown tables on
 stdout.
@@ -79,8 +80,9 @@ BONDED = [("domain48t30u1", 48, 338, 30, "domain48"), ("domain48t50u1", 48, 338,
 
 # the box study again with bodies bonded at one pressure (the default since §6c): work
 # directory, box side, N_d, thickness, and the run of the same loose samples unloaded with
-# checks every 50 steps; compared with domain48t30u1 (48 x 48, bonded alike)
-BONDED_BOXES = [("domain64u1", 64, 600, 30, "domain64")]
+# checks every 50 steps (None: not run); compared with domain48t30u1 (48 x 48, bonded alike)
+# and each with the next smaller box
+BONDED_BOXES = [("domain64u1", 64, 600, 30, "domain64"), ("domain80u1", 80, 938, 30, None)]
 
 
 def thickness_rows(work, variant):
@@ -406,13 +408,15 @@ def main():
         got = {seed: s for _, seed, _, s in thickness_rows(a.work, v)}
         if len(got) < 2:
             continue
+        smaller = max(bonded_boxes, default=None)
         bonded_boxes[size] = got
-        before = own_run(a.work, rs, v[4], size, nd)
-        print(f"\n{size} × {size}, 30 thick: bonded at one pressure against the same loose samples unloaded with checks every 50 steps (paired)")
-        paired_table("one pressure", "every 50 steps", got, before, size)
-        if 48 in bonded_boxes:
-            print(f"\nBonded at one pressure: 48 × 48 against {size} × {size} ((48 − {size}) / {size})")
-            table("48 × 48", f"{size} × {size}", list(bonded_boxes[48].values()), list(got.values()), 48, size)
+        if v[4] is not None:
+            before = own_run(a.work, rs, v[4], size, nd)
+            print(f"\n{size} × {size}, 30 thick: bonded at one pressure against the same loose samples unloaded with checks every 50 steps (paired)")
+            paired_table("one pressure", "every 50 steps", got, before, size)
+        for ref in dict.fromkeys(x for x in (48, smaller) if x is not None and x in bonded_boxes and x != size):
+            print(f"\nBonded at one pressure: {ref} × {ref} against {size} × {size} (({ref} − {size}) / {size})")
+            table(f"{ref} × {ref}", f"{size} × {size}", list(bonded_boxes[ref].values()), list(got.values()), ref, size)
     if len(bonded_boxes) > 1:
         print("\nMean depth of the broken joints below a threshold (R), bodies bonded at one pressure:")
         excess_table([(f"{size} × {size}", list(got.values())) for size, got in sorted(bonded_boxes.items())])
@@ -438,7 +442,7 @@ def main():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(16, 3.4))
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(18, 3.4))
     for ax, (key, label, per_area) in zip(axes, METRICS):
         for size, colour in zip(sizes, ["tab:blue", "tab:orange", "tab:green"]):
             v = np.array([value(s, key, per_area, size) for sz, _, _, s in rs if sz == size])
@@ -457,7 +461,7 @@ def main():
             ax.errorbar([size - 3], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="D", color="tab:red", capsize=3, label=lab)
         if bonded_boxes and key == "n_cracks":
             ax.legend(fontsize=7)
-        ax.set_xticks(sizes)
+        ax.set_xticks(sorted(set(sizes) | set(bonded_boxes)))
         ax.set_xlabel("lx = ly (R)")
         ax.set_title(label, fontsize=9)
     fig.suptitle("LayerOfLittle at N_d = 150 per 1024 R², thickness 30: samples, and mean ± s.e. (black: the pressure checked every 50 steps)", fontsize=10)
