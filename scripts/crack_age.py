@@ -7,7 +7,9 @@ the upper wall's layer by intact silica joints, as `ssdem analyze` does), the cr
 joints between two attached spheres) at the midpoint of their spheres, and splits them by
 age: broken in the last `--recent` of the abrasion's steps to the state, or before. Prints,
 per sample, the crack depth p90 below the mean surface (from the summary beside the file),
-the share of young cracks, and the 90 % depth of the young and of the old ones; then the
+the share of young cracks, the 90 % depth of the young and of the old ones, and how the young
+cracks deeper than that of the old ones spread (circular standard deviation across the
+periodic box, standard deviation in depth: one crack system is wide and shallow); then the
 correlation, over the samples, between the p90 and the young cracks' share.
 
 Run: .venv/bin/python scripts/crack_age.py [--recent 0.1] SNAPSHOT.h5...
@@ -68,7 +70,15 @@ def cracks(path):
     d[:, 0] -= lx * np.round(d[:, 0] / lx)
     d[:, 1] -= ly * np.round(d[:, 1] / ly)
     h = pos[i, 2] + 0.5 * d[:, 2] - h0
-    return h, st, summary, dt
+    xy = (pos[i, :2] + 0.5 * d[:, :2]) % [lx, ly]
+    return h, xy, (lx, ly), st, summary, dt
+
+
+def lateral_spread(x, length):
+    """Circular standard deviation of the periodic coordinates `x` (period `length`)."""
+    a = 2.0 * np.pi * np.asarray(x) / length
+    r = np.hypot(np.cos(a).mean(), np.sin(a).mean())
+    return length / (2.0 * np.pi) * np.sqrt(-2.0 * np.log(max(r, 1e-300)))
 
 
 def main():
@@ -76,11 +86,14 @@ def main():
     ap.add_argument("--recent", type=float, default=0.1, help="the young cracks' share of the abrasion's steps")
     ap.add_argument("snapshots", nargs="+")
     a = ap.parse_args()
-    print(f"| sample | cracks | crack depth p90 below h_s | young (last {a.recent:.0%} of the steps) | 90 % depth, young | 90 % depth, old |")
-    print("|---|---|---|---|---|---|")
+    print(
+        f"| sample | cracks | crack depth p90 below h_s | young (last {a.recent:.0%} of the steps) | 90 % depth, young"
+        " | 90 % depth, old | young cracks below the old ones' 90 % depth | their spread in x, y (s.d.) and in depth |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     p90s, shares, young_depths = [], [], []
     for path in a.snapshots:
-        h, st, s, dt = cracks(path)
+        h, xy, box, st, s, dt = cracks(path)
         start, end = s["step"] - round(s["abrasion_time"] / dt), s["step"]
         young = st > end - a.recent * (end - start)
         hs = s.get("mean_surface")
@@ -91,7 +104,13 @@ def main():
         shares.append(young.mean())
         young_depths.append(q(h[young]))
         name = os.path.relpath(path)
-        print(f"| {name} | {len(h)} | {s['crack_depth_p90']:.2f} | {young.mean():.0%} | {q(h[young]):.2f} | {q(h[~young]):.2f} |")
+        # the young cracks deeper than nearly all the old ones: one crack system, or many?
+        deep = young & (h - hs > q(h[~young])) if (~young).any() else young & False
+        spread = "–"
+        if deep.sum() >= 3:
+            sx, sy = lateral_spread(xy[deep, 0], box[0]), lateral_spread(xy[deep, 1], box[1])
+            spread = f"{sx:.1f}, {sy:.1f}; {h[deep].std(ddof=1):.1f}"
+        print(f"| {name} | {len(h)} | {s['crack_depth_p90']:.2f} | {young.mean():.0%} | {q(h[young]):.2f} | {q(h[~young]):.2f} | {deep.sum()} | {spread} |")
     p90s, shares, young_depths = map(np.asarray, (p90s, shares, young_depths))
     ok = np.isfinite(young_depths)
     if ok.sum() > 2:
