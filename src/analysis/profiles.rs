@@ -90,10 +90,13 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
         Some(((h / bin) as usize).min(nbins - 1))
     };
     let mut pd = vec![0.0; nbins];
+    // the same spheres as counts per bin, for the mean surface
+    let mut spheres = vec![0usize; nbins];
     for i in 0..p.len() {
         if silica_attached(i) {
             if let Some(b) = bin_of(p.pos[i][2] - h0) {
                 pd[b] += 1.0 / vol;
+                spheres[b] += 1;
             }
         }
     }
@@ -133,11 +136,14 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
     } else {
         in_bulk.iter().map(|&k| pd[k]).sum::<f64>() / in_bulk.len() as f64
     };
-    // the mean surface: the spheres below the bulk region, spread at bulk density
-    let bulk_from = in_bulk.first().map_or(0.5 * top, |&k| k as f64 * bin);
-    let below = (0..p.len()).filter(|&i| silica_attached(i) && p.pos[i][2] - h0 < bulk_from).count();
+    // the mean surface: the spheres of the bins below the bulk region, spread at bulk density
+    let bulk_from = in_bulk
+        .first()
+        .copied()
+        .unwrap_or_else(|| (0..nbins).find(|&k| h[k] >= 0.5 * top).unwrap_or(nbins));
+    let below: usize = spheres[..bulk_from].iter().sum();
     let h_s = if bulk > 0.0 {
-        bulk_from - below as f64 / (bulk * sys.lx * sys.ly)
+        bulk_from as f64 * bin - below as f64 / (bulk * sys.lx * sys.ly)
     } else {
         0.0
     };
