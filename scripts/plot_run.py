@@ -26,8 +26,9 @@ figures of Iordanoff et al. (2008):
     N_bj = j N_d, j = ``joints_per_particle`` of summary.json (default 5).
 ``profiles.png`` (Figs. 9 and 10)
     Left: particle, broken-joint and crack densities against height h from
-    ``/ssdem/analysis`` of analyze.h5, with the roughness and SSD extents and
-    the bulk density marked. Right: broken-joint density on a log axis with the
+    ``/ssdem/analysis`` of analyze.h5, with the roughness and SSD extents, the
+    mean surface h_s, the height under which 90 % of the cracks lie, and the bulk
+    density marked. Right: broken-joint density on a log axis with the
     exponential fit rho(h) = A exp(-h / decay_length); A is the least-squares
     value of ln rho over the positive bins (the bins the fit in
     src/analysis/profiles.rs uses), R² is ``decay_fit_r2``.
@@ -270,6 +271,15 @@ def draw_density_profiles(ax, prof, summary):
         if ssd is not None:
             ax.axvline(roughness + ssd, color="tab:purple", ls="--",
                        label=f"SSD extent ({roughness + ssd:.3g})")
+    surface = number(summary, "mean_surface")
+    if surface is not None:
+        # the Gibbs surface, and the depth above which 90 % of the cracks lie
+        ax.axvline(surface, color="tab:gray", ls="-",
+                   label=f"mean surface h_s ({surface:.3g})")
+        p90 = number(summary, "crack_depth_p90")
+        if p90 is not None:
+            ax.axvline(surface + p90, color="tab:brown", ls=":",
+                       label=f"90 % of cracks at h < {surface + p90:.3g}")
     ax.set_xlabel("height h (R)")
     ax.set_ylabel("particle density (1/R³)", color="tab:blue")
     ax.tick_params(axis="y", colors="tab:blue")
@@ -360,6 +370,8 @@ def text_summary(summary):
         f"cracks          {fmt(number(summary, 'n_cracks'), '.0f')}",
         f"roughness       {fmt(rough, '.2f', ' R')}",
         f"SSD thickness   {fmt(ssd, '.2f', ' R')}",
+        f"mean surface    {fmt(number(summary, 'mean_surface'), '.2f', ' R')}",
+        f"crack depth p90 {fmt(number(summary, 'crack_depth_p90'), '.2f', ' R')} below it",
         f"decay length    {fmt(number(summary, 'decay_length'), '.2f', ' R')}"
         f" (R² {fmt(number(summary, 'decay_fit_r2'), '.2f')})",
         f"decay length ML {fmt(number(summary, 'decay_length_ml'), '.2f', ' R')}"

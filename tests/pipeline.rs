@@ -1,5 +1,6 @@
 //! End to end: the quick pipeline through all five stages with the h5py checker on every
-//! output, its up-to-date skipping, snapshot round trips and clear errors for bad input.
+//! output and the main job's figures, its up-to-date skipping, snapshot round trips and clear
+//! errors for bad input.
 
 mod common;
 use common::cli::*;
@@ -55,6 +56,15 @@ fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {
     // a second run does nothing
     let again = ssdem(&["run", pipeline, "--workdir", &work.display().to_string(), "--quiet"]);
     assert_eq!(again.matches("is up to date").count(), 5, "{again}");
+    // the main job's last step (scripts/quick.sh): the three figures and the text summary
+    let drawn = script("plot_run.py", &[&work.display().to_string()]);
+    for png in ["damage_vs_time.png", "broken_vs_detached.png", "profiles.png"] {
+        assert!(drawn.contains(png), "{drawn}");
+        assert!(work.join(png).metadata().unwrap().len() > 10_000, "{png} is too small");
+    }
+    for line in ["N_d (detached)  ", "mean surface    ", "crack depth p90 ", "decay length ML "] {
+        assert!(drawn.contains(line), "no {line:?} in:\n{drawn}");
+    }
 }
 
 #[test]
