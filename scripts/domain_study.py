@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Domain-size convergence (issue 5, item 1d): is 32 x 32 within 10 % of 48 x 48 (and 48 of 64)?
+"""Domain-size convergence (issue 5, item 1d): is 32 x 32 within 10 % of 48 x 48 (48 of 64, 64 of 80)?
 
 The SSD depth p90 (the depth above which 90 % of the sub-surface cracks lie), the crack
 depth p90 below the mean surface and the maximum-likelihood decay length are in the

@@ -78,6 +78,7 @@ fn the_paper_scripts_run_on_a_miniature_study() {
 /// the relative difference lies inside ±10 %: on synthetic summaries, equal per-area damage
 /// passes, an SSD thickness 30 % deeper at 48 fails, and a noisy metric is inconclusive; the
 /// samples a verdict would need are a few for the settled metric and none for the failed one.
+/// Bonded boxes of 48, 64 and 80 are each compared with 48 and with the next smaller box.
 #[test]
 fn the_domain_study_judges_equivalence_by_its_interval() {
     let dir = tempfile::tempdir().unwrap();
@@ -115,6 +116,22 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
             summary(48.0, k, 10.4, 0.6),
         );
     }
+    // bodies bonded at one pressure, three boxes: each box against 48 x 48 and against the
+    // next smaller one, and the depths' scatter table (these summaries carry the keys)
+    for (name, size, nd) in [("domain48t30u1", 48.0, 338), ("domain64u1", 64.0, 600), ("domain80u1", 80.0, 938)] {
+        for k in 1..=4 {
+            let mut v = summary(size, k, 10.0, 0.1);
+            for (key, x) in [
+                ("roughness_thickness", 2.0),
+                ("ssd_depth_p90", 4.0),
+                ("mean_surface", 1.4),
+                ("crack_depth_p90", 4.2 + 0.1 * k as f64),
+            ] {
+                v[key] = serde_json::json!(x);
+            }
+            write(d.join(format!("work/{name}/seed{k}/at_detached_{nd}.json")), v);
+        }
+    }
     let said = script(
         "domain_study.py",
         &[
@@ -147,6 +164,15 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
     let needed: usize = cells("broken joints per R²")[6].parse().unwrap_or_else(|_| panic!("{said}"));
     assert!((2..=11).contains(&needed), "{said}");
     assert_eq!(cells("SSD thickness")[6], "–", "{said}");
-    assert_eq!(std::fs::read_to_string(d.join("out/domain.csv")).unwrap().lines().count(), 17);
+    for pair in ["48 × 48 against 64 × 64", "48 × 48 against 80 × 80", "64 × 64 against 80 × 80"] {
+        assert!(said.contains(&format!("Bonded at one pressure: {pair}")), "{pair}:\n{said}");
+    }
+    assert!(
+        said.contains(
+            "| 80 × 80 × 30, bonded at one pressure (4) | 2.00 (s.d. 0.00) | 4.00 (s.d. 0.00) | 1.40 (s.d. 0.00) | 4.45 (s.d. 0.13) |"
+        ),
+        "{said}"
+    );
+    assert_eq!(std::fs::read_to_string(d.join("out/domain.csv")).unwrap().lines().count(), 29);
     assert!(d.join("out/domain.png").metadata().unwrap().len() > 10_000);
 }
