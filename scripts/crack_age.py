@@ -100,17 +100,18 @@ def main():
         if hs is None or len(h) == 0:
             continue
         q = lambda x: np.percentile(x - hs, 90) if len(x) else float("nan")
+        young_depth, old_depth = q(h[young]), q(h[~young])
         p90s.append(s["crack_depth_p90"])
         shares.append(young.mean())
-        young_depths.append(q(h[young]))
+        young_depths.append(young_depth)
         name = os.path.relpath(path)
         # the young cracks deeper than nearly all the old ones: one crack system, or many?
-        deep = young & (h - hs > q(h[~young])) if (~young).any() else young & False
+        deep = young & (h - hs > old_depth) if (~young).any() else np.zeros_like(young)
         spread = "–"
         if deep.sum() >= 3:
             sx, sy = lateral_spread(xy[deep, 0], box[0]), lateral_spread(xy[deep, 1], box[1])
             spread = f"{sx:.1f}, {sy:.1f}; {h[deep].std(ddof=1):.1f}"
-        print(f"| {name} | {len(h)} | {s['crack_depth_p90']:.2f} | {young.mean():.0%} | {q(h[young]):.2f} | {q(h[~young]):.2f} | {deep.sum()} | {spread} |")
+        print(f"| {name} | {len(h)} | {s['crack_depth_p90']:.2f} | {young.mean():.0%} | {young_depth:.2f} | {old_depth:.2f} | {deep.sum()} | {spread} |")
     p90s, shares, young_depths = map(np.asarray, (p90s, shares, young_depths))
     ok = np.isfinite(young_depths)
     if ok.sum() > 2:

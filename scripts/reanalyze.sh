@@ -22,8 +22,9 @@ for w in "$@"; do
     if ! "$bin" analyze "$d/abrade.h5" -o "$d/at_detached_$n.h5" --json "$d/at_detached_$n.json" --at-detached "$n" --force --quiet; then
       echo "reanalyze: $d failed" >&2
       failed=$((failed + 1))
-    elif ! grep -q '"decay_length_ml"' "$d/at_detached_$n.json"; then
-      echo "reanalyze: $bin wrote no decay_length_ml into $d/at_detached_$n.json: rebuild it" >&2
+    elif ! grep -q '"crack_depth_p90"' "$d/at_detached_$n.json"; then
+      # the newest summary key: a binary without it is older than this script
+      echo "reanalyze: $bin wrote no crack_depth_p90 into $d/at_detached_$n.json: rebuild it" >&2
       exit 1
     fi
   done
