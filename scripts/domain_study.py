@@ -23,15 +23,20 @@ domain48t50u1.json: 30 and 50 thick, bonded at one pressure; domain48t70u1/, 70 
 run), work/domain64u1/
 (pipelines/domain64u1.json: 64 x 64 bonded at one pressure, against 48 x 48 bonded alike),
 work/domain80u1/ (pipelines/domain80u1.json: 80 x 80 bonded alike, against 64 x 64, if run),
-and writes
+Every summary read is copied into data/accuracy/domain_summaries/NAME/seedK.json (--archive),
+and a sample whose work directory is gone is read from there: work/ is scratch, the archive is
+the study's record. The samples run before the archive existed were restored there from
+domain_thick30.csv, with its columns only (no profiles, no surface references, no compact.h5
+for the coordination), so the tables that need more skip them.
+The script writes
 data/accuracy/domain_thick30.csv, docs/figures/accuracy_domain30.png and Markdown tables on
 stdout.
 
 The criterion is an equivalence test: for each metric, the relative difference
 (m32 - m48) / m48 and its 90 % confidence interval (Welch, delta method). 32 x 32 is
 "within 10 %" of 48 x 48 for a metric when the whole interval lies inside (-10 %, +10 %).
-Run: .venv/bin/python scripts/domain_study.py [--paper DIR] [--work DIR] [--csv F] [--figure F]
-     [--thickness-figure F]
+Run: .venv/bin/python scripts/domain_study.py [--paper DIR] [--work DIR] [--archive DIR] [--csv F]
+     [--figure F] [--thickness-figure F]
 """
 
 import argparse
@@ -85,14 +90,38 @@ BONDED = [("domain48t30u1", 48, 338, 30, "domain48"), ("domain48t50u1", 48, 338,
 BONDED_BOXES = [("domain64u1", 64, 600, 30, "domain64"), ("domain80u1", 80, 938, 30, None)]
 
 
+# where the summaries are kept once read (--archive): work directories are scratch, and a
+# sample whose directory is gone is read from here, so that the study never loses a sample
+ARCHIVE = None
+
+
+def load_set(work, name, nd):
+    """Seed → summary of the pipeline `name` analysed at N_d = `nd`: each sample's
+    work/name/seedK/at_detached_nd.json, copied into the archive (ARCHIVE/name/seedK.json)
+    as it is read, and the archive's samples whose work directory is gone."""
+    got = {}
+    for f in glob.glob(os.path.join(work, name, "seed*", f"at_detached_{nd}.json")):
+        seed = int(os.path.basename(os.path.dirname(f))[4:])
+        got[seed] = json.load(open(f))
+        if ARCHIVE:
+            kept = os.path.join(ARCHIVE, name, f"seed{seed}.json")
+            text = json.dumps(got[seed], indent=1, sort_keys=True) + "\n"
+            if not os.path.exists(kept) or open(kept).read() != text:
+                os.makedirs(os.path.dirname(kept), exist_ok=True)
+                with open(kept + ".tmp", "w") as fh:
+                    fh.write(text)
+                os.replace(kept + ".tmp", kept)
+    if ARCHIVE:
+        for f in glob.glob(os.path.join(ARCHIVE, name, "seed*.json")):
+            seed = int(os.path.basename(f)[4:-5])
+            got.setdefault(seed, json.load(open(f)))
+    return dict(sorted(got.items()))
+
+
 def thickness_rows(work, variant):
     """The samples of one thickness variant, as rows."""
     name, size, nd = variant[:3]
-    out = []
-    for f in sorted(glob.glob(os.path.join(work, name, "seed*", f"at_detached_{nd}.json"))):
-        seed = int(os.path.basename(os.path.dirname(f))[4:])
-        out.append((size, seed, f"pipelines/{name}.json", json.load(open(f))))
-    return out
+    return [(size, seed, f"pipelines/{name}.json", s) for seed, s in load_set(work, name, nd).items()]
 
 
 def table(label_a, label_b, ra, rb, size_a, size_b):
@@ -245,6 +274,10 @@ def excess_table(groups):
     print("\n| samples | below h_r | below h_r + 1 | below h_r + 2 | between-sample CV at h_r |")
     print("|---|---|---|---|---|")
     for label, summaries in groups:
+        summaries = [s for s in summaries if s.get("profiles")]
+        if len(summaries) < 2:
+            print(f"| {label} | (fewer than two summaries with profiles: restored from the CSV) | | | |")
+            continue
         cells = []
         for above in (0.0, 1.0, 2.0):
             v = np.array([mean_excess(s, above) for s in summaries])
@@ -280,9 +313,7 @@ def rows(paper, work):
         d = json.load(open(f))
         out.append((32, d["seed"], "paper study", d["at_detached"]))
     for size, nd in SIZES:
-        for f in sorted(glob.glob(os.path.join(work, f"domain{size}", "seed*", f"at_detached_{nd}.json"))):
-            seed = int(os.path.basename(os.path.dirname(f))[4:])
-            out.append((size, seed, f"pipelines/domain{size}.json", json.load(open(f))))
+        out += thickness_rows(work, (f"domain{size}", size, nd))
     return out
 
 
@@ -314,7 +345,14 @@ def main():
     ap.add_argument("--figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_domain30.png"))
     ap.add_argument("--thickness-figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_thickness48.png"))
     ap.add_argument("--coordination-figure", default=os.path.join(ROOT, "docs", "figures", "accuracy_coordination48.png"))
+    ap.add_argument(
+        "--archive",
+        default=os.path.join(ROOT, "data", "accuracy", "domain_summaries"),
+        help="keeps every summary read (NAME/seedK.json) and supplies those whose work directory is gone; '' for none",
+    )
     a = ap.parse_args()
+    global ARCHIVE
+    ARCHIVE = a.archive or None
     rs = rows(a.paper, a.work)
     for size in (32, 48):  # 64 is optional
         if sum(1 for s, *_ in rs if s == size) < 2:

@@ -79,6 +79,7 @@ fn the_paper_scripts_run_on_a_miniature_study() {
 /// passes, an SSD thickness 30 % deeper at 48 fails, and a noisy metric is inconclusive; the
 /// samples a verdict would need are a few for the settled metric and none for the failed one.
 /// Bonded boxes of 48, 64 and 80 are each compared with 48 and with the next smaller box.
+/// The summaries are kept in an archive that supplies the samples whose work directory is gone.
 #[test]
 fn the_domain_study_judges_equivalence_by_its_interval() {
     let dir = tempfile::tempdir().unwrap();
@@ -132,19 +133,24 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
             write(d.join(format!("work/{name}/seed{k}/at_detached_{nd}.json")), v);
         }
     }
-    let said = script(
-        "domain_study.py",
-        &[
-            "--paper",
-            &at(d, "paper"),
-            "--work",
-            &at(d, "work"),
-            "--csv",
-            &at(d, "out/domain.csv"),
-            "--figure",
-            &at(d, "out/domain.png"),
-        ],
-    );
+    let study = || {
+        script(
+            "domain_study.py",
+            &[
+                "--paper",
+                &at(d, "paper"),
+                "--work",
+                &at(d, "work"),
+                "--archive",
+                &at(d, "archive"),
+                "--csv",
+                &at(d, "out/domain.csv"),
+                "--figure",
+                &at(d, "out/domain.png"),
+            ],
+        )
+    };
+    let said = study();
     // the cells of a metric's row: metric, the two sides, difference, interval, verdict,
     // samples per side that would settle it
     let cells = |label: &str| -> Vec<String> {
@@ -173,6 +179,14 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
         ),
         "{said}"
     );
-    assert_eq!(std::fs::read_to_string(d.join("out/domain.csv")).unwrap().lines().count(), 29);
+    let csv = std::fs::read_to_string(d.join("out/domain.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 29);
     assert!(d.join("out/domain.png").metadata().unwrap().len() > 10_000);
+    // every summary read is kept in the archive; a work directory lost since is read from it,
+    // and the study says the same
+    assert!(d.join("archive/domain80u1/seed4.json").exists());
+    std::fs::remove_dir_all(d.join("work/domain80u1")).unwrap();
+    std::fs::remove_dir_all(d.join("work/domain48")).unwrap();
+    assert_eq!(study(), said);
+    assert_eq!(std::fs::read_to_string(d.join("out/domain.csv")).unwrap(), csv);
 }
