@@ -16,7 +16,7 @@
 
 #[cfg(target_arch = "x86_64")]
 use super::lanes;
-use super::sums::{flip_sign, JointSums, Mode, SideSlot};
+use super::sums::{flip_sign, JointSums, Mode, SideSlot, SlotBlock, BLOCK};
 use crate::integrate::EndKick;
 use crate::math::{a, separation, v, Vector3, V3};
 use crate::model::{joints, Particles, Status};
@@ -25,6 +25,10 @@ use rayon::prelude::*;
 
 /// Chunk length of the parallel loops (fixed, so chunking never depends on threads).
 pub const CHUNK: usize = 512;
+
+// a block of lanes fills one slot block, and segments start on a block
+#[cfg(target_arch = "x86_64")]
+const _: () = assert!(lanes::W == BLOCK && CHUNK % BLOCK == 0);
 
 /// What one joint adds: its force on i (−f on j) and its torques.
 #[derive(Clone, Copy, Debug, Default)]
@@ -170,7 +174,7 @@ struct Sums {
     force: Ptr<V3>,
     torque: Ptr<V3>,
     slots: Ptr<SideSlot>,
-    per_joint: Ptr<JointSlot>,
+    per_joint: Ptr<SlotBlock>,
     n: usize,
 }
 
@@ -192,20 +196,22 @@ impl Sums {
         }
     }
 
-    /// The per-joint slots of joints `b0 .. b0 + len`.
+    /// The per-joint slots of joints `b0 .. b0 + len` (`b0` a multiple of [`BLOCK`]), as
+    /// whole blocks.
     ///
     /// # Safety
     /// No other live writer may hold them; they must lie within the slots.
-    unsafe fn per_joint<'a>(&self, b0: usize, len: usize) -> &'a mut [JointSlot] {
+    unsafe fn per_joint<'a>(&self, b0: usize, len: usize) -> &'a mut [SlotBlock] {
+        debug_assert_eq!(b0 % BLOCK, 0);
         // SAFETY: the caller's guarantee
-        unsafe { std::slice::from_raw_parts_mut(self.per_joint.0.add(b0), len) }
+        unsafe { std::slice::from_raw_parts_mut(self.per_joint.0.add(b0 / BLOCK), len.div_ceil(BLOCK)) }
     }
 }
 
 /// Where one segment's results go.
 enum Dest<'a> {
-    /// Into each joint's own slot.
-    PerJoint(&'a mut [JointSlot]),
+    /// Into each joint's own slot (the segment's blocks of four).
+    PerJoint(&'a mut [SlotBlock]),
     /// Routed to the spheres' sums and side slots.
     Routed(SegmentOut<'a>),
 }
@@ -245,8 +251,27 @@ impl Dest<'_> {
     #[inline(always)]
     fn emit(&mut self, k: usize, pair: [u32; 2], s: JointSlot) {
         match self {
-            Dest::PerJoint(slots) => slots[k] = s,
+            Dest::PerJoint(blocks) => blocks[k / BLOCK].set(k % BLOCK, &s),
             Dest::Routed(out) => out.emit(k, pair, s),
+        }
+    }
+
+    /// Stores the results of the segment's joints `k .. k + W` (spheres `pairs`), evaluated
+    /// by the lanes: a whole slot block when they fill one, else joint by joint.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn emit_lanes(&mut self, k: usize, pairs: &[[u32; 2]], out: &lanes::Block) {
+        if let Dest::PerJoint(blocks) = self {
+            if k % BLOCK == 0 {
+                let c = &mut blocks[k / BLOCK].c;
+                c[0..3].copy_from_slice(&out.f);
+                c[3..6].copy_from_slice(&out.ti);
+                c[6..9].copy_from_slice(&out.tj);
+                return;
+            }
+        }
+        for (l, &pair) in pairs.iter().enumerate().take(lanes::W) {
+            self.emit(k + l, pair, out.lane(l));
         }
     }
 }
@@ -380,13 +405,13 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
             // SAFETY: only reached from joint_chunk_avx2, on a processor with AVX2
             let block = unsafe { lanes::block(laws, p, t, b, &ch.broken[k..k + lanes::W], lx, ly, silica) };
             if let Some((broke, out)) = block {
-                for l in 0..lanes::W {
-                    if broke[l] {
+                for (l, &broke) in broke.iter().enumerate() {
+                    if broke {
                         ch.mark(k + l, step);
                         breaks += 1;
                     }
-                    ch.out.emit(k + l, t.pairs[b + l], out.lane(l));
                 }
+                ch.out.emit_lanes(k, &t.pairs[b..b + lanes::W], &out);
                 k += lanes::W;
                 continue;
             }

@@ -23,6 +23,42 @@
 use super::forces::{JointSlot, CHUNK};
 use crate::math::V3;
 
+/// Joints per [`SlotBlock`] (the kernel's lanes).
+pub const BLOCK: usize = 4;
+
+/// The slots of four consecutive joints, component by component: `c[r][l]` is component r
+/// (force on i x, y, z; torque on i x, y, z; torque on j x, y, z) of joint 4k + l. The
+/// kernel's lanes store a block of four joints with nine vector stores instead of 36 scalar
+/// ones; a sphere reads the same values as from a slot per joint, so the sums are the same.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+pub struct SlotBlock {
+    /// The nine components, each for the block's four joints.
+    pub c: [[f64; BLOCK]; 9],
+}
+
+impl SlotBlock {
+    /// Stores joint slot `s` in lane `l`.
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, s: &JointSlot) {
+        for d in 0..3 {
+            self.c[d][l] = s.f[d];
+            self.c[3 + d][l] = s.ti[d];
+            self.c[6 + d][l] = s.tj[d];
+        }
+    }
+
+    /// The joint slot in lane `l`.
+    pub fn get(&self, l: usize) -> JointSlot {
+        let r = |o: usize| [self.c[o][l], self.c[o + 1][l], self.c[o + 2][l]];
+        JointSlot {
+            f: r(0),
+            ti: r(3),
+            tj: r(6),
+        }
+    }
+}
+
 /// The joint count from which [`JointSums::new`] routes the shares ([`Mode::Routed`]).
 pub const ROUTED_FROM_JOINTS: usize = 1 << 20;
 
@@ -67,8 +103,8 @@ pub struct JointSums {
     pub mode: Mode,
     /// Joints the routing was built for.
     pub n_joints: usize,
-    /// One slot per joint ([`Mode::PerJoint`] only).
-    pub per_joint: Vec<JointSlot>,
+    /// One slot per joint, four joints to a block ([`Mode::PerJoint`] only).
+    pub per_joint: Vec<SlotBlock>,
     /// Joints per segment.
     pub seg: usize,
     /// Particles the routing was built for.
@@ -104,7 +140,7 @@ impl JointSums {
             return JointSums {
                 mode,
                 n_joints: pairs.len(),
-                per_joint: vec![JointSlot::default(); pairs.len()],
+                per_joint: vec![SlotBlock::default(); pairs.len().div_ceil(BLOCK)],
                 seg: CHUNK,
                 n_particles: n,
                 ..Default::default()
@@ -195,9 +231,12 @@ impl JointSums {
                 *f = [0.0; 3];
                 *t = [0.0; 3];
                 for &e in &entries[start[p] as usize..start[p + 1] as usize] {
-                    let s = &self.per_joint[(e >> 1) as usize];
+                    let b = (e >> 1) as usize;
+                    let (c, l) = (&self.per_joint[b / BLOCK].c, b % BLOCK);
                     let side_j = e & 1 != 0;
-                    add_share(f, t, &s.f, if side_j { &s.tj } else { &s.ti }, side_j);
+                    let o = if side_j { 6 } else { 3 };
+                    let (jf, jt) = ([c[0][l], c[1][l], c[2][l]], [c[o][l], c[o + 1][l], c[o + 2][l]]);
+                    add_share(f, t, &jf, &jt, side_j);
                 }
             }
             Mode::Routed => self.add_sides(p, f, t),
