@@ -28,7 +28,7 @@ pub const CHUNK: usize = 512;
 
 // a block of lanes fills one slot block, and segments start on a block
 #[cfg(target_arch = "x86_64")]
-const _: () = assert!(lanes::W == BLOCK && CHUNK % BLOCK == 0);
+const _: () = assert!(lanes::W == BLOCK && CHUNK.is_multiple_of(BLOCK));
 
 /// What one joint adds: its force on i (−f on j) and its torques.
 #[derive(Clone, Copy, Debug, Default)]
@@ -256,22 +256,13 @@ impl Dest<'_> {
         }
     }
 
-    /// Stores the results of the segment's joints `k .. k + W` (spheres `pairs`), evaluated
-    /// by the lanes: a whole slot block when they fill one, else joint by joint.
-    #[cfg(target_arch = "x86_64")]
+    /// The slot block of the segment's joints `k .. k + BLOCK` when they fill one and go to
+    /// per-joint slots: the lanes store their results there directly.
     #[inline(always)]
-    fn emit_lanes(&mut self, k: usize, pairs: &[[u32; 2]], out: &lanes::Block) {
-        if let Dest::PerJoint(blocks) = self {
-            if k % BLOCK == 0 {
-                let c = &mut blocks[k / BLOCK].c;
-                c[0..3].copy_from_slice(&out.f);
-                c[3..6].copy_from_slice(&out.ti);
-                c[6..9].copy_from_slice(&out.tj);
-                return;
-            }
-        }
-        for (l, &pair) in pairs.iter().enumerate().take(lanes::W) {
-            self.emit(k + l, pair, out.lane(l));
+    fn whole_block(&mut self, k: usize) -> Option<&mut SlotBlock> {
+        match self {
+            Dest::PerJoint(blocks) if k.is_multiple_of(BLOCK) => Some(&mut blocks[k / BLOCK]),
+            _ => None,
         }
     }
 }
@@ -391,6 +382,9 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
     let mut breaks = 0;
     let len = ch.new.len();
     let mut k = 0;
+    // where the lanes store a block that does not fill a slot block, or is routed
+    #[cfg(target_arch = "x86_64")]
+    let mut spare = SlotBlock::default();
     while k < len {
         let b = ch.b0 + k;
         #[cfg(target_arch = "x86_64")]
@@ -403,15 +397,24 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
         if lanes && k + lanes::W <= len && kind[b + 1..b + lanes::W].iter().all(|&x| x == kind[b]) {
             let silica = kind[b] == joints::SILICA;
             // SAFETY: only reached from joint_chunk_avx2, on a processor with AVX2
-            let block = unsafe { lanes::block(laws, p, t, b, &ch.broken[k..k + lanes::W], lx, ly, silica) };
-            if let Some((broke, out)) = block {
+            let whole = ch.out.whole_block(k).is_some();
+            let dst = match ch.out.whole_block(k) {
+                Some(dst) => dst,
+                None => &mut spare,
+            };
+            let block = unsafe { lanes::block(laws, p, t, b, &ch.broken[k..k + lanes::W], lx, ly, silica, dst) };
+            if let Some(broke) = block {
+                if !whole {
+                    for l in 0..lanes::W {
+                        ch.out.emit(k + l, t.pairs[b + l], spare.get(l));
+                    }
+                }
                 for (l, &broke) in broke.iter().enumerate() {
                     if broke {
                         ch.mark(k + l, step);
                         breaks += 1;
                     }
                 }
-                ch.out.emit_lanes(k, &t.pairs[b..b + lanes::W], &out);
                 k += lanes::W;
                 continue;
             }

@@ -15,37 +15,14 @@
 
 #![cfg(target_arch = "x86_64")]
 
-use super::forces::{JointSlot, Table};
+use super::forces::Table;
+use super::sums::SlotBlock;
 use crate::model::{Particles, Status};
 use crate::physics::Laws;
 use crate::simd::*;
 use std::arch::x86_64::*;
 
 pub use crate::simd::W;
-
-/// What the W joints of a block add, component by component (`f[c][l]`: component c of
-/// lane l's force on i). Stored whole from the registers and read back one value at a time,
-/// so that every read is served by the store before it.
-pub struct Block {
-    /// Forces on i.
-    pub f: [[f64; W]; 3],
-    /// Torques on i.
-    pub ti: [[f64; W]; 3],
-    /// Torques on j.
-    pub tj: [[f64; W]; 3],
-}
-
-impl Block {
-    /// Lane `l` as a joint's result.
-    #[inline(always)]
-    pub fn lane(&self, l: usize) -> JointSlot {
-        JointSlot {
-            f: [self.f[0][l], self.f[1][l], self.f[2][l]],
-            ti: [self.ti[0][l], self.ti[1][l], self.ti[2][l]],
-            tj: [self.tj[0][l], self.tj[1][l], self.tj[2][l]],
-        }
-    }
-}
 
 /// nalgebra's `UnitQuaternion × Vector3`: t = 2·(q_v × r), then (t·w + q_v × t) + r.
 #[target_feature(enable = "avx2")]
@@ -73,7 +50,17 @@ fn min_image(d: F, l: f64) -> F {
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
 #[inline]
-pub fn block(laws: &Laws, p: &Particles, j: Table, b0: usize, broken: &[u8], lx: f64, ly: f64, silica: bool) -> Option<([bool; W], Block)> {
+pub fn block(
+    laws: &Laws,
+    p: &Particles,
+    j: Table,
+    b0: usize,
+    broken: &[u8],
+    lx: f64,
+    ly: f64,
+    silica: bool,
+    out: &mut SlotBlock,
+) -> Option<[bool; W]> {
     let pr = &j.pairs[b0..b0 + W];
     let n_p = p.len();
     let short = [p.quat.len(), p.vel.len(), p.radius.len(), p.mass.len()].iter().any(|&l| l < n_p);
@@ -198,14 +185,18 @@ pub fn block(laws: &Laws, p: &Particles, j: Table, b0: usize, broken: &[u8], lx:
         V::select(live, t_i, V::zero()),
         V::select(live, t_j, V::zero()),
     );
-    Some((
-        broke,
-        Block {
-            f: [lanes(f.x), lanes(f.y), lanes(f.z)],
-            ti: [lanes(t_i.x), lanes(t_i.y), lanes(t_i.z)],
-            tj: [lanes(t_j.x), lanes(t_j.y), lanes(t_j.z)],
-        },
-    ))
+    out.c = [
+        lanes(f.x),
+        lanes(f.y),
+        lanes(f.z),
+        lanes(t_i.x),
+        lanes(t_i.y),
+        lanes(t_i.z),
+        lanes(t_j.x),
+        lanes(t_j.y),
+        lanes(t_j.z),
+    ];
+    Some(broke)
 }
 
 #[cfg(test)]
