@@ -397,10 +397,9 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
         if lanes && k + lanes::W <= len && kind[b + 1..b + lanes::W].iter().all(|&x| x == kind[b]) {
             let silica = kind[b] == joints::SILICA;
             // SAFETY: only reached from joint_chunk_avx2, on a processor with AVX2
-            let whole = ch.out.whole_block(k).is_some();
-            let dst = match ch.out.whole_block(k) {
-                Some(dst) => dst,
-                None => &mut spare,
+            let (dst, whole) = match ch.out.whole_block(k) {
+                Some(dst) => (dst, true),
+                None => (&mut spare, false),
             };
             let block = unsafe { lanes::block(laws, p, t, b, &ch.broken[k..k + lanes::W], lx, ly, silica, dst) };
             if let Some(broke) = block {

@@ -18,7 +18,9 @@
 //! matter it costs time, though (up to 7 % on one thread and 23 % on two on the 8k
 //! benchmark scene): below
 //! [`ROUTED_FROM_JOINTS`] joints, every joint keeps its own slot ([`Mode::PerJoint`]) and
-//! each sphere adds its joints' slots in joint order. Both modes give the same bits.
+//! each sphere adds its joints' slots in joint order. Both modes give the same bits. The
+//! per-joint slots are kept four joints to a [`SlotBlock`], which the kernel's lanes store
+//! whole.
 
 use super::forces::{JointSlot, CHUNK};
 use crate::math::V3;
