@@ -95,6 +95,26 @@ BONDED_BOXES = [("domain64u1", 64, 600, 30, "domain64"), ("domain80u1", 80, 938,
 ARCHIVE = None
 
 
+# what the study adds to an archived summary: the joints per sphere 2-12 R above the first
+# body's bottom, measured on the sample's compact.h5 (bottom_coordination), which the work
+# directory holds and the archive does not
+COORDINATION = "study_coordination_2_12"
+KEPT = [COORDINATION]
+
+
+def archive(name, seed, summary):
+    """Writes `summary` as ARCHIVE/name/seedK.json (atomically, and only when it changed)."""
+    if not ARCHIVE:
+        return
+    kept = os.path.join(ARCHIVE, name, f"seed{seed}.json")
+    text = json.dumps(summary, indent=1, sort_keys=True) + "\n"
+    if not os.path.exists(kept) or open(kept).read() != text:
+        os.makedirs(os.path.dirname(kept), exist_ok=True)
+        with open(kept + ".tmp", "w") as fh:
+            fh.write(text)
+        os.replace(kept + ".tmp", kept)
+
+
 def load_set(work, name, nd):
     """Seed → summary of the pipeline `name` analysed at N_d = `nd`: each sample's
     work/name/seedK/at_detached_nd.json, copied into the archive (ARCHIVE/name/seedK.json)
@@ -103,14 +123,12 @@ def load_set(work, name, nd):
     for f in glob.glob(os.path.join(work, name, "seed*", f"at_detached_{nd}.json")):
         seed = int(os.path.basename(os.path.dirname(f))[4:])
         got[seed] = json.load(open(f))
-        if ARCHIVE:
-            kept = os.path.join(ARCHIVE, name, f"seed{seed}.json")
-            text = json.dumps(got[seed], indent=1, sort_keys=True) + "\n"
-            if not os.path.exists(kept) or open(kept).read() != text:
-                os.makedirs(os.path.dirname(kept), exist_ok=True)
-                with open(kept + ".tmp", "w") as fh:
-                    fh.write(text)
-                os.replace(kept + ".tmp", kept)
+        kept = os.path.join(ARCHIVE or "", name, f"seed{seed}.json")
+        if ARCHIVE and os.path.exists(kept):
+            # what the study measured on the sample beyond its summary stays
+            old = json.load(open(kept))
+            got[seed].update({k: old[k] for k in KEPT if k in old and k not in got[seed]})
+        archive(name, seed, got[seed])
     if ARCHIVE:
         for f in glob.glob(os.path.join(ARCHIVE, name, "seed*.json")):
             seed = int(os.path.basename(f)[4:-5])
@@ -184,6 +202,24 @@ def paired_table(label_a, label_b, ra, rb, size):
         lo, hi = r - 1 - t * se, r - 1 + t * se
         fmt = lambda v: f"{v.mean():.3g} ± {v.std(ddof=1) / math.sqrt(len(v)):.2g}"
         print(f"| {label} | {fmt(a)} | {fmt(b)} | {r - 1:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if lo > -0.10 and hi < 0.10 else 'no'} |")
+
+
+def thickness_trend(bonded):
+    """Prints the least-squares line of each damage metric against the first body's
+    thickness over the bodies bonded at one pressure (`bonded`: thickness → seed →
+    summary, 48 x 48): its value at the middle thickness and its slope per 10 R, with
+    standard errors, absolute and relative."""
+    t = np.array([th for th, got in bonded.items() for _ in got], dtype=float)
+    mid = float(np.median(sorted(bonded)))
+    print(f"\n| metric (48 × 48, bonded at one pressure, n = {len(t)}) | at thickness {mid:.0f} | per +10 R of thickness |")
+    print("|---|---|---|")
+    for key, label, per_area in REGRESSED:
+        y = np.array([value(s, key, per_area, 48) for got in bonded.values() for s in got.values()])
+        X = np.c_[np.ones(len(y)), t - mid]
+        b, *_ = np.linalg.lstsq(X, y, rcond=None)
+        r = y - X @ b
+        se = np.sqrt(np.diag(r @ r / (len(y) - 2) * np.linalg.inv(X.T @ X)))
+        print(f"| {label} | {b[0]:.4g} ± {se[0]:.2g} | {10 * b[1]:+.3g} ± {10 * se[1]:.2g} ({10 * b[1] / b[0]:+.1%} ± {10 * se[1] / b[0]:.1%}) |")
 
 
 def own_run(work, rs, name, size=48, nd=338):
@@ -394,13 +430,16 @@ def main():
     # the sintered material against the thickness: every 48 x 48 sample with its
     # coordination under the surface (from its compact.h5)
     # (thickness, coordination, summary, group label, seed)
+    # (the coordination is kept in the archived summary, COORDINATION, once measured)
     samples = []
     for name, t, label in [("domain48", 30, "checked every 50 steps")] + [(v[0], v[3], "checked every 50 steps") for v in THICKNESSES] + [(v[0], v[3], "bonded at one pressure") for v in BONDED]:
-        for f in sorted(glob.glob(os.path.join(a.work, name, "seed*", "at_detached_338.json"))):
-            snap = os.path.join(os.path.dirname(f), "compact.h5")
+        for seed, s in load_set(a.work, name, 338).items():
+            snap = os.path.join(a.work, name, f"seed{seed}", "compact.h5")
             if os.path.exists(snap):
-                seed = int(os.path.basename(os.path.dirname(f))[4:])
-                samples.append((t, bottom_coordination(snap), json.load(open(f)), label, seed, name))
+                s[COORDINATION] = bottom_coordination(snap)
+                archive(name, seed, s)
+            if COORDINATION in s:
+                samples.append((t, s[COORDINATION], s, label, seed, name))
     if len(samples) >= 4:
         print("\nCoordination 2–12 R above the first body's bottom (mean ± s.e.):")
         for name in dict.fromkeys(x[5] for x in samples):
@@ -438,6 +477,8 @@ def main():
     for t, ref in pairs:
         print(f"\n48 × 48, bonded at one pressure: first body {t} thick against {ref} (({t} − {ref}) / {ref})")
         table(f"{t} thick", f"{ref} thick", list(bonded[t].values()), list(bonded[ref].values()), 48, 48)
+    if len(thick) > 2:
+        thickness_trend(bonded)
     # the box sizes again, bodies bonded at one pressure: each larger box against its own
     # loose samples unloaded with checks every 50 steps (paired), and 48 x 48 against it
     bonded_boxes = {48: bonded[30]} if 30 in bonded else {}
@@ -525,7 +566,7 @@ def main():
                 ax.errorbar([t - 3.5], [v.mean()], yerr=[v.std(ddof=1) / math.sqrt(len(v))], fmt="D", color="tab:green", capsize=3, label="bonded at one pressure (§6c)" if key == "n_cracks" and t == min(bonded) else None)
             if (by_mass or bonded) and key == "n_cracks":
                 ax.legend(fontsize=7)
-            ax.set_xticks(done)
+            ax.set_xticks(sorted(set(done) | set(bonded)))
             ax.set_xlabel("first-body thickness (R)")
             ax.set_title(label, fontsize=9)
         fig.suptitle("48 × 48, LayerOfLittle at N_d = 338 (150 per 1024 R²): samples, and mean ± s.e. (black: the pressure checked every 50 steps)", fontsize=9)
@@ -533,10 +574,12 @@ def main():
         os.makedirs(os.path.dirname(os.path.abspath(a.thickness_figure)), exist_ok=True)
         fig.savefig(a.thickness_figure, dpi=120)
         written.append(a.thickness_figure)
-    if len(samples) >= 4:
+    if len(samples) >= 4 and len({x[0] for x in samples}) > 1:
         # damage against the coordination under the surface, by thickness and protocol
+        # (not redrawn from a single thickness: the samples restored from the CSV have no
+        # coordination, and the committed figure keeps them)
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-        colours = {20: "tab:purple", 30: "tab:blue", 40: "tab:orange", 50: "tab:green"}
+        colours = {20: "tab:purple", 30: "tab:blue", 40: "tab:orange", 50: "tab:green", 70: "tab:brown"}
         for ax, (key, label) in zip(axes, [("n_broken", "broken joints per R²"), ("n_cracks", "cracks per R²")]):
             for t in sorted(colours):
                 for proto, marker in [("checked every 50 steps", "o"), ("bonded at one pressure", "D")]:

@@ -80,6 +80,7 @@ fn the_paper_scripts_run_on_a_miniature_study() {
 /// samples a verdict would need are a few for the settled metric and none for the failed one.
 /// Bonded boxes of 48, 64 and 80 are each compared with 48 and with the next smaller box.
 /// The summaries are kept in an archive that supplies the samples whose work directory is gone.
+/// Over three bonded thicknesses, the cracks' least-squares line has the slope put in.
 #[test]
 fn the_domain_study_judges_equivalence_by_its_interval() {
     let dir = tempfile::tempdir().unwrap();
@@ -133,6 +134,25 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
             write(d.join(format!("work/{name}/seed{k}/at_detached_{nd}.json")), v);
         }
     }
+    // two more bonded thicknesses, whose cracks grow by 2 % per 10 R (the line through the
+    // three thicknesses)
+    for (name, thick) in [("domain48t50u1", 50.0), ("domain48t70u1", 70.0)] {
+        for k in 1..=4 {
+            let mut v = summary(48.0, k, 10.0, 0.1);
+            v["n_cracks"] =
+                serde_json::json!(0.5 * 48.0 * 48.0 * (1.0 + 0.02 * (thick - 50.0) / 10.0) * (1.0 - [0.0, 0.01, -0.01, 0.005, -0.005][k]));
+            write(d.join(format!("work/{name}/seed{k}/at_detached_338.json")), v);
+        }
+    }
+    {
+        let name = "domain48t30u1";
+        for k in 1..=4 {
+            let path = d.join(format!("work/{name}/seed{k}/at_detached_338.json"));
+            let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            v["n_cracks"] = serde_json::json!(0.5 * 48.0 * 48.0 * (1.0 - 0.04) * (1.0 - [0.0, 0.01, -0.01, 0.005, -0.005][k]));
+            write(path, v);
+        }
+    }
     let study = || {
         script(
             "domain_study.py",
@@ -179,8 +199,13 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
         ),
         "{said}"
     );
+    let trend = said
+        .lines()
+        .find(|l| l.starts_with("| cracks per R² |") && l.contains("% ±"))
+        .unwrap_or_else(|| panic!("{said}"));
+    assert!(trend.contains("| 0.5 ± ") && trend.contains("(+2.0% ± 0."), "{trend}");
     let csv = std::fs::read_to_string(d.join("out/domain.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 29);
+    assert_eq!(csv.lines().count(), 37);
     assert!(d.join("out/domain.png").metadata().unwrap().len() > 10_000);
     // every summary read is kept in the archive; a work directory lost since is read from it,
     // and the study says the same
