@@ -123,8 +123,8 @@ def load_set(work, name, nd):
     for f in glob.glob(os.path.join(work, name, "seed*", f"at_detached_{nd}.json")):
         seed = int(os.path.basename(os.path.dirname(f))[4:])
         got[seed] = json.load(open(f))
-        kept = os.path.join(ARCHIVE or "", name, f"seed{seed}.json")
-        if ARCHIVE and os.path.exists(kept):
+        kept = os.path.join(ARCHIVE, name, f"seed{seed}.json") if ARCHIVE else None
+        if kept and os.path.exists(kept):
             # what the study measured on the sample beyond its summary stays
             old = json.load(open(kept))
             got[seed].update({k: old[k] for k in KEPT if k in old and k not in got[seed]})
