@@ -120,9 +120,16 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
     }
     // bodies bonded at one pressure, three boxes: each box against 48 x 48 and against the
     // next smaller one, and the depths' scatter table (these summaries carry the keys)
+    // bonded bodies 30, 50 and 70 thick leave 2 % more cracks per 10 R (the line through them)
+    let thicker = |v: &mut serde_json::Value, thick: f64| {
+        v["n_cracks"] = serde_json::json!(v["n_cracks"].as_f64().unwrap() * (1.0 + 0.02 * (thick - 50.0) / 10.0));
+    };
     for (name, size, nd) in [("domain48t30u1", 48.0, 338), ("domain64u1", 64.0, 600), ("domain80u1", 80.0, 938)] {
         for k in 1..=4 {
             let mut v = summary(size, k, 10.0, 0.1);
+            if name == "domain48t30u1" {
+                thicker(&mut v, 30.0);
+            }
             for (key, x) in [
                 ("roughness_thickness", 2.0),
                 ("ssd_depth_p90", 4.0),
@@ -134,23 +141,11 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
             write(d.join(format!("work/{name}/seed{k}/at_detached_{nd}.json")), v);
         }
     }
-    // two more bonded thicknesses, whose cracks grow by 2 % per 10 R (the line through the
-    // three thicknesses)
     for (name, thick) in [("domain48t50u1", 50.0), ("domain48t70u1", 70.0)] {
         for k in 1..=4 {
             let mut v = summary(48.0, k, 10.0, 0.1);
-            v["n_cracks"] =
-                serde_json::json!(0.5 * 48.0 * 48.0 * (1.0 + 0.02 * (thick - 50.0) / 10.0) * (1.0 - [0.0, 0.01, -0.01, 0.005, -0.005][k]));
+            thicker(&mut v, thick);
             write(d.join(format!("work/{name}/seed{k}/at_detached_338.json")), v);
-        }
-    }
-    {
-        let name = "domain48t30u1";
-        for k in 1..=4 {
-            let path = d.join(format!("work/{name}/seed{k}/at_detached_338.json"));
-            let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-            v["n_cracks"] = serde_json::json!(0.5 * 48.0 * 48.0 * (1.0 - 0.04) * (1.0 - [0.0, 0.01, -0.01, 0.005, -0.005][k]));
-            write(path, v);
         }
     }
     let study = || {
