@@ -223,6 +223,16 @@ fn blocks(n: usize) -> impl Iterator<Item = (usize, usize)> {
     (0..n).step_by(BLOCK).map(move |k0| (k0, (n - k0).min(BLOCK)))
 }
 
+/// A displacement bound below which [`moved_beyond`] is false for sure: when |Δx|, |Δy| and
+/// |Δz| all lie below it, the minimum image leaves them as they are (each is below half a
+/// box length) and Δx² + Δy² + Δz², rounded three times, stays below `lim2` (each square
+/// below lim2/3, with a margin of 2e-9 relative against the roundings of 1e-16).
+#[inline(always)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+fn near_enough(lim2: f64, lx: f64, ly: f64) -> f64 {
+    ((lim2 / 3.0).sqrt() * (1.0 - 1e-9)).min(0.5 * lx.min(ly))
+}
+
 /// Half kick of one chunk, block by block (by lanes when `lanes`).
 #[inline(always)]
 fn kick_chunk(c: &mut KickCols, k: &Kick, lanes: bool) {
@@ -276,6 +286,15 @@ fn kick_drift_chunk(c: &mut KickDriftCols, k: &Kick, d: &Drift, lanes: bool) -> 
         };
         out.removed += drift_block(&mut drift, k0, w, d, lanes);
         if let Some(watch) = &c.watch {
+            #[cfg(target_arch = "x86_64")]
+            if lanes && w == BLOCK && !out.beyond_reach {
+                let near = near_enough(watch.lim2, d.lx, d.ly);
+                let rg = k0..k0 + BLOCK;
+                // SAFETY: `lanes` only in the *_avx2 chunk functions, on a processor with AVX2
+                if unsafe { lanes::all_near(c.pos[rg.clone()].try_into().unwrap(), watch.ref_pos[rg].try_into().unwrap(), near) } {
+                    continue;
+                }
+            }
             for k in k0..k0 + w {
                 // what VerletList::needs_rebuild tests of the active spheres
                 out.beyond_reach |= c.st[k] != Status::Removed as u8 && moved_beyond(&c.pos[k], &watch.ref_pos[k], d.lx, d.ly, watch.lim2);
@@ -360,7 +379,20 @@ fn kick_block(c: &mut KickCols, k0: usize, w: usize, kick: &Kick, lanes: bool) {
     if lanes && w == BLOCK {
         let (m4, r4) = (m[k0..k0 + w].try_into().unwrap(), r[k0..k0 + w].try_into().unwrap());
         // SAFETY: `lanes` only in the *_avx2 chunk functions, on a processor with AVX2
-        factors = Some(unsafe { lanes::kick_factors(h, m4, r4) });
+        let (a, b) = unsafe { lanes::kick_factors(h, m4, r4) };
+        if moving_freely(st, sp, k0) {
+            // four free spheres: the loop below's operations, a row of components at a time
+            let rg = k0..k0 + BLOCK;
+            // SAFETY: as above
+            unsafe {
+                lanes::kick_rows((&mut vel[rg.clone()]).try_into().unwrap(), f[rg.clone()].try_into().unwrap(), &a);
+                if rotation {
+                    lanes::kick_rows((&mut om[rg.clone()]).try_into().unwrap(), t[rg].try_into().unwrap(), &b);
+                }
+            }
+            return;
+        }
+        factors = Some((a, b));
     }
     for l in 0..w {
         let k = k0 + l;
@@ -385,6 +417,18 @@ fn kick_block(c: &mut KickCols, k0: usize, w: usize, kick: &Kick, lanes: bool) {
             }
         }
     }
+}
+
+/// Whether the four spheres from `k0` all move freely: status free ([`Status::Free`] is 0),
+/// and none of the tool ([`Species::Tool`] is the only species with bit 1 set). Conservative:
+/// a block it declines takes the sphere-by-sphere path, which gives the same bits.
+#[inline(always)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+fn moving_freely(st: &[u8], sp: &[u8], k0: usize) -> bool {
+    const _: () = assert!(Status::Free as u8 == 0 && Species::Tool as u8 & 2 != 0);
+    const _: () = assert!(Species::Silica as u8 & 2 == 0 && Species::Abrasive as u8 & 2 == 0);
+    let word = |a: &[u8]| u32::from_ne_bytes(a[k0..k0 + BLOCK].try_into().unwrap());
+    word(st) == 0 && word(sp) & 0x0202_0202 == 0
 }
 
 /// The parameters of a drift: step, box, wall and tool velocities.
@@ -451,6 +495,34 @@ fn drift_block(c: &mut DriftCols, k0: usize, w: usize, drift: &Drift, lanes: boo
         let (q4, w4) = (quat[k0..k0 + w].try_into().unwrap(), om[k0..k0 + w].try_into().unwrap());
         // SAFETY: `lanes` only in the *_avx2 chunk functions, on a processor with AVX2
         turned = Some(unsafe { lanes::rotate_by(q4, w4, dt) });
+    }
+    #[cfg(target_arch = "x86_64")]
+    if lanes && w == BLOCK && moving_freely(st, sp, k0) {
+        // four free spheres: the loop below's operations, the positions a row of components
+        // at a time, and the wraps only when a sphere may have crossed a boundary
+        let rg = k0..k0 + BLOCK;
+        // SAFETY: as above
+        let inside = unsafe { lanes::drift_rows((&mut pos[rg.clone()]).try_into().unwrap(), vel[rg].try_into().unwrap(), dt, lx, ly) };
+        for l in 0..w {
+            let k = k0 + l;
+            if rotation {
+                quat[k] = match turned {
+                    Some((q, exact)) if exact[l] => q[l],
+                    _ => rotate_by(&quat[k], &om[k], dt),
+                };
+            }
+            if !inside {
+                let crossed = wrap(&mut pos[k][0], lx);
+                wrap(&mut pos[k][1], ly);
+                if crossed != 0 && rm[k] {
+                    st[k] = Status::Removed as u8;
+                    vel[k] = [0.0; 3];
+                    om[k] = [0.0; 3];
+                    removed += 1;
+                }
+            }
+        }
+        return removed;
     }
     for l in 0..w {
         let k = k0 + l;
@@ -572,6 +644,118 @@ mod tests {
                 assert_eq!(bits(&got), bits(&want), "rotation {rotation}, chunks of {len}");
             }
         }
+    }
+
+    /// Runs of four free spheres (taken by rows of components), blocks with the layer, the
+    /// tool or a removed sphere (sphere by sphere), spheres that cross the x and y boundaries
+    /// (some removable), spins on both sides of the Taylor branch, and a watch whose test is
+    /// decided by the lanes for most blocks and sphere by sphere for the others.
+    fn runs(n: usize, seed: u64) -> (Particles, Vec<bool>, Vec<V3>) {
+        let (lx, ly) = (20.0, 20.0);
+        let mut r = ChaCha8Rng::seed_from_u64(seed);
+        let mut p = mixed(n);
+        let mut ref_pos = Vec::with_capacity(n);
+        for i in 0..n {
+            if (i / 4) % 5 != 4 {
+                p.status[i] = Status::Free as u8;
+                p.species[i] = [Species::Silica, Species::Abrasive][i % 2] as u8;
+            }
+            let edge = i % 29 == 3;
+            p.pos[i] = if edge {
+                [r.gen_range(-0.02..0.02f64).rem_euclid(lx), r.gen_range(19.99..20.0), r.gen_range(0.0..10.0)]
+            } else {
+                [r.gen_range(0.0..lx), r.gen_range(0.0..ly), r.gen_range(0.0..10.0)]
+            };
+            p.vel[i] = if edge {
+                [r.gen_range(-0.5..0.5), r.gen_range(0.0..0.5), 0.0]
+            } else {
+                std::array::from_fn(|_| r.gen_range(-0.01..0.01))
+            };
+            let s = [0.0, 1e-3, 0.3, 5.0][r.gen_range(0..4)];
+            p.omega[i] = std::array::from_fn(|_| r.gen_range(-s..=s));
+            let away = if i % 97 == 50 && i < CHUNK { 0.4 } else { 0.01 };
+            ref_pos.push(std::array::from_fn(|c| p.pos[i][c] + r.gen_range(-away..away)));
+        }
+        let removable = (0..n).map(|_| r.gen_bool(0.5)).collect();
+        (p, removable, ref_pos)
+    }
+
+    #[test]
+    fn the_kick_and_drift_by_rows_give_the_sphere_by_sphere_bits() {
+        if !crate::lanes_available() {
+            eprintln!("no AVX2 here: the rows are never used");
+            return;
+        }
+        let walls = moving_walls();
+        let (lx, ly) = (20.0, 20.0);
+        let bits = |q: &Particles| {
+            let mut b: Vec<u64> = [&q.pos, &q.vel, &q.omega].iter().flat_map(|c| c.iter().flat_map(|v| v.map(f64::to_bits))).collect();
+            b.extend(q.quat.iter().flat_map(|v| v.map(f64::to_bits)));
+            b.extend(q.status.iter().map(|&s| s as u64));
+            b
+        };
+        let (p0, rm, ref_pos) = runs(4001, 3);
+        let mut outcomes = [0usize; 2];
+        for rotation in [true, false] {
+            for lim2 in [0.3f64 * 0.3, 0.05 * 0.05, 1e-6] {
+                let mut run = |lanes: bool| {
+                    let mut p = p0.clone();
+                    let k = Kick::of(&walls, 0.1, rotation);
+                    let d = Drift::of(&walls, 0.1, lx, ly, rotation);
+                    let mut all = Drifted::default();
+                    for s in (0..p.len()).step_by(CHUNK) {
+                        let rg = s..(s + CHUNK).min(p.len());
+                        let mut c = KickDriftCols {
+                            pos: &mut p.pos[rg.clone()],
+                            vel: &mut p.vel[rg.clone()],
+                            quat: &mut p.quat[rg.clone()],
+                            om: &mut p.omega[rg.clone()],
+                            f: &p.force[rg.clone()],
+                            t: &p.torque[rg.clone()],
+                            m: &p.mass[rg.clone()],
+                            r: &p.radius[rg.clone()],
+                            st: &mut p.status[rg.clone()],
+                            sp: &p.species[rg.clone()],
+                            rm: &rm[rg.clone()],
+                            watch: Some(Watch {
+                                ref_pos: &ref_pos[rg],
+                                lim2,
+                            }),
+                        };
+                        // SAFETY: AVX2 checked above
+                        let out = if lanes { unsafe { kick_drift_chunk_avx2(&mut c, &k, &d) } } else { kick_drift_chunk(&mut c, &k, &d, false) };
+                        all.removed += out.removed;
+                        all.beyond_reach |= out.beyond_reach;
+                        outcomes[out.beyond_reach as usize] += 1;
+                    }
+                    (p, all)
+                };
+                let (a, da) = run(false);
+                let (b, db) = run(true);
+                assert!(da.removed > 0, "some spheres crossed and were removed");
+                assert_eq!(da, db, "rotation {rotation}, lim2 {lim2}");
+                assert_eq!(bits(&a), bits(&b), "rotation {rotation}, lim2 {lim2}");
+                // and the closing kick by rows
+                let kick = |lanes: bool| {
+                    let mut p = a.clone();
+                    let k = Kick::of(&walls, 0.1, rotation);
+                    let mut c = KickCols {
+                        vel: &mut p.vel,
+                        om: &mut p.omega,
+                        f: &p.force,
+                        t: &p.torque,
+                        m: &p.mass,
+                        r: &p.radius,
+                        st: &p.status,
+                        sp: &p.species,
+                    };
+                    kick_cols(&mut c, &k, lanes);
+                    p
+                };
+                assert_eq!(bits(&kick(false)), bits(&kick(true)));
+            }
+        }
+        assert!(outcomes[0] > 0 && outcomes[1] > 0, "chunks with and without a rebuild due: {outcomes:?}");
     }
 
     #[test]

@@ -81,6 +81,93 @@ pub fn rotate_by(q: &[[f64; 4]; W], w: &[V3; W], dt: f64) -> ([[f64; 4]; W], [bo
     )
 }
 
+/// Four consecutive 3-vectors (12 values in a row) as three registers:
+/// `[x0 y0 z0 x1]`, `[y1 z1 x2 y2]`, `[z2 x3 y3 z3]`.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn rows(a: &[V3; W]) -> [F; 3] {
+    let p = a.as_ptr() as *const f64;
+    // SAFETY: four 3-vectors are 12 consecutive f64
+    unsafe { [_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4)), _mm256_loadu_pd(p.add(8))] }
+}
+
+/// Stores three registers of [`rows`] back.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn store_rows(a: &mut [V3; W], r: [F; 3]) {
+    let p = a.as_mut_ptr() as *mut f64;
+    // SAFETY: as in `rows`
+    unsafe {
+        _mm256_storeu_pd(p, r[0]);
+        _mm256_storeu_pd(p.add(4), r[1]);
+        _mm256_storeu_pd(p.add(8), r[2]);
+    }
+}
+
+/// Each sphere's value of `a` on its three components, in the pattern of [`rows`]:
+/// `[a0 a0 a0 a1]`, `[a1 a1 a2 a2]`, `[a2 a3 a3 a3]`.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn spread(a: &[f64; W]) -> [F; 3] {
+    // SAFETY: the array holds W values
+    let a = unsafe { _mm256_loadu_pd(a.as_ptr()) };
+    [
+        _mm256_permute4x64_pd::<0b01_00_00_00>(a),
+        _mm256_permute4x64_pd::<0b10_10_01_01>(a),
+        _mm256_permute4x64_pd::<0b11_11_11_10>(a),
+    ]
+}
+
+/// `v[k][c] += a[k] · f[k][c]` for four spheres, a whole row of components per
+/// instruction: the half kick of a free sphere ([`super::half_kick`]), in its order of
+/// operations (the product rounded, then the sum).
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn kick_rows(v: &mut [V3; W], f: &[V3; W], a: &[f64; W]) {
+    let (vr, fr, ar) = (rows(v), rows(f), spread(a));
+    store_rows(v, std::array::from_fn(|r| add(vr[r], mul(ar[r], fr[r]))));
+}
+
+/// `x[k][c] += dt · v[k][c]` for four spheres (the drift of a free sphere, in its order of
+/// operations). Returns true when every x and y after it lies in [0, l) of its axis, where
+/// [`crate::math::wrap`] changes nothing: then no sphere of the four crossed a boundary.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn drift_rows(x: &mut [V3; W], v: &[V3; W], dt: f64, lx: f64, ly: f64) -> bool {
+    let (xr, vr, h) = (rows(x), rows(v), splat(dt));
+    let moved: [F; 3] = std::array::from_fn(|r| add(xr[r], mul(h, vr[r])));
+    store_rows(x, moved);
+    // z components are left unbounded (and a NaN anywhere fails the test: the caller's
+    // scalar wrap then handles it as the scalar drift would)
+    let (inf, z) = (f64::INFINITY, 0.0);
+    let lo = [[z, z, -inf, z], [z, -inf, z, z], [-inf, z, z, -inf]];
+    let hi = [[lx, ly, inf, lx], [ly, inf, lx, ly], [inf, lx, ly, inf]];
+    let mut inside = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    for r in 0..3 {
+        // SAFETY: each bound array holds W values
+        let (l, u) = unsafe { (_mm256_loadu_pd(lo[r].as_ptr()), _mm256_loadu_pd(hi[r].as_ptr())) };
+        let ok = _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(moved[r], l), _mm256_cmp_pd::<_CMP_LT_OQ>(moved[r], u));
+        inside = _mm256_and_pd(inside, ok);
+    }
+    _mm256_movemask_pd(inside) == 0b1111
+}
+
+/// Whether each component of x − r lies strictly within ±`near` for all four spheres
+/// (false for a NaN). With `near` from [`super::near_enough`], none of them then moved
+/// beyond the reach that [`crate::neighbors::verlet::moved_beyond`] tests.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn all_near(x: &[V3; W], r: &[V3; W], near: f64) -> bool {
+    let (xr, rr, lim) = (rows(x), rows(r), splat(near));
+    let mut ok = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    for k in 0..3 {
+        // |x − r| by clearing the sign bit
+        let d = _mm256_andnot_pd(splat(-0.0), sub(xr[k], rr[k]));
+        ok = _mm256_and_pd(ok, _mm256_cmp_pd::<_CMP_LT_OQ>(d, lim));
+    }
+    _mm256_movemask_pd(ok) == 0b1111
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
