@@ -662,7 +662,11 @@ mod tests {
             }
             let edge = i % 29 == 3;
             p.pos[i] = if edge {
-                [r.gen_range(-0.02..0.02f64).rem_euclid(lx), r.gen_range(19.99..20.0), r.gen_range(0.0..10.0)]
+                [
+                    r.gen_range(-0.02..0.02f64).rem_euclid(lx),
+                    r.gen_range(19.99..20.0),
+                    r.gen_range(0.0..10.0),
+                ]
             } else {
                 [r.gen_range(0.0..lx), r.gen_range(0.0..ly), r.gen_range(0.0..10.0)]
             };
@@ -689,7 +693,10 @@ mod tests {
         let walls = moving_walls();
         let (lx, ly) = (20.0, 20.0);
         let bits = |q: &Particles| {
-            let mut b: Vec<u64> = [&q.pos, &q.vel, &q.omega].iter().flat_map(|c| c.iter().flat_map(|v| v.map(f64::to_bits))).collect();
+            let mut b: Vec<u64> = [&q.pos, &q.vel, &q.omega]
+                .iter()
+                .flat_map(|c| c.iter().flat_map(|v| v.map(f64::to_bits)))
+                .collect();
             b.extend(q.quat.iter().flat_map(|v| v.map(f64::to_bits)));
             b.extend(q.status.iter().map(|&s| s as u64));
             b
@@ -723,7 +730,11 @@ mod tests {
                             }),
                         };
                         // SAFETY: AVX2 checked above
-                        let out = if lanes { unsafe { kick_drift_chunk_avx2(&mut c, &k, &d) } } else { kick_drift_chunk(&mut c, &k, &d, false) };
+                        let out = if lanes {
+                            unsafe { kick_drift_chunk_avx2(&mut c, &k, &d) }
+                        } else {
+                            kick_drift_chunk(&mut c, &k, &d, false)
+                        };
                         all.removed += out.removed;
                         all.beyond_reach |= out.beyond_reach;
                         outcomes[out.beyond_reach as usize] += 1;
@@ -755,7 +766,10 @@ mod tests {
                 assert_eq!(bits(&kick(false)), bits(&kick(true)));
             }
         }
-        assert!(outcomes[0] > 0 && outcomes[1] > 0, "chunks with and without a rebuild due: {outcomes:?}");
+        assert!(
+            outcomes[0] > 0 && outcomes[1] > 0,
+            "chunks with and without a rebuild due: {outcomes:?}"
+        );
     }
 
     #[test]
