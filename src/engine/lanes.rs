@@ -185,17 +185,14 @@ pub fn block(
         V::select(live, t_i, V::zero()),
         V::select(live, t_j, V::zero()),
     );
-    out.c = [
-        lanes(f.x),
-        lanes(f.y),
-        lanes(f.z),
-        lanes(t_i.x),
-        lanes(t_i.y),
-        lanes(t_i.z),
-        lanes(t_j.x),
-        lanes(t_j.y),
-        lanes(t_j.z),
-    ];
+    // each joint's three rows [x, y, z, 0], stored whole (the block is 32-byte aligned)
+    let rows = [rows_of(f), rows_of(t_i), rows_of(t_j)];
+    for (l, slot) in out.j.iter_mut().enumerate() {
+        for (c, r) in rows.iter().enumerate() {
+            // SAFETY: a row is four f64, aligned to 32 bytes with its block
+            unsafe { _mm256_store_pd(slot.r[c].as_mut_ptr(), r[l]) };
+        }
+    }
     Some(broke)
 }
 

@@ -13,14 +13,14 @@
 //! Spheres numbered along a space-filling curve (`silica.order = "morton"`) with joints in
 //! the same order make most spheres owned (see [`JointSums::shared_fraction`]).
 //!
-//! The routing saves memory: one slot of 72 B per joint becomes 48 B per shared share
+//! The routing saves memory: one slot of 96 B per joint becomes 48 B per shared share
 //! (about 6 % of them on a million spheres), about 350 B per sphere. Where memory does not
 //! matter it costs time, though (up to 7 % on one thread and 23 % on two on the 8k
 //! benchmark scene): below
 //! [`ROUTED_FROM_JOINTS`] joints, every joint keeps its own slot ([`Mode::PerJoint`]) and
 //! each sphere adds its joints' slots in joint order. Both modes give the same bits. The
-//! per-joint slots are kept four joints to a [`SlotBlock`], which the kernel's lanes store
-//! whole.
+//! per-joint slots are rows of four values ([`SlotRows`]), kept four joints to a
+//! [`SlotBlock`], which the kernel's lanes store whole.
 
 use super::forces::{JointSlot, CHUNK};
 use crate::math::V3;
@@ -28,35 +28,46 @@ use crate::math::V3;
 /// Joints per [`SlotBlock`] (the kernel's lanes).
 pub const BLOCK: usize = 4;
 
-/// The slots of four consecutive joints, component by component: `c[r][l]` is component r
-/// (force on i x, y, z; torque on i x, y, z; torque on j x, y, z) of joint 4k + l. The
-/// kernel's lanes store a block of four joints with nine vector stores instead of 36 scalar
-/// ones; a sphere reads the same values as from a slot per joint, so the sums are the same.
+/// One joint's slot as three rows of four values, `[x, y, z, 0]`: its force on i, its
+/// torque on i and its torque on j. A sphere adds a row with two-lane (SSE2) additions,
+/// the fourth lane a +0 that nothing reads; each lane is the scalar addition, so the sums
+/// are the same bits.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+pub struct SlotRows {
+    /// Force on i, torque on i, torque on j; the fourth value of each row is padding.
+    pub r: [[f64; 4]; 3],
+}
+
+/// The slots of four consecutive joints. The kernel's lanes hold them component by
+/// component and store a block with twelve aligned vector stores after a transpose
+/// ([`crate::simd::rows_of`]); the blocks lie end to end, so joint b's rows are the b-th
+/// [`SlotRows`] of the table.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 pub struct SlotBlock {
-    /// The nine components, each for the block's four joints.
-    pub c: [[f64; BLOCK]; 9],
+    /// The four joints' rows, joint 4k + l in `j[l]`.
+    pub j: [SlotRows; BLOCK],
 }
 
 impl SlotBlock {
     /// Stores joint slot `s` in lane `l`.
     #[inline(always)]
     pub fn set(&mut self, l: usize, s: &JointSlot) {
-        for d in 0..3 {
-            self.c[d][l] = s.f[d];
-            self.c[3 + d][l] = s.ti[d];
-            self.c[6 + d][l] = s.tj[d];
-        }
+        let row = |v: &V3| [v[0], v[1], v[2], 0.0];
+        self.j[l].r = [row(&s.f), row(&s.ti), row(&s.tj)];
     }
 
     /// The joint slot in lane `l`.
     pub fn get(&self, l: usize) -> JointSlot {
-        let r = |o: usize| [self.c[o][l], self.c[o + 1][l], self.c[o + 2][l]];
+        let r = |o: usize| {
+            let x = &self.j[l].r[o];
+            [x[0], x[1], x[2]]
+        };
         JointSlot {
             f: r(0),
-            ti: r(3),
-            tj: r(6),
+            ti: r(1),
+            tj: r(2),
         }
     }
 }
@@ -230,18 +241,60 @@ impl JointSums {
     pub fn finish(&self, p: usize, f: &mut V3, t: &mut V3, start: &[u32], entries: &[u32]) {
         match self.mode {
             Mode::PerJoint => {
-                *f = [0.0; 3];
-                *t = [0.0; 3];
-                for &e in &entries[start[p] as usize..start[p + 1] as usize] {
-                    let b = (e >> 1) as usize;
-                    let (c, l) = (&self.per_joint[b / BLOCK].c, b % BLOCK);
-                    let side_j = e & 1 != 0;
-                    let o = if side_j { 6 } else { 3 };
-                    let (jf, jt) = ([c[0][l], c[1][l], c[2][l]], [c[o][l], c[o + 1][l], c[o + 2][l]]);
-                    add_share(f, t, &jf, &jt, side_j);
-                }
+                let mine = &entries[start[p] as usize..start[p + 1] as usize];
+                (*f, *t) = self.add_rows(mine);
             }
             Mode::Routed => self.add_sides(p, f, t),
+        }
+    }
+
+    /// The sums of the per-joint rows that `entries` name (`(joint << 1) | side`), in
+    /// their order, from zero: the force row added on side i, subtracted on side j (its
+    /// sign flipped, see [`add_share`]), and the side's torque row.
+    #[inline(always)]
+    fn add_rows(&self, entries: &[u32]) -> (V3, V3) {
+        let n_rows = self.per_joint.len() * BLOCK;
+        // SAFETY: the rows lie end to end in `per_joint` (SlotBlock is four SlotRows and
+        // nothing else), and every row read is checked against their count first
+        let rows = self.per_joint.as_ptr() as *const SlotRows;
+        let row = |b: usize| {
+            assert!(b < n_rows, "joint {b} of {n_rows}");
+            unsafe { &*rows.add(b) }
+        };
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            // SAFETY: SSE2 is part of every x86_64 processor; the loads read within a row
+            unsafe {
+                let (mut f01, mut f2, mut t01, mut t2) = (_mm_setzero_pd(), _mm_setzero_pd(), _mm_setzero_pd(), _mm_setzero_pd());
+                for &e in entries {
+                    let r = &row((e >> 1) as usize).r;
+                    let side = (e & 1) as usize;
+                    let flip = _mm_castsi128_pd(_mm_set1_epi64x(((side as u64) << 63) as i64));
+                    f01 = _mm_add_pd(f01, _mm_xor_pd(_mm_load_pd(r[0].as_ptr()), flip));
+                    f2 = _mm_add_pd(f2, _mm_xor_pd(_mm_load_pd(r[0].as_ptr().add(2)), flip));
+                    let tr = r[1 + side].as_ptr();
+                    t01 = _mm_add_pd(t01, _mm_load_pd(tr));
+                    t2 = _mm_add_pd(t2, _mm_load_pd(tr.add(2)));
+                }
+                let (mut f, mut t) = ([0.0f64; 4], [0.0f64; 4]);
+                _mm_storeu_pd(f.as_mut_ptr(), f01);
+                _mm_storeu_pd(f.as_mut_ptr().add(2), f2);
+                _mm_storeu_pd(t.as_mut_ptr(), t01);
+                _mm_storeu_pd(t.as_mut_ptr().add(2), t2);
+                ([f[0], f[1], f[2]], [t[0], t[1], t[2]])
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let (mut f, mut t) = ([0.0; 3], [0.0; 3]);
+            for &e in entries {
+                let r = &row((e >> 1) as usize).r;
+                let side_j = e & 1 != 0;
+                let tr = &r[1 + side_j as usize];
+                add_share(&mut f, &mut t, &[r[0][0], r[0][1], r[0][2]], &[tr[0], tr[1], tr[2]], side_j);
+            }
+            (f, t)
         }
     }
 
