@@ -77,12 +77,45 @@ fn kernels(c: &mut Criterion) {
     let mut sums = JointSums::new(&joints.pairs, n);
     let mut newly = vec![0u8; joints.len()];
     let mut parts = sys.particles.clone();
+    let pre = forces::PairConstants::new(&l, &parts, &joints.pairs);
     g.throughput(Throughput::Elements(joints.len() as u64));
     g.bench_function(format!("joints ({} joints)", joints.len()), |b| {
-        b.iter(|| one_thread(|| forces::joints_kernel(&l, &mut parts, &mut joints, 0, sys.lx, sys.ly, &mut sums, &mut newly, true, false)))
+        b.iter(|| {
+            one_thread(|| {
+                forces::joints_kernel(
+                    &l,
+                    &mut parts,
+                    &mut joints,
+                    0,
+                    sys.lx,
+                    sys.ly,
+                    &mut sums,
+                    &mut newly,
+                    true,
+                    false,
+                    Some(&pre),
+                )
+            })
+        })
     });
     g.bench_function(format!("joints, scalar path only ({} joints)", joints.len()), |b| {
-        b.iter(|| one_thread(|| forces::joints_kernel(&l, &mut parts, &mut joints, 0, sys.lx, sys.ly, &mut sums, &mut newly, false, false)))
+        b.iter(|| {
+            one_thread(|| {
+                forces::joints_kernel(
+                    &l,
+                    &mut parts,
+                    &mut joints,
+                    0,
+                    sys.lx,
+                    sys.ly,
+                    &mut sums,
+                    &mut newly,
+                    false,
+                    false,
+                    None,
+                )
+            })
+        })
     });
 
     // neighbour list

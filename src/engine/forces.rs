@@ -67,7 +67,9 @@ fn inert(p: &Particles, i: usize, j: usize) -> bool {
 ///
 /// With `lanes`, on a processor with AVX2, blocks of four joints of one kind go through
 /// [`super::lanes`], which gives the scalar path's bits; without, every joint takes the
-/// scalar path (the reference the lanes are tested and benched against).
+/// scalar path (the reference the lanes are tested and benched against). The lanes use
+/// `pre`, the pairs' constants, when it was made for these laws and sets
+/// ([`PairConstants::fits`]); the bits are the same either way.
 ///
 /// # Panics
 /// When `sums` was built for another joint table or particle count.
@@ -83,6 +85,7 @@ pub fn joints_kernel(
     newly: &mut [u8],
     lanes: bool,
     prefetch: bool,
+    pre: Option<&PairConstants>,
 ) -> usize {
     let n = p.len();
     assert!(
@@ -118,6 +121,7 @@ pub fn joints_kernel(
         anchor_i: &j.anchor_i,
         anchor_j: &j.anchor_j,
         rest_length: &j.rest_length,
+        pre: pre.filter(|c| c.fits(laws, j.len(), n)),
     };
     let kind = &j.kind;
     let lanes = lanes && crate::lanes_available();
@@ -321,6 +325,48 @@ impl SegmentOut<'_> {
     }
 }
 
+/// What the contact law of each bonded pair takes from its spheres alone, computed once per
+/// joint table instead of per evaluation: the damping coefficient 2α·√(K·M_ij) (eq. 3–4, the
+/// operations of [`contact::overlapping_on_i`] in its order, so the same bits) and the reach
+/// R_i + R_j. The lanes load them instead of gathering both spheres' masses and radii and
+/// waiting on a quotient and a root. Kept with per-joint slots only (8 + 8 B per joint);
+/// routed tables, which save memory, compute them as they go.
+#[derive(Clone, Debug, Default)]
+pub struct PairConstants {
+    /// 2α·√(K·M_ij) per joint.
+    pub damping: Vec<f64>,
+    /// R_i + R_j per joint.
+    pub reach: Vec<f64>,
+    /// α and K they were made with (bits), and the particle count.
+    made_for: (u64, u64, usize),
+}
+
+impl PairConstants {
+    /// The constants of the joints `pairs` among the spheres `p` under `laws` (NaN for a
+    /// pair index out of range, which the kernel reports instead of using).
+    pub fn new(laws: &Laws, p: &Particles, pairs: &[[u32; 2]]) -> PairConstants {
+        let at = |v: &[f64], i: u32| v.get(i as usize).copied().unwrap_or(f64::NAN);
+        let (damping, reach) = pairs
+            .iter()
+            .map(|&[i, m]| {
+                let (mi, mj) = (at(&p.mass, i), at(&p.mass, m));
+                let mij = mi * mj / (mi + mj);
+                (2.0 * laws.alpha * (laws.k * mij).sqrt(), at(&p.radius, i) + at(&p.radius, m))
+            })
+            .unzip();
+        PairConstants {
+            damping,
+            reach,
+            made_for: (laws.alpha.to_bits(), laws.k.to_bits(), p.len()),
+        }
+    }
+
+    /// Whether they were made for these laws, this many joints and spheres.
+    pub fn fits(&self, laws: &Laws, n_joints: usize, n: usize) -> bool {
+        self.made_for == (laws.alpha.to_bits(), laws.k.to_bits(), n) && self.damping.len() == n_joints
+    }
+}
+
 /// The read-only columns of the joint table that the kernel needs.
 #[derive(Clone, Copy)]
 pub struct Table<'a> {
@@ -332,6 +378,8 @@ pub struct Table<'a> {
     pub anchor_j: &'a [V3],
     /// Stress-free lengths.
     pub rest_length: &'a [f64],
+    /// The pairs' constants, when kept.
+    pub pre: Option<&'a PairConstants>,
 }
 
 /// How many joints ahead of the one being evaluated the far sphere is prefetched.

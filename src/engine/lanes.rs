@@ -80,12 +80,17 @@ pub fn block(
     // The damping coefficient 2α·√(K·m_ij) of the contact law depends on the masses only.
     // Its quotient and root take about 35 cycles in sequence: started first, they run
     // while the geometry is computed.
-    let damping = (laws.alpha != 0.0).then(|| {
-        let ms = p.mass.as_ptr();
-        // SAFETY: as below (every index was checked against the particle count)
-        let (mi, mj) = unsafe { (gather(ms, &ii, 0), gather(ms, &mm, 0)) };
-        let mij = div(mul(mi, mj), add(mi, mj));
-        mul(mul(splat(2.0), splat(laws.alpha)), _mm256_sqrt_pd(mul(splat(laws.k), mij)))
+    // (kept per joint when the table keeps its pairs' constants: then loaded)
+    let damping = (laws.alpha != 0.0).then(|| match j.pre {
+        // SAFETY: `pre` fits the table (joints_kernel checks it): b0 + W joints lie in it
+        Some(c) => unsafe { _mm256_loadu_pd(c.damping[b0..b0 + W].as_ptr()) },
+        None => {
+            let ms = p.mass.as_ptr();
+            // SAFETY: as below (every index was checked against the particle count)
+            let (mi, mj) = unsafe { (gather(ms, &ii, 0), gather(ms, &mm, 0)) };
+            let mij = div(mul(mi, mj), add(mi, mj));
+            mul(mul(splat(2.0), splat(laws.alpha)), _mm256_sqrt_pd(mul(splat(laws.k), mij)))
+        }
     });
     // SAFETY: every index was checked against the particle count above, and the joint
     // indices b0 .. b0 + W against the table by the slice `pr`
@@ -162,7 +167,12 @@ pub fn block(
     // the contact law where the pair overlaps (d2 < (R_i + R_j)² and d ≠ 0)
     let rad = p.radius.as_ptr();
     // SAFETY: as above
-    let sum = unsafe { add(gather(rad, &ii, 0), gather(rad, &mm, 0)) };
+    let sum = unsafe {
+        match j.pre {
+            Some(c) => _mm256_loadu_pd(c.reach[b0..b0 + W].as_ptr()),
+            None => add(gather(rad, &ii, 0), gather(rad, &mm, 0)),
+        }
+    };
     let touching = _mm256_and_pd(
         _mm256_cmp_pd::<_CMP_LT_OQ>(d2, mul(sum, sum)),
         _mm256_cmp_pd::<_CMP_NEQ_OQ>(dist, zero),
@@ -296,7 +306,9 @@ mod tests {
         let (mut p, mut j) = (p.clone(), j0.clone());
         let mut sums = JointSums::with_mode(&j.pairs, p.len(), mode);
         let mut newly = vec![0u8; j.len()];
-        let breaks = forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes, false);
+        // the lanes with their pairs' constants per joint, the scalar path without
+        let pre = lanes.then(|| forces::PairConstants::new(l, &p, &j.pairs));
+        let breaks = forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes, false, pre.as_ref());
         (breaks, p, sums, newly, j.broken, j.broken_step)
     }
 
@@ -351,6 +363,7 @@ mod tests {
             anchor_i: &j0.anchor_i,
             anchor_j: &j0.anchor_j,
             rest_length: &j0.rest_length,
+            pre: None,
         };
         let per_joint: Vec<JointSlot> = (0..j0.len())
             .map(|b| forces::joint_one(&l, &p, t, b, j0.kind[b], 10.0, 10.0, j0.broken[b] == 0).1)

@@ -95,6 +95,8 @@ pub struct Engine {
     excl: Exclusions,
     jsums: sums::JointSums,
     jsums_mode: Option<sums::Mode>,
+    /// The joints' pair constants, kept with per-joint slots ([`forces::PairConstants`]).
+    pairc: Option<forces::PairConstants>,
     jnew: Vec<u8>,
     cslots: Vec<[f64; 3]>,
     tslots: Vec<forces::TorqueSlot>,
@@ -136,6 +138,7 @@ impl Engine {
             excl: Exclusions::default(),
             jsums: Default::default(),
             jsums_mode: None,
+            pairc: None,
             jnew: vec![0; sys.joints.len()],
             cslots: Vec::new(),
             tslots: Vec::new(),
@@ -169,10 +172,11 @@ impl Engine {
         let pairs = &self.sys.joints.pairs;
         let mode = mode.unwrap_or_else(|| sums::Mode::for_joints(pairs.len()));
         self.jsums = sums::JointSums::with_mode(pairs, self.sys.particles.len(), mode);
+        self.pairc = (mode == sums::Mode::PerJoint).then(|| forces::PairConstants::new(&self.laws, &self.sys.particles, pairs));
     }
 
     /// Recomputes everything derived from the particle and joint sets (after a stage adds or
-    /// changes spheres or joints).
+    /// changes spheres or joints, or their masses or radii).
     pub fn topology_changed(&mut self) {
         let p = &self.sys.particles;
         let n = p.len();
@@ -274,6 +278,11 @@ impl Engine {
         }
         let step = self.sys.step;
         let prefetch = self.prefetch.unwrap_or(self.sys.particles.len() >= forces::PREFETCH_FROM);
+        let (nj, n) = (self.sys.joints.len(), self.sys.particles.len());
+        if self.pairc.as_ref().is_some_and(|c| !c.fits(&self.laws, nj, n)) {
+            // the laws changed since the table did
+            self.pairc = Some(forces::PairConstants::new(&self.laws, &self.sys.particles, &self.sys.joints.pairs));
+        }
         let breaks = forces::joints_kernel(
             &self.laws,
             &mut self.sys.particles,
@@ -285,6 +294,7 @@ impl Engine {
             &mut self.jnew,
             true,
             prefetch,
+            self.pairc.as_ref(),
         );
         let candidates = forces::Candidates {
             laws: &self.laws,
