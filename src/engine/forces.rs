@@ -540,9 +540,8 @@ pub struct Candidates<'a> {
     pub prefetch: bool,
 }
 
-/// The geometry of one candidate pair of a contact pass: the spheres' indices, their
-/// separation x_m − x_i (minimum image) and relative velocity v_m − v_i; `None` for an
-/// inert pair, which adds +0.
+/// The geometry of one overlapping candidate pair of a contact pass: the spheres' indices,
+/// their separation x_m − x_i (minimum image) and relative velocity v_m − v_i.
 struct PairGeometry {
     i: usize,
     m: usize,
@@ -551,7 +550,10 @@ struct PairGeometry {
 }
 
 impl Candidates<'_> {
-    /// Candidate `c`'s geometry (prefetching the one `AHEAD` of it first, when asked).
+    /// Candidate `c`'s geometry (prefetching the one `AHEAD` of it first, when asked);
+    /// `None` for an inert pair or one out of reach (d² ≥ (R_i + R_m)², where the contact
+    /// law adds nothing), whose slot holds +0. The velocities are read only for pairs that
+    /// overlap, which most candidates of a bonded solid do not.
     #[inline(always)]
     fn geometry(&self, c: usize) -> Option<PairGeometry> {
         let p = self.p;
@@ -564,6 +566,11 @@ impl Candidates<'_> {
             return None;
         }
         let d = separation(&p.pos[i], &p.pos[m], self.lx, self.ly);
+        // the contact law's own first test (contact::force_on_i), made before the reads
+        let sum = p.radius[i] + p.radius[m];
+        if d.norm_squared() >= sum * sum {
+            return None;
+        }
         let vrel = v(&p.vel[m]) - v(&p.vel[i]);
         Some(PairGeometry { i, m, d, vrel })
     }
