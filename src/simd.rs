@@ -65,14 +65,6 @@ pub fn select(m: F, a: F, b: F) -> F {
     _mm256_blendv_pd(b, a, m)
 }
 
-/// A mask from four booleans.
-#[target_feature(enable = "avx2")]
-#[inline]
-pub fn mask(b: [bool; W]) -> F {
-    let m = |x: bool| if x { -1i64 } else { 0 };
-    _mm256_castsi256_pd(_mm256_set_epi64x(m(b[3]), m(b[2]), m(b[1]), m(b[0])))
-}
-
 impl V {
     /// (0, 0, 0) in every lane.
     #[target_feature(enable = "avx2")]

@@ -61,22 +61,27 @@ pub fn block(
     silica: bool,
     out: &mut SlotBlock,
 ) -> Option<[bool; W]> {
-    let pr = &j.pairs[b0..b0 + W];
+    let pr: &[[u32; 2]; W] = j.pairs[b0..b0 + W].try_into().unwrap();
     let n_p = p.len();
-    let short = [p.quat.len(), p.vel.len(), p.radius.len(), p.mass.len()].iter().any(|&l| l < n_p);
-    if short || pr.iter().any(|&[i, m]| i as usize >= n_p || m as usize >= n_p) {
+    let short = [p.quat.len(), p.vel.len(), p.radius.len(), p.mass.len(), p.status.len()]
+        .iter()
+        .any(|&l| l < n_p);
+    if short || !in_range(pr, n_p) {
         return None;
     }
     let ii: [usize; W] = [pr[0][0] as usize, pr[1][0] as usize, pr[2][0] as usize, pr[3][0] as usize];
     let mm: [usize; W] = [pr[0][1] as usize, pr[1][1] as usize, pr[2][1] as usize, pr[3][1] as usize];
     let idx = |k: [usize; W], s: usize| k.map(|x| x * s);
     let (i3, m3, i4, m4) = (idx(ii, 3), idx(mm, 3), idx(ii, 4), idx(mm, 4));
+    // the per-lane flags as four bits, lane l in bit l
     let inert = |l: usize| {
-        let (si, sj) = (p.status[ii[l]], p.status[mm[l]]);
-        si == Status::Removed as u8 || sj == Status::Removed as u8 || (si == Status::Layer as u8 && sj == Status::Layer as u8)
+        // SAFETY: both indices were checked against the particle count, which status holds
+        let (si, sj) = unsafe { (*p.status.get_unchecked(ii[l]), *p.status.get_unchecked(mm[l])) };
+        let layer = Status::Layer as u8;
+        (si == Status::Removed as u8 || sj == Status::Removed as u8 || (si == layer && sj == layer)) as u32
     };
-    let inert = [inert(0), inert(1), inert(2), inert(3)];
-    let intact = [broken[0] == 0, broken[1] == 0, broken[2] == 0, broken[3] == 0];
+    let inert = inert(0) | inert(1) << 1 | inert(2) << 2 | inert(3) << 3;
+    let intact = (broken[0] == 0) as u32 | ((broken[1] == 0) as u32) << 1 | ((broken[2] == 0) as u32) << 2 | ((broken[3] == 0) as u32) << 3;
     // The damping coefficient 2α·√(K·m_ij) of the contact law depends on the masses only.
     // Its quotient and root take about 35 cycles in sequence: started first, they run
     // while the geometry is computed.
@@ -157,13 +162,16 @@ pub fn block(
             f_i = f_i.add(fs);
         }
     }
-    let yielded = lanes(_mm256_cmp_pd::<_CMP_GE_OQ>(normal, splat(laws.fy)));
-    let broke: [bool; W] = std::array::from_fn(|l| silica && !inert[l] && intact[l] && yielded[l].to_bits() != 0);
-    // what the joint adds: nothing once broken (before or now)
-    let keep = mask(std::array::from_fn(|l| intact[l] && !broke[l]));
-    let mut f = V::select(keep, f_i, V::zero());
-    t_i = V::select(keep, t_i, V::zero());
-    t_j = V::select(keep, t_j, V::zero());
+    let yielded = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(normal, splat(laws.fy))) as u32;
+    let broke = if silica { !inert & intact & yielded } else { 0 };
+    // what the joint adds: nothing once broken (before or now), and nothing for an inert
+    // pair (+0, as the scalar path's default slot); the torques take both at once
+    let keep = intact & !broke;
+    let live = !inert & 0b1111;
+    let mut f = V::select(bit_mask(keep), f_i, V::zero());
+    let both = bit_mask(keep & live);
+    t_i = V::select(both, t_i, V::zero());
+    t_j = V::select(both, t_j, V::zero());
     // the contact law where the pair overlaps (d2 < (R_i + R_j)² and d ≠ 0)
     let rad = p.radius.as_ptr();
     // SAFETY: as above
@@ -188,13 +196,7 @@ pub fn block(
         }
         f = V::select(touching, f.add(n.scale(fc)), f);
     }
-    // an inert pair adds +0, as the scalar path's default slot
-    let live = mask(inert.map(|x| !x));
-    let (f, t_i, t_j) = (
-        V::select(live, f, V::zero()),
-        V::select(live, t_i, V::zero()),
-        V::select(live, t_j, V::zero()),
-    );
+    let f = V::select(bit_mask(live), f, V::zero());
     // each joint's three rows [x, y, z, 0], stored whole (the block is 32-byte aligned)
     let rows = [rows_of(f), rows_of(t_i), rows_of(t_j)];
     for (l, slot) in out.j.iter_mut().enumerate() {
@@ -203,7 +205,33 @@ pub fn block(
             unsafe { _mm256_store_pd(slot.r[c].as_mut_ptr(), r[l]) };
         }
     }
-    Some(broke)
+    Some(std::array::from_fn(|l| broke >> l & 1 != 0))
+}
+
+/// Whether both spheres of the four pairs are below `n` (eight unsigned comparisons at
+/// once).
+#[target_feature(enable = "avx2")]
+#[inline]
+fn in_range(pr: &[[u32; 2]; W], n: usize) -> bool {
+    if n == 0 {
+        return false;
+    }
+    let Ok(last) = u32::try_from(n - 1) else { return true };
+    // SAFETY: the four pairs are eight u32, 32 bytes
+    let idx = unsafe { _mm256_loadu_si256(pr.as_ptr() as *const __m256i) };
+    let last = _mm256_set1_epi32(last as i32);
+    // every index ≤ n − 1 (unsigned) when the larger of it and n − 1 is n − 1
+    let ok = _mm256_cmpeq_epi32(_mm256_max_epu32(idx, last), last);
+    _mm256_movemask_epi8(ok) == -1
+}
+
+/// The lane mask (all ones or all zeros per lane) of four bits, lane l in bit l.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn bit_mask(bits: u32) -> F {
+    let lane = _mm256_set_epi64x(8, 4, 2, 1);
+    let set = _mm256_and_si256(_mm256_set1_epi64x(bits as i64), lane);
+    _mm256_castsi256_pd(_mm256_cmpeq_epi64(set, lane))
 }
 
 #[cfg(test)]
@@ -348,6 +376,29 @@ mod tests {
                 assert_eq!((&a.3, &a.4, &a.5), (&b.3, &b.4, &b.5));
             }
         }
+    }
+
+    #[test]
+    fn a_block_with_a_sphere_out_of_range_goes_to_the_scalar_path() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let ok = [[0, 1], [2, 9], [9, 3], [4, 5]];
+        // SAFETY: AVX2 checked above
+        let check = |pr: &[[u32; 2]; 4], n: usize| unsafe { super::in_range(pr, n) };
+        assert!(check(&ok, 10));
+        assert!(!check(&ok, 9), "9 is out of range for 9 spheres");
+        assert!(!check(&ok, 0));
+        for lane in 0..4 {
+            for side in 0..2 {
+                for bad in [10, 11, 1 << 31, u32::MAX] {
+                    let mut pr = ok;
+                    pr[lane][side] = bad;
+                    assert!(!check(&pr, 10), "{pr:?}");
+                }
+            }
+        }
+        assert!(check(&[[u32::MAX; 2]; 4], 1 << 33), "every u32 is below 2^33");
     }
 
     /// The joint sums, per joint or routed (owned spheres' sums plus their side slots), equal
