@@ -190,6 +190,53 @@ pub fn rows_of(v: V) -> [F; W] {
     ]
 }
 
+/// A 4 × 4 transpose: row l of the result holds lane l of each input (eight shuffles).
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn transpose(r: [F; W]) -> [F; W] {
+    let t0 = _mm256_unpacklo_pd(r[0], r[1]); // a0 b0 a2 b2
+    let t1 = _mm256_unpackhi_pd(r[0], r[1]); // a1 b1 a3 b3
+    let t2 = _mm256_unpacklo_pd(r[2], r[3]); // c0 d0 c2 d2
+    let t3 = _mm256_unpackhi_pd(r[2], r[3]); // c1 d1 c3 d3
+    [
+        _mm256_permute2f128_pd::<0x20>(t0, t2),
+        _mm256_permute2f128_pd::<0x20>(t1, t3),
+        _mm256_permute2f128_pd::<0x31>(t0, t2),
+        _mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
+}
+
+/// The four 4-vectors `a[k[l]]` (quaternions), component by component: four loads and a
+/// [`transpose`] instead of sixteen scalar loads.
+///
+/// # Safety
+/// Every index is below `a.len()`.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub unsafe fn load4(a: &[[f64; 4]], k: &[usize; W]) -> [F; W] {
+    // SAFETY: the caller guarantees the indices
+    transpose(k.map(|i| unsafe { _mm256_loadu_pd(a.as_ptr().add(i) as *const f64) }))
+}
+
+/// Four consecutive 3-vectors (12 values in a row), component by component: three loads,
+/// six blends and three permutations instead of twelve scalar loads.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn load3_rows(a: &[V3; W]) -> V {
+    let p = a.as_ptr() as *const f64;
+    // SAFETY: four 3-vectors are 12 consecutive f64
+    let (a, b, c) = unsafe { (_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4)), _mm256_loadu_pd(p.add(8))) };
+    // a = x0 y0 z0 x1, b = y1 z1 x2 y2, c = z2 x3 y3 z3
+    let x = _mm256_blend_pd::<0b0010>(_mm256_blend_pd::<0b0100>(a, b), c); // x0 x3 x2 x1
+    let y = _mm256_blend_pd::<0b0100>(_mm256_blend_pd::<0b1001>(a, b), c); // y1 y0 y3 y2
+    let z = _mm256_blend_pd::<0b1001>(_mm256_blend_pd::<0b0010>(a, b), c); // z2 z1 z0 z3
+    V {
+        x: _mm256_permute4x64_pd::<0b01_10_11_00>(x),
+        y: _mm256_permute4x64_pd::<0b10_11_00_01>(y),
+        z: _mm256_permute4x64_pd::<0b11_00_01_10>(z),
+    }
+}
+
 /// The four lanes of a register.
 #[target_feature(enable = "avx2")]
 #[inline]
@@ -215,4 +262,44 @@ pub fn prefetch<T>(a: &[T], i: usize) {
 pub fn prefetch_ptr<T>(p: *const T) {
     // SAFETY: a prefetch is a hint that reads nothing and never faults
     unsafe { _mm_prefetch::<_MM_HINT_T0>(p as *const i8) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_loads_by_rows_put_each_value_in_its_lane() {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 checked
+            unsafe { check_rows() }
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn check_rows() {
+        let v3: [V3; W] = std::array::from_fn(|l| std::array::from_fn(|c| (10 * l + c) as f64));
+        let q: Vec<[f64; 4]> = (0..9).map(|s| std::array::from_fn(|c| (10 * s + c) as f64 + 0.5)).collect();
+        let k = [7, 0, 3, 3];
+        // SAFETY: every index of k is below q.len()
+        let (v, c, t) = unsafe {
+            let rows = [0, 1, 2, 3].map(|r| _mm256_loadu_pd(q[r].as_ptr()));
+            (load3_rows(&v3), load4(&q, &k), transpose(rows))
+        };
+        for l in 0..W {
+            assert_eq!([lanes(v.x)[l], lanes(v.y)[l], lanes(v.z)[l]], v3[l], "lane {l}");
+            for comp in 0..4 {
+                assert_eq!(lanes(c[comp])[l], q[k[l]][comp], "lane {l}, component {comp}");
+                assert_eq!(lanes(t[comp])[l], q[l][comp], "transpose: row {comp}, lane {l}");
+            }
+        }
+        let rows = rows_of(V {
+            x: splat(1.0),
+            y: splat(2.0),
+            z: _mm256_setr_pd(3.0, 4.0, 5.0, 6.0),
+        });
+        for l in 0..W {
+            assert_eq!(lanes(rows[l]), [1.0, 2.0, 3.0 + l as f64, 0.0]);
+        }
+    }
 }

@@ -72,7 +72,7 @@ pub fn block(
     let ii: [usize; W] = [pr[0][0] as usize, pr[1][0] as usize, pr[2][0] as usize, pr[3][0] as usize];
     let mm: [usize; W] = [pr[0][1] as usize, pr[1][1] as usize, pr[2][1] as usize, pr[3][1] as usize];
     let idx = |k: [usize; W], s: usize| k.map(|x| x * s);
-    let (i3, m3, i4, m4) = (idx(ii, 3), idx(mm, 3), idx(ii, 4), idx(mm, 4));
+    let (i3, m3) = (idx(ii, 3), idx(mm, 3));
     // the per-lane flags as four bits, lane l in bit l
     let inert = |l: usize| {
         // SAFETY: both indices were checked against the particle count, which status holds
@@ -123,27 +123,13 @@ pub fn block(
     let mut t_i = V::zero();
     let mut t_j = V::zero();
     if laws.shear && laws.ks != 0.0 {
-        let q = p.quat.as_ptr() as *const f64;
         // SAFETY: as above (quat has one [f64; 4] per particle)
-        let (qiw, qiv, qjw, qjv, ai, aj) = unsafe {
-            let jidx = [0, 3, 6, 9];
-            (
-                gather(q, &i4, 0),
-                V {
-                    x: gather(q, &i4, 1),
-                    y: gather(q, &i4, 2),
-                    z: gather(q, &i4, 3),
-                },
-                gather(q, &m4, 0),
-                V {
-                    x: gather(q, &m4, 1),
-                    y: gather(q, &m4, 2),
-                    z: gather(q, &m4, 3),
-                },
-                load3(&j.anchor_i[b0..b0 + W], &jidx),
-                load3(&j.anchor_j[b0..b0 + W], &jidx),
-            )
-        };
+        let ([qiw, qix, qiy, qiz], [qjw, qjx, qjy, qjz]) = unsafe { (load4(&p.quat, &ii), load4(&p.quat, &mm)) };
+        let (qiv, qjv) = (V { x: qix, y: qiy, z: qiz }, V { x: qjx, y: qjy, z: qjz });
+        let (ai, aj) = (
+            load3_rows(j.anchor_i[b0..b0 + W].try_into().unwrap()),
+            load3_rows(j.anchor_j[b0..b0 + W].try_into().unwrap()),
+        );
         let ri = rotate(qiw, qiv, ai);
         let rj = d.add(rotate(qjw, qjv, aj));
         let s = rj.sub(ri);

@@ -32,21 +32,9 @@ pub fn kick_factors(h: f64, m: &[f64; W], r: &[f64; W]) -> ([f64; W], [f64; W]) 
 #[target_feature(enable = "avx2")]
 #[inline]
 pub fn rotate_by(q: &[[f64; 4]; W], w: &[V3; W], dt: f64) -> ([[f64; 4]; W], [bool; W]) {
-    let qo = q.as_ptr() as *const f64;
-    let wo = w.as_ptr() as *const f64;
-    // SAFETY: q holds 4·W values, w 3·W
-    let (qw, qx, qy, qz, wx, wy, wz) = unsafe {
-        let (k4, k3) = (&[0, 4, 8, 12], &[0, 3, 6, 9]);
-        (
-            gather(qo, k4, 0),
-            gather(qo, k4, 1),
-            gather(qo, k4, 2),
-            gather(qo, k4, 3),
-            gather(wo, k3, 0),
-            gather(wo, k3, 1),
-            gather(wo, k3, 2),
-        )
-    };
+    // SAFETY: q holds W orientations
+    let [qw, qx, qy, qz] = unsafe { load4(q, &[0, 1, 2, 3]) };
+    let V { x: wx, y: wy, z: wz } = load3_rows(w);
     let one = splat(1.0);
     // 1 − a/b·rest: one term of the nested Taylor series
     let term = |a: F, b: f64, rest: F| sub(one, mul(div(a, splat(b)), rest));
@@ -67,18 +55,20 @@ pub fn rotate_by(q: &[[f64; 4]; W], w: &[V3; W], dt: f64) -> ([[f64; 4]; W], [bo
     let inv = div(one, _mm256_sqrt_pd(n2));
     // ω = 0 keeps the orientation, as the scalar code returns it unchanged
     let still = _mm256_cmp_pd::<_CMP_EQ_OQ>(w2, _mm256_setzero_pd());
-    let out = [
-        lanes(select(still, qw, mul(rw, inv))),
-        lanes(select(still, qx, mul(rx, inv))),
-        lanes(select(still, qy, mul(ry, inv))),
-        lanes(select(still, qz, mul(rz, inv))),
-    ];
-    let taylor = _mm256_or_pd(still, _mm256_cmp_pd::<_CMP_LT_OQ>(half, splat(0.02)));
-    let taylor = lanes(taylor);
-    (
-        std::array::from_fn(|l| [out[0][l], out[1][l], out[2][l], out[3][l]]),
-        std::array::from_fn(|l| taylor[l].to_bits() != 0),
-    )
+    // back to one orientation per sphere
+    let out = transpose([
+        select(still, qw, mul(rw, inv)),
+        select(still, qx, mul(rx, inv)),
+        select(still, qy, mul(ry, inv)),
+        select(still, qz, mul(rz, inv)),
+    ]);
+    let taylor = _mm256_movemask_pd(_mm256_or_pd(still, _mm256_cmp_pd::<_CMP_LT_OQ>(half, splat(0.02))));
+    let mut q = [[0.0; 4]; W];
+    for (l, row) in q.iter_mut().enumerate() {
+        // SAFETY: a row holds four f64
+        unsafe { _mm256_storeu_pd(row.as_mut_ptr(), out[l]) };
+    }
+    (q, std::array::from_fn(|l| taylor >> l & 1 != 0))
 }
 
 /// Four consecutive 3-vectors (12 values in a row) as three registers:
