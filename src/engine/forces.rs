@@ -655,8 +655,6 @@ pub fn gather(
     laws: &Laws,
     p: &mut Particles,
     sums: &JointSums,
-    jstart: &[u32],
-    jentries: &[u32],
     cstart: &[u32],
     centries: &[u32],
     cslots: &[V3],
@@ -677,6 +675,20 @@ pub fn gather(
         ..
     } = p;
     let (pos, radius, mass, status, species) = (&*pos, &*radius, &*mass, &*status, &*species);
+    let sources = Sources {
+        laws,
+        sums,
+        cstart,
+        centries,
+        cslots,
+        tslots,
+        ext,
+        pos,
+        radius,
+        mass,
+        status,
+        species,
+    };
     force
         .par_chunks_mut(CHUNK)
         .zip(torque.par_chunks_mut(CHUNK))
@@ -684,51 +696,8 @@ pub fn gather(
         .zip(omega.par_chunks_mut(CHUNK))
         .enumerate()
         .for_each(|(c, (((fch, tch), vch), och))| {
-            let vel = &*vch;
             let i0 = c * CHUNK;
-            for k in 0..fch.len() {
-                let i = i0 + k;
-                let mut f = [0.0f64; 3];
-                let mut t = [0.0f64; 3];
-                if status[i] != Status::Removed as u8 {
-                    // the joint sums (routed: those the kernel left, then the side slots)
-                    f = fch[k];
-                    t = tch[k];
-                    sums.finish(i, &mut f, &mut t, jstart, jentries);
-                    for &e in &centries[cstart[i] as usize..cstart[i + 1] as usize] {
-                        // + on side i, − on side j, without a branch (sums::flip_sign)
-                        let s = &cslots[(e >> 1) as usize];
-                        let flip = ((e & 1) as u64) << 63;
-                        for d in 0..3 {
-                            f[d] += flip_sign(s[d], flip);
-                        }
-                    }
-                    if !tslots.is_empty() {
-                        // friction torques, in the same fixed order (empty when μ = 0)
-                        for &e in &centries[cstart[i] as usize..cstart[i + 1] as usize] {
-                            let s = &tslots[(e >> 1) as usize];
-                            let arm = radius[i] - s[3];
-                            for d in 0..3 {
-                                t[d] += arm * s[d];
-                            }
-                        }
-                    }
-                    let free = status[i] == Status::Free as u8 && species[i] != crate::model::Species::Tool as u8;
-                    if free {
-                        if let Some(pl) = ext.planes {
-                            f[2] += walls::plane_force(laws, pos[i][2], radius[i], mass[i], vel[k][2], pl.lo, 0.0, true);
-                            f[2] += walls::plane_force(laws, pos[i][2], radius[i], mass[i], vel[k][2], pl.hi, pl.v_hi, false);
-                        }
-                        if ext.drag != 0.0 {
-                            for d in 0..3 {
-                                f[d] -= ext.drag * mass[i] * vel[k][d];
-                            }
-                        }
-                    }
-                }
-                fch[k] = f;
-                tch[k] = t;
-            }
+            sources.complete(i0, fch, tch, vch);
             if let Some(kick) = kick {
                 // the chunk's forces are complete and still in cache
                 let r = i0..i0 + fch.len();
@@ -744,4 +713,99 @@ pub fn gather(
                 );
             }
         });
+}
+
+/// What [`gather`] reads to complete each sphere's sums.
+struct Sources<'a> {
+    laws: &'a Laws,
+    sums: &'a JointSums,
+    cstart: &'a [u32],
+    centries: &'a [u32],
+    cslots: &'a [V3],
+    tslots: &'a [TorqueSlot],
+    ext: &'a External,
+    pos: &'a [V3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    status: &'a [u8],
+    species: &'a [u8],
+}
+
+impl Sources<'_> {
+    /// Completes the force and torque of the chunk of spheres from `i0` (`fch`, `tch`, with
+    /// their velocities `vel`): the joint sums, then the contacts in their fixed order, then
+    /// the external terms. Not inlined, so that profiles show it apart.
+    #[inline(never)]
+    fn complete(&self, i0: usize, fch: &mut [V3], tch: &mut [V3], vel: &[V3]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::lanes_available() {
+            // SAFETY: the processor has AVX2
+            return unsafe { self.complete_avx2(i0, fch, tch, vel) };
+        }
+        self.complete_with(i0, fch, tch, vel, false)
+    }
+
+    /// [`Sources::complete`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn complete_avx2(&self, i0: usize, fch: &mut [V3], tch: &mut [V3], vel: &[V3]) {
+        self.complete_with(i0, fch, tch, vel, true)
+    }
+
+    /// [`Sources::complete`], by lanes where `lanes`.
+    #[inline(always)]
+    fn complete_with(&self, i0: usize, fch: &mut [V3], tch: &mut [V3], vel: &[V3], lanes: bool) {
+        for k in 0..fch.len() {
+            let i = i0 + k;
+            let mut f = [0.0f64; 3];
+            let mut t = [0.0f64; 3];
+            if self.status[i] != Status::Removed as u8 {
+                // the joint sums (routed: those the kernel left, then the side slots)
+                f = fch[k];
+                t = tch[k];
+                self.sums.finish(i, &mut f, &mut t, lanes);
+                for &e in &self.centries[self.cstart[i] as usize..self.cstart[i + 1] as usize] {
+                    // + on side i, − on side j, without a branch (sums::flip_sign)
+                    let s = &self.cslots[(e >> 1) as usize];
+                    let flip = ((e & 1) as u64) << 63;
+                    for d in 0..3 {
+                        f[d] += flip_sign(s[d], flip);
+                    }
+                }
+                if !self.tslots.is_empty() {
+                    // friction torques, in the same fixed order (empty when μ = 0)
+                    for &e in &self.centries[self.cstart[i] as usize..self.cstart[i + 1] as usize] {
+                        let s = &self.tslots[(e >> 1) as usize];
+                        let arm = self.radius[i] - s[3];
+                        for d in 0..3 {
+                            t[d] += arm * s[d];
+                        }
+                    }
+                }
+                let free = self.status[i] == Status::Free as u8 && self.species[i] != crate::model::Species::Tool as u8;
+                if free {
+                    if let Some(pl) = self.ext.planes {
+                        f[2] += walls::plane_force(self.laws, self.pos[i][2], self.radius[i], self.mass[i], vel[k][2], pl.lo, 0.0, true);
+                        f[2] += walls::plane_force(
+                            self.laws,
+                            self.pos[i][2],
+                            self.radius[i],
+                            self.mass[i],
+                            vel[k][2],
+                            pl.hi,
+                            pl.v_hi,
+                            false,
+                        );
+                    }
+                    if self.ext.drag != 0.0 {
+                        for d in 0..3 {
+                            f[d] -= self.ext.drag * self.mass[i] * vel[k][d];
+                        }
+                    }
+                }
+            }
+            fch[k] = f;
+            tch[k] = t;
+        }
+    }
 }

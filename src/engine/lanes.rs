@@ -327,12 +327,11 @@ mod tests {
     }
 
     /// Each sphere's joint sums after a kernel run, in either mode.
-    fn finished(out: &(usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>), j: &joints::Joints) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    fn finished(out: &(usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>), lanes: bool) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
         let (p, sums) = (&out.1, &out.2);
-        let (start, entries) = j.adjacency(p.len());
         let (mut f, mut t) = (p.force.clone(), p.torque.clone());
         for q in 0..p.len() {
-            sums.finish(q, &mut f[q], &mut t[q], &start, &entries);
+            sums.finish(q, &mut f[q], &mut t[q], lanes);
         }
         (f, t)
     }
@@ -348,7 +347,7 @@ mod tests {
             let n = p.len();
             for mode in [Mode::PerJoint, Mode::Routed] {
                 let (a, b) = (run(&l, &p, &j0, false, mode), run(&l, &p, &j0, true, mode));
-                let ((fa, ta), (fb, tb)) = (finished(&a, &j0), finished(&b, &j0));
+                let ((fa, ta), (fb, tb)) = (finished(&a, false), finished(&b, true));
                 assert!(a.0 > 10, "some joints break ({})", a.0);
                 let torqued = ta.iter().filter(|t| **t != [0.0; 3]).count();
                 assert!(if l.shear { torqued > n / 2 } else { torqued == 0 }, "{torqued} torques");
@@ -433,7 +432,7 @@ mod tests {
                 let sums = &out.2;
                 assert!(sums.n_segments() > 5 && sums.shared_fraction() > 0.02 && sums.shared_fraction() < 0.5);
             }
-            let (f, t) = finished(&out, &j0);
+            let (f, t) = finished(&out, lanes);
             assert_eq!(bits(&f), bits(&f_ref), "lanes {lanes}, {mode:?}");
             assert_eq!(bits(&t), bits(&t_ref), "lanes {lanes}, {mode:?}");
         }

@@ -309,8 +309,6 @@ impl Engine {
             &self.laws,
             &mut self.sys.particles,
             &self.jsums,
-            &self.excl.start,
-            &self.excl.entries,
             &self.nl.start,
             &self.nl.entries,
             &self.cslots,

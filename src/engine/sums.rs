@@ -118,6 +118,13 @@ pub struct JointSums {
     pub n_joints: usize,
     /// One slot per joint, four joints to a block ([`Mode::PerJoint`] only).
     pub per_joint: Vec<SlotBlock>,
+    /// Per particle: `rows[row_start[p]..row_start[p + 1]]` are its joints' rows in joint
+    /// order ([`Mode::PerJoint`] only).
+    pub row_start: Vec<u32>,
+    /// The joint adjacency ([`crate::model::joints::adjacency_of`]) as byte offsets into
+    /// `per_joint`: joint b's force row at 96·b, plus its side (0 for i, 1 for j) in bit 0,
+    /// so that the gather finds both rows without computing an index.
+    pub rows: Vec<u32>,
     /// Joints per segment.
     pub seg: usize,
     /// Particles the routing was built for.
@@ -150,10 +157,20 @@ impl JointSums {
     /// The sums of the joints `pairs` among `n` particles, in the given mode.
     pub fn with_mode(pairs: &[[u32; 2]], n: usize, mode: Mode) -> JointSums {
         if mode == Mode::PerJoint {
+            let (row_start, adjacency) = crate::model::joints::adjacency_of(pairs, n);
+            let row = std::mem::size_of::<SlotRows>();
+            assert!(
+                pairs.len() <= (u32::MAX as usize) / row,
+                "{} joints: too many for one slot per joint (route them)",
+                pairs.len()
+            );
+            let rows = adjacency.iter().map(|&e| (e >> 1) * row as u32 | (e & 1)).collect();
             return JointSums {
                 mode,
                 n_joints: pairs.len(),
                 per_joint: vec![SlotBlock::default(); pairs.len().div_ceil(BLOCK)],
+                row_start,
+                rows,
                 seg: CHUNK,
                 n_particles: n,
                 ..Default::default()
@@ -211,6 +228,8 @@ impl JointSums {
             mode,
             n_joints: pairs.len(),
             per_joint: Vec::new(),
+            row_start: Vec::new(),
+            rows: Vec::new(),
             seg,
             n_particles: n,
             side,
@@ -234,48 +253,65 @@ impl JointSums {
         self.slots.len() as f64 / (2 * self.side.len()) as f64
     }
 
-    /// Sphere `p`'s joint sums: from its joints' slots in joint order (`start`, `entries`:
-    /// the joint adjacency, [`crate::model::Joints::adjacency`]), or, routed, from what the
-    /// kernel left in its sums (`f`, `t`) and its side slots. The additions are the same.
+    /// Sphere `p`'s joint sums: from its joints' slots in joint order (its rows, see
+    /// [`JointSums::rows`]), or, routed, from what the kernel left in its sums (`f`, `t`)
+    /// and its side slots. The additions are the same. With `lanes`, on a processor with
+    /// AVX2 ([`crate::lanes_available`]), a row takes one addition (best from a caller
+    /// compiled for AVX2, into which it inlines).
     #[inline(always)]
-    pub fn finish(&self, p: usize, f: &mut V3, t: &mut V3, start: &[u32], entries: &[u32]) {
+    pub fn finish(&self, p: usize, f: &mut V3, t: &mut V3, lanes: bool) {
         match self.mode {
             Mode::PerJoint => {
-                let mine = &entries[start[p] as usize..start[p + 1] as usize];
-                (*f, *t) = self.add_rows(mine);
+                let mine = &self.rows[self.row_start[p] as usize..self.row_start[p + 1] as usize];
+                (*f, *t) = if lanes && crate::lanes_available() {
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: the caller has AVX2; the offsets were made for these blocks
+                    unsafe {
+                        self.add_rows_avx2(mine)
+                    }
+                    #[cfg(not(target_arch = "x86_64"))]
+                    self.add_rows(mine)
+                } else {
+                    self.add_rows(mine)
+                };
             }
             Mode::Routed => self.add_sides(p, f, t),
         }
     }
 
-    /// The sums of the per-joint rows that `entries` name (`(joint << 1) | side`), in
-    /// their order, from zero: the force row added on side i, subtracted on side j (its
-    /// sign flipped, see [`add_share`]), and the side's torque row.
+    /// The force row and the torque row of a row entry ([`JointSums::rows`]), and the sign
+    /// flip of the force (1 << 63 on side j).
+    #[inline(always)]
+    fn entry(&self, e: u32) -> (&[f64; 4], &[f64; 4], u64) {
+        let base = self.per_joint.as_ptr() as *const u8;
+        let side = (e & 1) as usize;
+        // SAFETY: JointSums::with_mode made every offset that of a row inside `per_joint`
+        // (whose blocks are rows end to end), 32-byte aligned
+        unsafe {
+            let f = base.add((e & !1) as usize) as *const [f64; 4];
+            (&*f, &*f.add(1 + side), (side as u64) << 63)
+        }
+    }
+
+    /// The sums of the per-joint rows that `entries` name, in their order, from zero: the
+    /// force row added on side i, subtracted on side j (its sign flipped, see
+    /// [`add_share`]), and the side's torque row; two lanes at a time (SSE2, part of every
+    /// x86_64 processor) or one by one elsewhere, the same additions.
     #[inline(always)]
     fn add_rows(&self, entries: &[u32]) -> (V3, V3) {
-        let n_rows = self.per_joint.len() * BLOCK;
-        // SAFETY: the rows lie end to end in `per_joint` (SlotBlock is four SlotRows and
-        // nothing else), and every row read is checked against their count first
-        let rows = self.per_joint.as_ptr() as *const SlotRows;
-        let row = |b: usize| {
-            assert!(b < n_rows, "joint {b} of {n_rows}");
-            unsafe { &*rows.add(b) }
-        };
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::*;
-            // SAFETY: SSE2 is part of every x86_64 processor; the loads read within a row
+            // SAFETY: SSE2 is part of every x86_64 processor; the loads read within rows
             unsafe {
                 let (mut f01, mut f2, mut t01, mut t2) = (_mm_setzero_pd(), _mm_setzero_pd(), _mm_setzero_pd(), _mm_setzero_pd());
                 for &e in entries {
-                    let r = &row((e >> 1) as usize).r;
-                    let side = (e & 1) as usize;
-                    let flip = _mm_castsi128_pd(_mm_set1_epi64x(((side as u64) << 63) as i64));
-                    f01 = _mm_add_pd(f01, _mm_xor_pd(_mm_load_pd(r[0].as_ptr()), flip));
-                    f2 = _mm_add_pd(f2, _mm_xor_pd(_mm_load_pd(r[0].as_ptr().add(2)), flip));
-                    let tr = r[1 + side].as_ptr();
-                    t01 = _mm_add_pd(t01, _mm_load_pd(tr));
-                    t2 = _mm_add_pd(t2, _mm_load_pd(tr.add(2)));
+                    let (fr, tr, flip) = self.entry(e);
+                    let flip = _mm_castsi128_pd(_mm_set1_epi64x(flip as i64));
+                    f01 = _mm_add_pd(f01, _mm_xor_pd(_mm_load_pd(fr.as_ptr()), flip));
+                    f2 = _mm_add_pd(f2, _mm_xor_pd(_mm_load_pd(fr.as_ptr().add(2)), flip));
+                    t01 = _mm_add_pd(t01, _mm_load_pd(tr.as_ptr()));
+                    t2 = _mm_add_pd(t2, _mm_load_pd(tr.as_ptr().add(2)));
                 }
                 let (mut f, mut t) = ([0.0f64; 4], [0.0f64; 4]);
                 _mm_storeu_pd(f.as_mut_ptr(), f01);
@@ -289,13 +325,34 @@ impl JointSums {
         {
             let (mut f, mut t) = ([0.0; 3], [0.0; 3]);
             for &e in entries {
-                let r = &row((e >> 1) as usize).r;
-                let side_j = e & 1 != 0;
-                let tr = &r[1 + side_j as usize];
-                add_share(&mut f, &mut t, &[r[0][0], r[0][1], r[0][2]], &[tr[0], tr[1], tr[2]], side_j);
+                let (fr, tr, flip) = self.entry(e);
+                add_share(&mut f, &mut t, &[fr[0], fr[1], fr[2]], &[tr[0], tr[1], tr[2]], flip != 0);
             }
             (f, t)
         }
+    }
+
+    /// [`JointSums::add_rows`] four lanes at a time (AVX2), the same additions.
+    ///
+    /// # Safety
+    /// The processor has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn add_rows_avx2(&self, entries: &[u32]) -> (V3, V3) {
+        use std::arch::x86_64::*;
+        let (mut f, mut t) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        for &e in entries {
+            let (fr, tr, flip) = self.entry(e);
+            let flip = _mm256_castsi256_pd(_mm256_set1_epi64x(flip as i64));
+            // SAFETY: rows are 32-byte aligned (SlotRows)
+            unsafe {
+                f = _mm256_add_pd(f, _mm256_xor_pd(_mm256_load_pd(fr.as_ptr()), flip));
+                t = _mm256_add_pd(t, _mm256_load_pd(tr.as_ptr()));
+            }
+        }
+        let (f, t) = (crate::simd::lanes(f), crate::simd::lanes(t));
+        ([f[0], f[1], f[2]], [t[0], t[1], t[2]])
     }
 
     /// Adds the side slots of sphere `p` to its sums, in joint order (as a per-joint buffer
