@@ -164,7 +164,7 @@ impl JointSums {
                 "{} joints: too many for one slot per joint (route them)",
                 pairs.len()
             );
-            let rows = adjacency.iter().map(|&e| (e >> 1) * row as u32 | (e & 1)).collect();
+            let rows = adjacency.iter().map(|&e| ((e >> 1) * row as u32) | (e & 1)).collect();
             return JointSums {
                 mode,
                 n_joints: pairs.len(),
