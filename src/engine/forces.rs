@@ -755,16 +755,32 @@ impl Sources<'_> {
     /// [`Sources::complete`], by lanes where `lanes`.
     #[inline(always)]
     fn complete_with(&self, i0: usize, fch: &mut [V3], tch: &mut [V3], vel: &[V3], lanes: bool) {
-        for k in 0..fch.len() {
-            let i = i0 + k;
+        let n = fch.len();
+        // the chunk's columns, sliced once
+        let r = i0..i0 + n;
+        let (status, species) = (&self.status[r.clone()], &self.species[r.clone()]);
+        let (pos, radius, mass) = (&self.pos[r.clone()], &self.radius[r.clone()], &self.mass[r]);
+        let cstart = &self.cstart[i0..=i0 + n];
+        let (tch, vel) = (&mut tch[..n], &vel[..n]);
+        let (planes, drag) = (self.ext.planes, self.ext.drag);
+        for k in 0..n {
             let mut f = [0.0f64; 3];
             let mut t = [0.0f64; 3];
-            if self.status[i] != Status::Removed as u8 {
+            if status[k] != Status::Removed as u8 {
                 // the joint sums (routed: those the kernel left, then the side slots)
                 f = fch[k];
                 t = tch[k];
-                self.sums.finish(i, &mut f, &mut t, lanes);
-                for &e in &self.centries[self.cstart[i] as usize..self.cstart[i + 1] as usize] {
+                #[cfg(target_arch = "x86_64")]
+                if lanes {
+                    // SAFETY: `lanes` only from complete_avx2, on a processor with AVX2
+                    unsafe { self.sums.finish_avx2(i0 + k, &mut f, &mut t) };
+                } else {
+                    self.sums.finish(i0 + k, &mut f, &mut t);
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                self.sums.finish(i0 + k, &mut f, &mut t);
+                let contacts = &self.centries[cstart[k] as usize..cstart[k + 1] as usize];
+                for &e in contacts {
                     // + on side i, − on side j, without a branch (sums::flip_sign)
                     let s = &self.cslots[(e >> 1) as usize];
                     let flip = ((e & 1) as u64) << 63;
@@ -774,32 +790,24 @@ impl Sources<'_> {
                 }
                 if !self.tslots.is_empty() {
                     // friction torques, in the same fixed order (empty when μ = 0)
-                    for &e in &self.centries[self.cstart[i] as usize..self.cstart[i + 1] as usize] {
+                    for &e in contacts {
                         let s = &self.tslots[(e >> 1) as usize];
-                        let arm = self.radius[i] - s[3];
+                        let arm = radius[k] - s[3];
                         for d in 0..3 {
                             t[d] += arm * s[d];
                         }
                     }
                 }
-                let free = self.status[i] == Status::Free as u8 && self.species[i] != crate::model::Species::Tool as u8;
+                let free = status[k] == Status::Free as u8 && species[k] != crate::model::Species::Tool as u8;
                 if free {
-                    if let Some(pl) = self.ext.planes {
-                        f[2] += walls::plane_force(self.laws, self.pos[i][2], self.radius[i], self.mass[i], vel[k][2], pl.lo, 0.0, true);
-                        f[2] += walls::plane_force(
-                            self.laws,
-                            self.pos[i][2],
-                            self.radius[i],
-                            self.mass[i],
-                            vel[k][2],
-                            pl.hi,
-                            pl.v_hi,
-                            false,
-                        );
+                    if let Some(pl) = planes {
+                        let (z, vz) = (pos[k][2], vel[k][2]);
+                        f[2] += walls::plane_force(self.laws, z, radius[k], mass[k], vz, pl.lo, 0.0, true);
+                        f[2] += walls::plane_force(self.laws, z, radius[k], mass[k], vz, pl.hi, pl.v_hi, false);
                     }
-                    if self.ext.drag != 0.0 {
+                    if drag != 0.0 {
                         for d in 0..3 {
-                            f[d] -= self.ext.drag * self.mass[i] * vel[k][d];
+                            f[d] -= drag * mass[k] * vel[k][d];
                         }
                     }
                 }

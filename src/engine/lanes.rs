@@ -331,7 +331,12 @@ mod tests {
         let (p, sums) = (&out.1, &out.2);
         let (mut f, mut t) = (p.force.clone(), p.torque.clone());
         for q in 0..p.len() {
-            sums.finish(q, &mut f[q], &mut t[q], lanes);
+            if lanes {
+                // SAFETY: the tests that ask for the lanes checked AVX2
+                unsafe { sums.finish_avx2(q, &mut f[q], &mut t[q]) };
+            } else {
+                sums.finish(q, &mut f[q], &mut t[q]);
+            }
         }
         (f, t)
     }
@@ -432,7 +437,7 @@ mod tests {
                 let sums = &out.2;
                 assert!(sums.n_segments() > 5 && sums.shared_fraction() > 0.02 && sums.shared_fraction() < 0.5);
             }
-            let (f, t) = finished(&out, lanes);
+            let (f, t) = finished(&out, lanes && crate::lanes_available());
             assert_eq!(bits(&f), bits(&f_ref), "lanes {lanes}, {mode:?}");
             assert_eq!(bits(&t), bits(&t_ref), "lanes {lanes}, {mode:?}");
         }

@@ -255,28 +255,35 @@ impl JointSums {
 
     /// Sphere `p`'s joint sums: from its joints' slots in joint order (its rows, see
     /// [`JointSums::rows`]), or, routed, from what the kernel left in its sums (`f`, `t`)
-    /// and its side slots. The additions are the same. With `lanes`, on a processor with
-    /// AVX2 ([`crate::lanes_available`]), a row takes one addition (best from a caller
-    /// compiled for AVX2, into which it inlines).
+    /// and its side slots. The additions are the same.
     #[inline(always)]
-    pub fn finish(&self, p: usize, f: &mut V3, t: &mut V3, lanes: bool) {
+    pub fn finish(&self, p: usize, f: &mut V3, t: &mut V3) {
         match self.mode {
-            Mode::PerJoint => {
-                let mine = &self.rows[self.row_start[p] as usize..self.row_start[p + 1] as usize];
-                (*f, *t) = if lanes && crate::lanes_available() {
-                    #[cfg(target_arch = "x86_64")]
-                    // SAFETY: the caller has AVX2; the offsets were made for these blocks
-                    unsafe {
-                        self.add_rows_avx2(mine)
-                    }
-                    #[cfg(not(target_arch = "x86_64"))]
-                    self.add_rows(mine)
-                } else {
-                    self.add_rows(mine)
-                };
-            }
+            Mode::PerJoint => (*f, *t) = self.add_rows(self.rows_of(p)),
             Mode::Routed => self.add_sides(p, f, t),
         }
+    }
+
+    /// [`JointSums::finish`] with a row taking one addition (AVX2), the same bits; best
+    /// called from a function compiled for AVX2, into which it inlines.
+    ///
+    /// # Safety
+    /// The processor has AVX2 ([`crate::lanes_available`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub unsafe fn finish_avx2(&self, p: usize, f: &mut V3, t: &mut V3) {
+        match self.mode {
+            // SAFETY: the caller's guarantee
+            Mode::PerJoint => (*f, *t) = unsafe { self.add_rows_avx2(self.rows_of(p)) },
+            Mode::Routed => self.add_sides(p, f, t),
+        }
+    }
+
+    /// Sphere `p`'s row entries.
+    #[inline(always)]
+    fn rows_of(&self, p: usize) -> &[u32] {
+        &self.rows[self.row_start[p] as usize..self.row_start[p + 1] as usize]
     }
 
     /// The force row and the torque row of a row entry ([`JointSums::rows`]), and the sign
