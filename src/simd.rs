@@ -237,6 +237,34 @@ pub fn load3_rows(a: &[V3; W]) -> V {
     }
 }
 
+/// [`crate::math::min_image`] lane by lane (its two branches as selects).
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn min_image(d: F, l: f64) -> F {
+    let h = 0.5 * l;
+    let (hv, lv) = (splat(h), splat(l));
+    let above = _mm256_cmp_pd::<_CMP_GT_OQ>(d, hv);
+    let below = _mm256_cmp_pd::<_CMP_LT_OQ>(d, splat(-h));
+    select(above, sub(d, lv), select(below, add(d, lv), d))
+}
+
+/// Whether both spheres of the four pairs are below `n` (eight unsigned comparisons at
+/// once).
+#[target_feature(enable = "avx2")]
+#[inline]
+pub fn in_range(pr: &[[u32; 2]; W], n: usize) -> bool {
+    if n == 0 {
+        return false;
+    }
+    let Ok(last) = u32::try_from(n - 1) else { return true };
+    // SAFETY: the four pairs are eight u32, 32 bytes
+    let idx = unsafe { _mm256_loadu_si256(pr.as_ptr() as *const __m256i) };
+    let last = _mm256_set1_epi32(last as i32);
+    // every index ≤ n − 1 (unsigned) when the larger of it and n − 1 is n − 1
+    let ok = _mm256_cmpeq_epi32(_mm256_max_epu32(idx, last), last);
+    _mm256_movemask_epi8(ok) == -1
+}
+
 /// The four lanes of a register.
 #[target_feature(enable = "avx2")]
 #[inline]

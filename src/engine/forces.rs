@@ -582,17 +582,61 @@ pub fn contacts_kernel(c: Candidates, slots: &mut [V3], tslots: &mut [TorqueSlot
     if c.laws.mu > 0.0 {
         return frictional_kernel(c, slots, tslots);
     }
-    let (laws, p) = (c.laws, c.p);
+    let lanes = crate::lanes_available();
     slots.par_chunks_mut(CHUNK).enumerate().for_each(|(k0, slot)| {
+        #[cfg(target_arch = "x86_64")]
+        if lanes {
+            // SAFETY: the processor has AVX2
+            return unsafe { c.chunk_avx2(k0 * CHUNK, slot) };
+        }
         for k in 0..slot.len() {
-            slot[k] = [0.0; 3];
-            let Some(g) = c.geometry(k0 * CHUNK + k) else { continue };
-            let (i, m) = (g.i, g.m);
-            if let Some(f) = contact::force_on_i(laws, &g.d, p.radius[i], p.radius[m], &g.vrel, p.mass[i], p.mass[m]) {
-                slot[k] = a(&f);
-            }
+            c.one(k0 * CHUNK + k, &mut slot[k]);
         }
     });
+}
+
+impl Candidates<'_> {
+    /// Candidate `c`'s slot: its force on i, or +0.
+    #[inline(always)]
+    pub(super) fn one(&self, c: usize, slot: &mut V3) {
+        let (laws, p) = (self.laws, self.p);
+        *slot = [0.0; 3];
+        let Some(g) = self.geometry(c) else { return };
+        let (i, m) = (g.i, g.m);
+        if let Some(f) = contact::force_on_i(laws, &g.d, p.radius[i], p.radius[m], &g.vrel, p.mass[i], p.mass[m]) {
+            *slot = a(&f);
+        }
+    }
+
+    /// The candidates from `c0` into `slots`, four at a time where the lanes find them all
+    /// out of reach ([`super::contact_lanes`]); the others one by one. The same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn chunk_avx2(&self, c0: usize, slots: &mut [V3]) {
+        let len = slots.len();
+        let mut k = 0;
+        const W: usize = lanes::W;
+        while k + W <= len {
+            let pairs: &[[u32; 2]; W] = self.pairs[c0 + k..c0 + k + W].try_into().unwrap();
+            if self.prefetch {
+                for l in 0..W {
+                    prefetch_candidate(self.p, self.pairs, c0 + k + l + AHEAD);
+                }
+            }
+            let far = super::contact_lanes::out_of_reach(self.p, pairs, self.lx, self.ly).unwrap_or(0);
+            for l in 0..W {
+                if far >> l & 1 != 0 {
+                    slots[k + l] = [0.0; 3];
+                } else {
+                    self.one(c0 + k + l, &mut slots[k + l]);
+                }
+            }
+            k += W;
+        }
+        for k in k..len {
+            self.one(c0 + k, &mut slots[k]);
+        }
+    }
 }
 
 /// Prefetches what testing candidate pair `c` (if any) reads of its second sphere first:

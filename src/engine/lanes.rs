@@ -33,17 +33,6 @@ fn rotate(qw: F, qv: V, r: V) -> V {
     t.scale(qw).add(c).add(r)
 }
 
-/// [`crate::math::min_image`] lane by lane (its two branches as selects).
-#[target_feature(enable = "avx2")]
-#[inline]
-fn min_image(d: F, l: f64) -> F {
-    let h = 0.5 * l;
-    let (hv, lv) = (splat(h), splat(l));
-    let above = _mm256_cmp_pd::<_CMP_GT_OQ>(d, hv);
-    let below = _mm256_cmp_pd::<_CMP_LT_OQ>(d, splat(-h));
-    select(above, sub(d, lv), select(below, add(d, lv), d))
-}
-
 /// The block of joints `b0 .. b0 + W`, all silica (`silica`) or all abrasive, whose broken
 /// flags are `broken`. Returns the lanes that broke in this evaluation and what each joint
 /// adds, or `None` when a pair index is out of range, for the scalar path to report.
@@ -192,23 +181,6 @@ pub fn block(
         }
     }
     Some(std::array::from_fn(|l| broke >> l & 1 != 0))
-}
-
-/// Whether both spheres of the four pairs are below `n` (eight unsigned comparisons at
-/// once).
-#[target_feature(enable = "avx2")]
-#[inline]
-fn in_range(pr: &[[u32; 2]; W], n: usize) -> bool {
-    if n == 0 {
-        return false;
-    }
-    let Ok(last) = u32::try_from(n - 1) else { return true };
-    // SAFETY: the four pairs are eight u32, 32 bytes
-    let idx = unsafe { _mm256_loadu_si256(pr.as_ptr() as *const __m256i) };
-    let last = _mm256_set1_epi32(last as i32);
-    // every index ≤ n − 1 (unsigned) when the larger of it and n − 1 is n − 1
-    let ok = _mm256_cmpeq_epi32(_mm256_max_epu32(idx, last), last);
-    _mm256_movemask_epi8(ok) == -1
 }
 
 /// The lane mask (all ones or all zeros per lane) of four bits, lane l in bit l.
@@ -375,7 +347,7 @@ mod tests {
         }
         let ok = [[0, 1], [2, 9], [9, 3], [4, 5]];
         // SAFETY: AVX2 checked above
-        let check = |pr: &[[u32; 2]; 4], n: usize| unsafe { super::in_range(pr, n) };
+        let check = |pr: &[[u32; 2]; 4], n: usize| unsafe { crate::simd::in_range(pr, n) };
         assert!(check(&ok, 10));
         assert!(!check(&ok, 9), "9 is out of range for 9 spheres");
         assert!(!check(&ok, 0));

@@ -6,6 +6,7 @@
 //! attached flags are all recomputed from the system, so a continuation from a snapshot is
 //! exact.
 
+mod contact_lanes;
 pub mod forces;
 mod lanes;
 pub mod sums;
