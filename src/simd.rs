@@ -154,7 +154,9 @@ pub unsafe fn gather(base: *const f64, k: &[usize; W], c: usize) -> F {
     _mm256_set_pd(at(3), at(2), at(1), at(0))
 }
 
-/// The 3-vectors `a[i]` of four particles or joints, `k` holding 3·i.
+/// The 3-vectors `a[k[l]]` of four particles, component by component: each sphere's x
+/// and y in one two-lane load, put together by two inserts and two unpacks, and its z
+/// on its own (the loads read within each 3-vector).
 ///
 /// # Safety
 /// Every index is below `a.len()`.
@@ -162,12 +164,16 @@ pub unsafe fn gather(base: *const f64, k: &[usize; W], c: usize) -> F {
 #[inline]
 pub unsafe fn load3(a: &[V3], k: &[usize; W]) -> V {
     let b = a.as_ptr() as *const f64;
-    // SAFETY: the caller guarantees the indices
+    // SAFETY: the caller guarantees the indices; a 3-vector is three consecutive f64
     unsafe {
+        let xy = |l: usize| _mm_loadu_pd(b.add(3 * k[l]));
+        let z = |l: usize| *b.add(3 * k[l] + 2);
+        let xy02 = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(xy(0)), xy(2)); // x0 y0 x2 y2
+        let xy13 = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(xy(1)), xy(3)); // x1 y1 x3 y3
         V {
-            x: gather(b, k, 0),
-            y: gather(b, k, 1),
-            z: gather(b, k, 2),
+            x: _mm256_unpacklo_pd(xy02, xy13),
+            y: _mm256_unpackhi_pd(xy02, xy13),
+            z: _mm256_set_pd(z(3), z(2), z(1), z(0)),
         }
     }
 }
@@ -314,6 +320,12 @@ mod tests {
             let rows = [0, 1, 2, 3].map(|r| _mm256_loadu_pd(q[r].as_ptr()));
             (load3_rows(&v3), load4(&q, &k), transpose(rows))
         };
+        let g = [3, 0, 2, 2];
+        // SAFETY: every index of g is below v3.len()
+        let vg = unsafe { load3(&v3, &g) };
+        for l in 0..W {
+            assert_eq!([lanes(vg.x)[l], lanes(vg.y)[l], lanes(vg.z)[l]], v3[g[l]], "load3, lane {l}");
+        }
         for l in 0..W {
             assert_eq!([lanes(v.x)[l], lanes(v.y)[l], lanes(v.z)[l]], v3[l], "lane {l}");
             for comp in 0..4 {

@@ -27,12 +27,7 @@ pub fn out_of_reach(p: &Particles, pairs: &[[u32; 2]; W], lx: f64, ly: f64) -> O
     // SAFETY: every index was checked against the particle count, which pos and radius hold
     let (xi, xm, ri, rm) = unsafe {
         let r = p.radius.as_ptr();
-        (
-            load3(&p.pos, &ii.map(|i| 3 * i)),
-            load3(&p.pos, &mm.map(|m| 3 * m)),
-            gather(r, &ii, 0),
-            gather(r, &mm, 0),
-        )
+        (load3(&p.pos, &ii), load3(&p.pos, &mm), gather(r, &ii, 0), gather(r, &mm, 0))
     };
     // math::separation, then nalgebra's norm_squared (from 0), as contact::force_on_i
     let d = V {

@@ -60,8 +60,6 @@ pub fn block(
     }
     let ii: [usize; W] = [pr[0][0] as usize, pr[1][0] as usize, pr[2][0] as usize, pr[3][0] as usize];
     let mm: [usize; W] = [pr[0][1] as usize, pr[1][1] as usize, pr[2][1] as usize, pr[3][1] as usize];
-    let idx = |k: [usize; W], s: usize| k.map(|x| x * s);
-    let (i3, m3) = (idx(ii, 3), idx(mm, 3));
     // the per-lane flags as four bits, lane l in bit l
     let inert = |l: usize| {
         // SAFETY: both indices were checked against the particle count, which status holds
@@ -88,7 +86,7 @@ pub fn block(
     });
     // SAFETY: every index was checked against the particle count above, and the joint
     // indices b0 .. b0 + W against the table by the slice `pr`
-    let (xi, xj) = unsafe { (load3(&p.pos, &i3), load3(&p.pos, &m3)) };
+    let (xi, xj) = unsafe { (load3(&p.pos, &ii), load3(&p.pos, &mm)) };
     let d = V {
         x: min_image(sub(xj.x, xi.x), lx),
         y: min_image(sub(xj.y, xi.y), ly),
@@ -165,7 +163,7 @@ pub fn block(
         let mut fc = add(mul(neg(splat(laws.k)), delta), splat(laws.gamma));
         if laws.alpha != 0.0 {
             // SAFETY: as above
-            let (vi, vj) = unsafe { (load3(&p.vel, &i3), load3(&p.vel, &m3)) };
+            let (vi, vj) = unsafe { (load3(&p.vel, &ii), load3(&p.vel, &mm)) };
             let vn = vj.sub(vi).dot(n);
             fc = add(fc, mul(damping.unwrap_or(zero), vn));
         }
