@@ -66,7 +66,7 @@ fn inert(p: &Particles, i: usize, j: usize) -> bool {
 /// in `newly`. Returns the number of new breaks.
 ///
 /// With `lanes`, on a processor with AVX2, blocks of four joints of one kind go through
-/// [`super::lanes`], which gives the scalar path's bits; without, every joint takes the
+/// the joint lanes (`engine/lanes.rs`), which give the scalar path's bits; without, every joint takes the
 /// scalar path (the reference the lanes are tested and benched against). The lanes use
 /// `pre`, the pairs' constants, when it was made for these laws and sets
 /// ([`PairConstants::fits`]); the bits are the same either way.

@@ -41,7 +41,7 @@ pub struct SlotRows {
 
 /// The slots of four consecutive joints. The kernel's lanes hold them component by
 /// component and store a block with twelve aligned vector stores after a transpose
-/// ([`crate::simd::rows_of`]); the blocks lie end to end, so joint b's rows are the b-th
+/// (`simd::rows_of`); the blocks lie end to end, so joint b's rows are the b-th
 /// [`SlotRows`] of the table.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
@@ -109,36 +109,37 @@ pub struct SideSlot {
 }
 
 /// The routing of the joint shares, derived from the joint table (rebuilt whenever it
-/// changes).
+/// changes). Its tables are crate-private: the kernels write and read through them
+/// without further checks, so only [`JointSums::with_mode`] makes them.
 #[derive(Clone, Debug, Default)]
 pub struct JointSums {
     /// The mode.
     pub mode: Mode,
     /// Joints the routing was built for.
-    pub n_joints: usize,
+    pub(crate) n_joints: usize,
     /// One slot per joint, four joints to a block ([`Mode::PerJoint`] only).
-    pub per_joint: Vec<SlotBlock>,
+    pub(crate) per_joint: Vec<SlotBlock>,
     /// Per particle: `rows[row_start[p]..row_start[p + 1]]` are its joints' rows in joint
     /// order ([`Mode::PerJoint`] only).
-    pub row_start: Vec<u32>,
+    pub(crate) row_start: Vec<u32>,
     /// The joint adjacency ([`crate::model::joints::adjacency_of`]) as byte offsets into
     /// `per_joint`: joint b's force row at 96·b, plus its side (0 for i, 1 for j) in bit 0,
     /// so that the gather finds both rows without computing an index.
-    pub rows: Vec<u32>,
+    pub(crate) rows: Vec<u32>,
     /// Joints per segment.
-    pub seg: usize,
+    pub(crate) seg: usize,
     /// Particles the routing was built for.
-    pub n_particles: usize,
+    pub(crate) n_particles: usize,
     /// Per joint: bit 0 set when i is shared (its share goes to a side slot), bit 1 for j.
-    pub side: Vec<u8>,
+    pub(crate) side: Vec<u8>,
     /// Per segment (and one past the last): index of its first side slot.
-    pub first: Vec<u32>,
+    pub(crate) first: Vec<u32>,
     /// The side slots, in joint order (side i before side j).
-    pub slots: Vec<SideSlot>,
+    pub(crate) slots: Vec<SideSlot>,
     /// Per particle: `entries[start[p]..start[p + 1]]` are its side slots in joint order.
-    pub start: Vec<u32>,
+    pub(crate) start: Vec<u32>,
     /// `(slot << 1) | side` (side 0: the sphere is i; side 1: it is j).
-    pub entries: Vec<u32>,
+    pub(crate) entries: Vec<u32>,
 }
 
 /// Joints per segment for a table of `n_joints`: about 64 segments, between one and 128
@@ -254,7 +255,7 @@ impl JointSums {
     }
 
     /// Sphere `p`'s joint sums: from its joints' slots in joint order (its rows, see
-    /// [`JointSums::rows`]), or, routed, from what the kernel left in its sums (`f`, `t`)
+    /// `JointSums::rows`), or, routed, from what the kernel left in its sums (`f`, `t`)
     /// and its side slots. The additions are the same.
     #[inline(always)]
     pub fn finish(&self, p: usize, f: &mut V3, t: &mut V3) {
