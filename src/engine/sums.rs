@@ -282,9 +282,18 @@ impl JointSums {
     }
 
     /// Sphere `p`'s row entries.
+    ///
+    /// # Panics
+    /// When `p` is not below the particle count the sums were made for.
     #[inline(always)]
     fn rows_of(&self, p: usize) -> &[u32] {
-        &self.rows[self.row_start[p] as usize..self.row_start[p + 1] as usize]
+        assert!(p < self.n_particles, "sphere {p} of {}", self.n_particles);
+        // SAFETY: with_mode made row_start from the adjacency of n_particles spheres: n + 1
+        // offsets, ascending, the last rows.len(); p + 1 ≤ n
+        unsafe {
+            let (a, b) = (*self.row_start.get_unchecked(p), *self.row_start.get_unchecked(p + 1));
+            self.rows.get_unchecked(a as usize..b as usize)
+        }
     }
 
     /// The force row and the torque row of a row entry ([`JointSums::rows`]), and the sign
