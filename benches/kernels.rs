@@ -78,8 +78,10 @@ fn kernels(c: &mut Criterion) {
     let mut newly = vec![0u8; joints.len()];
     let mut parts = sys.particles.clone();
     let pre = forces::PairConstants::new(&l, &parts, &joints.pairs);
-    g.throughput(Throughput::Elements(joints.len() as u64));
-    g.bench_function(format!("joints ({} joints)", joints.len()), |b| {
+    let n_joints = joints.len();
+    g.throughput(Throughput::Elements(n_joints as u64));
+    let mut joints_pass = |b: &mut criterion::Bencher, lanes: bool| {
+        let pre = lanes.then_some(&pre);
         b.iter(|| {
             one_thread(|| {
                 forces::joints_kernel(
@@ -91,32 +93,15 @@ fn kernels(c: &mut Criterion) {
                     sys.ly,
                     &mut sums,
                     &mut newly,
-                    true,
+                    lanes,
                     false,
-                    Some(&pre),
+                    pre,
                 )
             })
         })
-    });
-    g.bench_function(format!("joints, scalar path only ({} joints)", joints.len()), |b| {
-        b.iter(|| {
-            one_thread(|| {
-                forces::joints_kernel(
-                    &l,
-                    &mut parts,
-                    &mut joints,
-                    0,
-                    sys.lx,
-                    sys.ly,
-                    &mut sums,
-                    &mut newly,
-                    false,
-                    false,
-                    None,
-                )
-            })
-        })
-    });
+    };
+    g.bench_function(format!("joints ({n_joints} joints)"), |b| joints_pass(b, true));
+    g.bench_function(format!("joints, scalar path only ({n_joints} joints)"), |b| joints_pass(b, false));
 
     // neighbour list
     let p = &sys.particles;

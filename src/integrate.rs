@@ -506,20 +506,10 @@ fn drift_block(c: &mut DriftCols, k0: usize, w: usize, drift: &Drift, lanes: boo
         for l in 0..w {
             let k = k0 + l;
             if rotation {
-                quat[k] = match turned {
-                    Some((q, exact)) if exact[l] => q[l],
-                    _ => rotate_by(&quat[k], &om[k], dt),
-                };
+                quat[k] = turn_one(&quat[k], &om[k], turned.as_ref(), l, dt);
             }
             if !inside {
-                let crossed = wrap(&mut pos[k][0], lx);
-                wrap(&mut pos[k][1], ly);
-                if crossed != 0 && rm[k] {
-                    st[k] = Status::Removed as u8;
-                    vel[k] = [0.0; 3];
-                    om[k] = [0.0; 3];
-                    removed += 1;
-                }
+                removed += wrap_free(pos, vel, om, st, rm, k, lx, ly);
             }
         }
         return removed;
@@ -537,22 +527,38 @@ fn drift_block(c: &mut DriftCols, k0: usize, w: usize, drift: &Drift, lanes: boo
                 pos[k][c] += dt * v[c];
             }
             if rotation {
-                quat[k] = match turned {
-                    Some((q, exact)) if exact[l] => q[l],
-                    _ => rotate_by(&quat[k], &om[k], dt),
-                };
+                quat[k] = turn_one(&quat[k], &om[k], turned.as_ref(), l, dt);
             }
-            let crossed = wrap(&mut pos[k][0], lx);
-            wrap(&mut pos[k][1], ly);
-            if crossed != 0 && rm[k] {
-                st[k] = Status::Removed as u8;
-                vel[k] = [0.0; 3];
-                om[k] = [0.0; 3];
-                removed += 1;
-            }
+            removed += wrap_free(pos, vel, om, st, rm, k, lx, ly);
         }
     }
     removed
+}
+
+/// The drift's new orientation of a free sphere in lane `l` of its block: the lanes' where
+/// they are exact (`turned`), else [`rotate_by`] of `q` by `w`.
+#[inline(always)]
+fn turn_one(q: &[f64; 4], w: &V3, turned: Option<&([[f64; 4]; BLOCK], [bool; BLOCK])>, l: usize, dt: f64) -> [f64; 4] {
+    match turned {
+        Some((q4, exact)) if exact[l] => q4[l],
+        _ => rotate_by(q, w, dt),
+    }
+}
+
+/// Wraps free sphere `k` into the box in x and y; a removable one that crossed an x
+/// boundary is removed (re-circulating flow, §3.1.5). Returns 1 when it was.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn wrap_free(pos: &mut [V3], vel: &mut [V3], om: &mut [V3], st: &mut [u8], rm: &[bool], k: usize, lx: f64, ly: f64) -> usize {
+    let crossed = wrap(&mut pos[k][0], lx);
+    wrap(&mut pos[k][1], ly);
+    if crossed != 0 && rm[k] {
+        st[k] = Status::Removed as u8;
+        vel[k] = [0.0; 3];
+        om[k] = [0.0; 3];
+        return 1;
+    }
+    0
 }
 
 /// Kinetic energy of the free spheres (translation and rotation), summed in fixed chunks so
