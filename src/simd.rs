@@ -183,17 +183,7 @@ pub unsafe fn load3(a: &[V3], k: &[usize; W]) -> V {
 #[target_feature(enable = "avx2")]
 #[inline]
 pub fn rows_of(v: V) -> [F; W] {
-    let zero = _mm256_setzero_pd();
-    let xy_02 = _mm256_unpacklo_pd(v.x, v.y); // x0 y0 x2 y2
-    let xy_13 = _mm256_unpackhi_pd(v.x, v.y); // x1 y1 x3 y3
-    let z_02 = _mm256_unpacklo_pd(v.z, zero); // z0 0 z2 0
-    let z_13 = _mm256_unpackhi_pd(v.z, zero); // z1 0 z3 0
-    [
-        _mm256_permute2f128_pd::<0x20>(xy_02, z_02),
-        _mm256_permute2f128_pd::<0x20>(xy_13, z_13),
-        _mm256_permute2f128_pd::<0x31>(xy_02, z_02),
-        _mm256_permute2f128_pd::<0x31>(xy_13, z_13),
-    ]
+    transpose([v.x, v.y, v.z, _mm256_setzero_pd()])
 }
 
 /// A 4 × 4 transpose: row l of the result holds lane l of each input (eight shuffles).
