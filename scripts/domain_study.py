@@ -23,6 +23,8 @@ domain48t50u1.json: 30 and 50 thick, bonded at one pressure; domain48t70u1/, 70 
 run), work/domain64u1/
 (pipelines/domain64u1.json: 64 x 64 bonded at one pressure, against 48 x 48 bonded alike),
 work/domain80u1/ (pipelines/domain80u1.json: 80 x 80 bonded alike, against 64 x 64, if run),
+work/domain64t70u1/ (pipelines/domain64t70u1.json: 64 x 64, 70 thick, bonded alike, against
+64 x 64 x 30, and pooled with 48 x 48's 30 against 70, if run),
 Every summary read is copied into data/accuracy/domain_summaries/NAME/seedK.json (--archive),
 and a sample whose work directory is gone is read from there: work/ is scratch, the archive is
 the study's record. The samples run before the archive existed were restored there from
@@ -88,6 +90,10 @@ BONDED = [("domain48t30u1", 48, 338, 30, "domain48"), ("domain48t50u1", 48, 338,
 # checks every 50 steps (None: not run); compared with domain48t30u1 (48 x 48, bonded alike)
 # and each with the next smaller box
 BONDED_BOXES = [("domain64u1", 64, 600, 30, "domain64"), ("domain80u1", 80, 938, 30, None)]
+
+# the thickness at the default box (docs/accuracy.md §6h): work directory, box side, N_d,
+# thickness, and the 30-thick bodies of that box bonded alike (BONDED_BOXES)
+BONDED_THICK64 = [("domain64t70u1", 64, 600, 70, "domain64u1")]
 
 
 # where the summaries are kept once read (--archive): work directories are scratch, and a
@@ -360,17 +366,81 @@ def value(summary, key, per_area, size):
     return v / (size * size) if per_area else v
 
 
-def compare(a, b):
-    """Relative difference (mean a - mean b) / mean b and its 90 % CI (Welch, delta method)."""
+def relative(a, b):
+    """(mean a - mean b) / mean b, its standard error (delta method) and Welch's degrees of
+    freedom, over the finite values of `a` and `b`."""
     a, b = np.asarray(a), np.asarray(b)
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
     ma, mb = a.mean(), b.mean()
     va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
-    rel = ma / mb - 1.0
     se = math.sqrt(va + (ma / mb) ** 2 * vb) / mb
     df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    return ma / mb - 1.0, se, df
+
+
+def compare(a, b):
+    """Relative difference (mean a - mean b) / mean b and its 90 % CI (Welch, delta method)."""
+    rel, se, df = relative(a, b)
     t = stats.t.ppf(0.95, df)
-    return rel, rel - t * se, rel + t * se, len(a), len(b)
+    return rel, rel - t * se, rel + t * se, int(np.isfinite(a).sum()), int(np.isfinite(b).sum())
+
+
+def pooled_table(label, pairs):
+    """Prints one relative difference per metric pooled over several boxes: `pairs` is a list
+    of (box side, summaries a, summaries b), and each box gives (m_a − m_b) / m_b with its
+    standard error. The pooled value weights the boxes by the inverse of their variances,
+    which assumes the relative effect is the same in every box; its 90 % interval uses
+    Satterthwaite's degrees of freedom. The last column tests that assumption: the largest
+    box's value minus the smallest's, with its 90 % interval. Returns metric key → (pooled
+    value, its standard error, degrees of freedom)."""
+    sides = " and ".join(f"{size} × {size}" for size, _, _ in pairs)
+    print(f"\n| metric ({label}; {sides}) | per box | pooled | 90 % interval | within 10 % | largest box − smallest, 90 % interval |")
+    print("|---|---|---|---|---|---|")
+    out = {}
+    for key, name, per_area in METRICS:
+        got = []
+        for size, ra, rb in pairs:
+            va = [value(s, key, per_area, size) for s in ra]
+            vb = [value(s, key, per_area, size) for s in rb]
+            if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) >= 2:
+                got.append((size, *relative(va, vb)))
+        if len(got) < 2:
+            continue
+        w = np.array([1.0 / se**2 for _, _, se, _ in got])
+        c = w / w.sum()
+        rel = float(sum(ci * r for ci, (_, r, _, _) in zip(c, got)))
+        var = 1.0 / w.sum()
+        df = var**2 / sum((ci**2 * se**2) ** 2 / d for ci, (_, _, se, d) in zip(c, got))
+        half = stats.t.ppf(0.95, df) * math.sqrt(var)
+        (_, r0, s0, d0), (_, r1, s1, d1) = got[0], got[-1]
+        sd = math.sqrt(s0**2 + s1**2)
+        dfd = sd**4 / (s0**4 / d0 + s1**4 / d1)
+        hd = stats.t.ppf(0.95, dfd) * sd
+        per_box = ", ".join(f"{r:+.1%}" for _, r, _, _ in got)
+        ok = rel - half > -0.10 and rel + half < 0.10
+        print(f"| {name} | {per_box} | {rel:+.1%} | {rel - half:+.1%} … {rel + half:+.1%} | {'yes' if ok else 'no'} | {r1 - r0:+.1%} ({r1 - r0 - hd:+.1%} … {r1 - r0 + hd:+.1%}) |")
+        out[key] = (rel, math.sqrt(var), df)
+    return out
+
+
+def combined_table(label, box, thickness):
+    """Prints the error of a scene against one larger in both box and thickness, if the two
+    relative effects multiply: (1 + e_box)(1 + e_thickness) − 1, with the delta method's
+    standard error and Satterthwaite's degrees of freedom. `box` and `thickness` map a
+    metric key to (relative difference, standard error, degrees of freedom)."""
+    print(f"\n| metric ({label}, box and thickness effects multiplied) | box | thickness | combined | 90 % interval | within 10 % |")
+    print("|---|---|---|---|---|---|")
+    for key, name, _ in METRICS:
+        if key not in box or key not in thickness:
+            continue
+        (rb, sb, db), (rt, st, dt) = box[key], thickness[key]
+        rel = (1 + rb) * (1 + rt) - 1
+        cb, ct = (1 + rt) * sb, (1 + rb) * st
+        se = math.hypot(cb, ct)
+        df = se**4 / (cb**4 / db + ct**4 / dt)
+        half = stats.t.ppf(0.95, df) * se
+        ok = rel - half > -0.10 and rel + half < 0.10
+        print(f"| {name} | {rb:+.1%} | {rt:+.1%} | {rel:+.1%} | {rel - half:+.1%} … {rel + half:+.1%} | {'yes' if ok else 'no'} |")
 
 
 def main():
@@ -402,7 +472,7 @@ def main():
         # upper_mass empty: the first body's own mass (MODEL.md's choice)
         groups = [(30, None, rs)] + [(v[3], None, thickness_rows(a.work, v)) for v in THICKNESSES]
         groups += [(v[3], v[4], thickness_rows(a.work, v)) for v in WALL_MASSES]
-        groups += [(v[3], None, thickness_rows(a.work, v)) for v in BONDED + BONDED_BOXES]
+        groups += [(v[3], None, thickness_rows(a.work, v)) for v in BONDED + BONDED_BOXES + BONDED_THICK64]
         for t, mass, group in groups:
             for size, seed, src, s in group:
                 w.writerow([size, t, seed, src, s["n_silica"], s["n_detached"], s["abrasion_time"]] + [s.get(k) for k, _, _ in METRICS] + [s.get("decay_fit_r2"), mass if mass else ""])
@@ -496,6 +566,28 @@ def main():
         for ref in dict.fromkeys(x for x in (48, smaller) if x is not None and x in bonded_boxes and x != size):
             print(f"\nBonded at one pressure: {ref} × {ref} against {size} × {size} (({ref} − {size}) / {size})")
             table(f"{ref} × {ref}", f"{size} × {size}", list(bonded_boxes[ref].values()), list(got.values()), ref, size)
+    # the thickness at the default box, 64 x 64: 30 against 70 there, and pooled with 48 x 48
+    # (the default against the thickest body, so that the reference is the larger scene)
+    thick64 = {}
+    for v in BONDED_THICK64:
+        name, size, nd, t, thin = v
+        got = {seed: s for _, seed, _, s in thickness_rows(a.work, v)}
+        if len(got) < 2 or size not in bonded_boxes:
+            continue
+        thick64[t] = got
+        print(f"\n{size} × {size}, bonded at one pressure: first body 30 thick against {t} ((30 − {t}) / {t})")
+        table("30 thick", f"{t} thick", list(bonded_boxes[size].values()), list(got.values()), size, size)
+        if t in bonded and 30 in bonded:
+            pooled = pooled_table(f"(30 − {t}) / {t}", [(48, list(bonded[30].values()), list(bonded[t].values())), (size, list(bonded_boxes[size].values()), list(got.values()))])
+            larger = max(bonded_boxes)
+            if larger > size:
+                box = {}
+                for key, _, per_area in METRICS:
+                    va = [value(x, key, per_area, size) for x in bonded_boxes[size].values()]
+                    vb = [value(x, key, per_area, larger) for x in bonded_boxes[larger].values()]
+                    if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) >= 2:
+                        box[key] = relative(va, vb)
+                combined_table(f"{size} × {size} × 30 against {larger} × {larger} × {t}", box, pooled)
     if len(bonded_boxes) > 1:
         print("\nMean depth of the broken joints below a threshold (R), bodies bonded at one pressure:")
         excess_table([(f"{size} × {size}", list(got.values())) for size, got in sorted(bonded_boxes.items())])
@@ -505,6 +597,7 @@ def main():
     sets += [(f"48 × 48 × {t}", by_thickness[t]) for t in done if t != 30]
     sets += [(f"48 × 48 × {t}, bonded at one pressure", list(got.values())) for t, got in sorted(bonded.items())]
     sets += [(f"{size} × {size} × 30, bonded at one pressure", list(got.values())) for size, got in sorted(bonded_boxes.items()) if size != 48]
+    sets += [(f"64 × 64 × {t}, bonded at one pressure", list(got.values())) for t, got in sorted(thick64.items())]
     depth_scatter_table(sets)
     # the wall's mass against the body's thickness: each variant against the same samples
     # under their own wall (paired)

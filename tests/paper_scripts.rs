@@ -80,7 +80,8 @@ fn the_paper_scripts_run_on_a_miniature_study() {
 /// samples a verdict would need are a few for the settled metric and none for the failed one.
 /// Bonded boxes of 48, 64 and 80 are each compared with 48 and with the next smaller box.
 /// The summaries are kept in an archive that supplies the samples whose work directory is gone.
-/// Over three bonded thicknesses, the cracks' least-squares line has the slope put in.
+/// Over three bonded thicknesses, the cracks' least-squares line has the slope put in; the
+/// thickness effect at 64 x 64 is pooled with 48 x 48's.
 #[test]
 fn the_domain_study_judges_equivalence_by_its_interval() {
     let dir = tempfile::tempdir().unwrap();
@@ -148,6 +149,13 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
             write(d.join(format!("work/{name}/seed{k}/at_detached_338.json")), v);
         }
     }
+    // 64 x 64, 70 thick: 4 % more cracks than domain64u1 (left as 50 thick would be), so 30
+    // against 70 is -3.8 % there and -7.7 % at 48 x 48
+    for k in 1..=4 {
+        let mut v = summary(64.0, k, 10.0, 0.1);
+        thicker(&mut v, 70.0);
+        write(d.join(format!("work/domain64t70u1/seed{k}/at_detached_600.json")), v);
+    }
     let study = || {
         script(
             "domain_study.py",
@@ -199,8 +207,22 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
         .find(|l| l.starts_with("| cracks per R² |") && l.contains("% ±"))
         .unwrap_or_else(|| panic!("{said}"));
     assert!(trend.contains("| 0.5 ± ") && trend.contains("(+2.0% ± 0."), "{trend}");
+    // the thickness at 64 x 64, alone and pooled with 48 x 48's
+    assert!(said.contains("64 × 64, bonded at one pressure: first body 30 thick against 70"), "{said}");
+    let pooled = said
+        .lines()
+        .find(|l| l.starts_with("| cracks per R² | -7.7%, -3.8% |"))
+        .unwrap_or_else(|| panic!("{said}"));
+    // equal scatter in both boxes: the pooled value is their mean, the heterogeneity their gap
+    assert!(pooled.contains("| -5.8% |") && pooled.contains("| +3.8% ("), "{pooled}");
+    // against 80 x 80 x 70: the boxes agree, so the combined error is the thickness's
+    let combined = said
+        .lines()
+        .find(|l| l.starts_with("| cracks per R² | +0.0% | -5.8% | -5.8% |"))
+        .unwrap_or_else(|| panic!("{said}"));
+    assert!(said.contains("64 × 64 × 30 against 80 × 80 × 70"), "{combined}\n{said}");
     let csv = std::fs::read_to_string(d.join("out/domain.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 37);
+    assert_eq!(csv.lines().count(), 41);
     assert!(d.join("out/domain.png").metadata().unwrap().len() > 10_000);
     // every summary read is kept in the archive; a work directory lost since is read from it,
     // and the study says the same
