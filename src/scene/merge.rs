@@ -107,7 +107,7 @@ mod tests {
         assert_eq!(s.abrade.pressure, 1e-5);
         assert!(!s.abrade.recirculate);
         assert_eq!(s.domain.lx, 20.0);
-        assert_eq!(s.domain.ly, 48.0);
+        assert_eq!(s.domain.ly, 64.0);
     }
 
     #[test]

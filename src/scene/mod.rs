@@ -295,11 +295,14 @@ impl Default for Scene {
 }
 
 impl Default for Domain {
-    /// 48 × 48: the smallest box whose damage per area agrees with 64 × 64 within 10 %
-    /// (docs/accuracy.md §6b). The paper's 32 × 32 (MODEL.md; `pipelines/paper.json` keeps it)
-    /// breaks 9 % fewer joints and leaves 14 % fewer cracks per area than 48 × 48.
+    /// 64 × 64: the smallest box whose broken joints and cracks per area and whose decay
+    /// length (maximum likelihood) all agree with 80 × 80 within 10 %, 90 % intervals
+    /// included (docs/accuracy.md §6g, 14 samples per side). 48 × 48 gives the damage per
+    /// area within 10 % too, but a decay length 11.7 % short. The paper's 32 × 32 (MODEL.md;
+    /// `pipelines/paper.json` keeps it) breaks 9 % fewer joints and leaves 14 % fewer cracks
+    /// per area than 48 × 48 (§6b).
     fn default() -> Self {
-        Domain { lx: 48.0, ly: 48.0 }
+        Domain { lx: 64.0, ly: 64.0 }
     }
 }
 
@@ -354,10 +357,10 @@ impl Default for Integration {
 
 impl Default for Abrasive {
     fn default() -> Self {
-        // Table 1, DiscreteBig: 6 grains per 32 × 32, here on the default 48 × 48 (13.5,
-        // rounded; 1.15e-3 per grain at P̄ = 7e-6, against 1.19e-3 in the paper)
+        // Table 1, DiscreteBig: 6 grains per 32 × 32, here on the default 64 × 64 (24;
+        // 1.195e-3 per grain at P̄ = 7e-6, against 1.19e-3 in the paper)
         Abrasive {
-            grains: 14,
+            grains: 24,
             sphere_diameter: 4.0,
             spheres_per_grain: 4,
             orientation: "flat".into(),
@@ -418,8 +421,9 @@ impl Default for Output {
             series_every: 200,
             frame_every: 1000,
             max_frames: 2000,
-            // 338: the paper's N_d = 150 per 32 × 32 (Fig. 10) on the default 48 × 48
-            milestones_detached: vec![50, 100, 150, 200, 300, 338],
+            // 600: the paper's N_d = 150 per 32 × 32 (Fig. 10) on the default 64 × 64; 338 is
+            // the same damage per area on 48 × 48
+            milestones_detached: vec![50, 100, 150, 200, 300, 338, 600],
             milestones_time: vec![1e4, 2e4, 3e4, 5e4],
         }
     }

@@ -309,6 +309,25 @@ mod tests {
         validate(&Scene::default()).unwrap();
     }
 
+    /// The default box carries Table 1's DiscreteBig (6 plates per 32 × 32) and a milestone
+    /// at the paper's N_d = 150 per 32 × 32 (Fig. 10), scaled to its area, so that changing
+    /// the box cannot leave the abrasive or the point of comparison behind.
+    #[test]
+    fn default_abrasive_and_milestone_scale_with_the_box() {
+        let s = Scene::default();
+        let per_paper_box = s.domain.lx * s.domain.ly / (32.0 * 32.0);
+        assert_eq!(s.abrasive.grains as f64, 6.0 * per_paper_box);
+        assert_eq!(s.abrasive.sphere_diameter, 4.0);
+        let nd = 150.0 * per_paper_box;
+        assert!(s.output.milestones_detached.iter().any(|&n| n as f64 == nd), "{nd}");
+        // the load per plate stays near Table 1's 1.19e-3, below the yield force F̄_y
+        let per_grain = s.abrade.pressure * s.domain.lx * s.domain.ly / s.abrasive.grains as f64;
+        assert!(
+            (per_grain / 1.19e-3 - 1.0).abs() < 0.01 && per_grain < s.joint.yield_force,
+            "{per_grain}"
+        );
+    }
+
     #[test]
     fn bad_values_are_named() {
         let mut s = Scene::default();
