@@ -208,7 +208,10 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
         .unwrap_or_else(|| panic!("{said}"));
     assert!(trend.contains("| 0.5 ± ") && trend.contains("(+2.0% ± 0."), "{trend}");
     // the thickness at 64 x 64, alone and pooled with 48 x 48's
-    assert!(said.contains("64 × 64, bonded at one pressure: first body 30 thick against 70"), "{said}");
+    assert!(
+        said.contains("64 × 64, bonded at one pressure: first body 30 thick against 70"),
+        "{said}"
+    );
     let pooled = said
         .lines()
         .find(|l| l.starts_with("| cracks per R² | -7.7%, -3.8% |"))
