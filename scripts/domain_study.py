@@ -642,8 +642,13 @@ def main():
     written = [OUT_CSV, OUT_FIG]
     if len(by_thickness) > 1:
         # damage per area and the time to reach the state against the first body's thickness
-        panels = [("n_broken", "broken joints per R²", True), ("n_cracks", "cracks per R²", True), ("abrasion_time", "abrasion time to the state", False)]
-        fig, axes = plt.subplots(1, len(panels), figsize=(11, 3.2))
+        panels = [
+            ("n_broken", "broken joints per R²", True),
+            ("n_cracks", "cracks per R²", True),
+            ("decay_length_ml", "decay length, max. likelihood (R)", False),
+            ("abrasion_time", "abrasion time to the state", False),
+        ]
+        fig, axes = plt.subplots(1, len(panels), figsize=(14.5, 3.4))
         for ax, (key, label, per_area) in zip(axes, panels):
             for t in done:
                 v = np.array([value(s, key, per_area, 48) for s in by_thickness[t]])
@@ -657,12 +662,18 @@ def main():
                 v = np.array([value(s, key, per_area, 48) for s in got.values()])
                 ax.plot(np.full(len(v), float(t)) + np.linspace(-0.8, 0.8, len(v)), v, "D", color="tab:green", mfc="none", alpha=0.7, ms=4)
                 ax.errorbar([t - 3.5], [v.mean()], yerr=[v.std(ddof=1) / math.sqrt(len(v))], fmt="D", color="tab:green", capsize=3, label="bonded at one pressure (§6c)" if key == "n_cracks" and t == min(bonded) else None)
+            # the default box, 64 x 64, bonded alike: 30 thick (BONDED_BOXES) and thicker
+            at64 = ({30: bonded_boxes[64]} if 64 in bonded_boxes else {}) | thick64
+            for t, got in at64.items() if len(at64) > 1 else ():
+                v = np.array([value(s, key, per_area, 64) for s in got.values()])
+                ax.plot(np.full(len(v), float(t)) + np.linspace(-0.8, 0.8, len(v)), v, "s", color="tab:purple", mfc="none", alpha=0.7, ms=4)
+                ax.errorbar([t + 3.5], [np.nanmean(v)], yerr=[np.nanstd(v, ddof=1) / math.sqrt(np.isfinite(v).sum())], fmt="s", color="tab:purple", capsize=3, label="64 × 64, bonded at one pressure (§6h)" if key == "n_cracks" and t == 30 else None)
             if (by_mass or bonded) and key == "n_cracks":
                 ax.legend(fontsize=7)
             ax.set_xticks(sorted(set(done) | set(bonded)))
             ax.set_xlabel("first-body thickness (R)")
             ax.set_title(label, fontsize=9)
-        fig.suptitle("48 × 48, LayerOfLittle at N_d = 338 (150 per 1024 R²): samples, and mean ± s.e. (black: the pressure checked every 50 steps)", fontsize=9)
+        fig.suptitle("48 × 48 (64 × 64: purple), LayerOfLittle at N_d = 150 per 1024 R²: samples, and mean ± s.e. (black: the pressure checked every 50 steps)", fontsize=9)
         fig.tight_layout()
         os.makedirs(os.path.dirname(os.path.abspath(a.thickness_figure)), exist_ok=True)
         fig.savefig(a.thickness_figure, dpi=120)
