@@ -228,6 +228,55 @@ def thickness_trend(bonded):
         print(f"| {label} | {b[0]:.4g} ± {se[0]:.2g} | {10 * b[1]:+.3g} ± {10 * se[1]:.2g} ({10 * b[1] / b[0]:+.1%} ± {10 * se[1] / b[0]:.1%}) |")
 
 
+# the metrics extrapolated to an infinitely thick body (thickness_limit)
+LIMITED = [
+    ("n_broken", "broken joints per R²", True),
+    ("n_cracks", "cracks per R²", True),
+    ("decay_length_ml", "decay length, max. likelihood (R)", False),
+    ("crack_depth_p90", "crack depth p90 below h_s (R)", False),
+]
+
+
+def thickness_limit(bonded, size=48, shown=(30, 50, 70)):
+    """Prints each metric's least-squares line against 1/thickness over the bodies bonded at
+    one pressure (`bonded`: thickness → seed → summary, box side `size`), y = a + b/h: a is
+    the value of an infinitely thick body, and b/(a h) the bias of a body h thick against it
+    (a layer on a rigid base is a spring of stiffness ∝ 1/h, so what depends on its
+    compliance goes as 1/h). The bias is given at the thicknesses `shown` with 90 %
+    intervals (delta method), and the lack of fit of the thicknesses' means to the line as
+    an F test's p value (small: the 1/h law does not describe them)."""
+    print(f"\n| metric ({size} × {size}, bonded at one pressure; y = a + b / thickness) | a (infinitely thick) | "
+          + " | ".join(f"bias at {h}, 90 % interval" for h in shown) + " | lack of fit, p |")
+    print("|---|---|" + "---|" * len(shown) + "---|")
+    for key, label, per_area in LIMITED:
+        pts = [(th, value(x, key, per_area, size)) for th, got in bonded.items() for x in got.values()]
+        pts = [(th, y) for th, y in pts if np.isfinite(y)]
+        groups = sorted({th for th, _ in pts})
+        if len(groups) < 3:
+            continue
+        h = np.array([th for th, _ in pts], dtype=float)
+        y = np.array([v for _, v in pts])
+        X = np.c_[np.ones(len(y)), 1.0 / h]
+        coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+        n, g = len(y), len(groups)
+        # pure error (within thicknesses) and lack of fit (the means off the line)
+        means = {th: y[h == th].mean() for th in groups}
+        pure = sum(((y[h == th] - means[th]) ** 2).sum() for th in groups)
+        lack = sum((h == th).sum() * (means[th] - (coef[0] + coef[1] / th)) ** 2 for th in groups)
+        p = 1.0 - stats.f.cdf((lack / (g - 2)) / (pure / (n - g)), g - 2, n - g)
+        resid = y - X @ coef
+        cov = resid @ resid / (n - 2) * np.linalg.inv(X.T @ X)
+        a, b = coef
+        t = stats.t.ppf(0.95, n - 2)
+        cells = []
+        for th in shown:
+            bias = b / (a * th)
+            grad = np.array([-b / (a * a * th), 1.0 / (a * th)])
+            half = t * math.sqrt(grad @ cov @ grad)
+            cells.append(f"{bias:+.1%} ({bias - half:+.1%} … {bias + half:+.1%})")
+        print(f"| {label} | {a:.4g} ± {math.sqrt(cov[0, 0]):.2g} | " + " | ".join(cells) + f" | {p:.2f} |")
+
+
 def own_run(work, rs, name, size=48, nd=338):
     """Seed → summary of the run `name` at box side `size`, analysed at N_d = `nd` (the
     domain study's own runs, domain48 and domain64, from its rows `rs`)."""
@@ -549,6 +598,7 @@ def main():
         table(f"{t} thick", f"{ref} thick", list(bonded[t].values()), list(bonded[ref].values()), 48, 48)
     if len(thick) > 2:
         thickness_trend(bonded)
+        thickness_limit(bonded)
     # the box sizes again, bodies bonded at one pressure: each larger box against its own
     # loose samples unloaded with checks every 50 steps (paired), and 48 x 48 against it
     bonded_boxes = {48: bonded[30]} if 30 in bonded else {}

@@ -80,8 +80,9 @@ fn the_paper_scripts_run_on_a_miniature_study() {
 /// samples a verdict would need are a few for the settled metric and none for the failed one.
 /// Bonded boxes of 48, 64 and 80 are each compared with 48 and with the next smaller box.
 /// The summaries are kept in an archive that supplies the samples whose work directory is gone.
-/// Over three bonded thicknesses, the cracks' least-squares line has the slope put in; the
-/// thickness effect at 64 x 64 is pooled with 48 x 48's.
+/// Over three bonded thicknesses, the cracks' least-squares line has the slope put in, and
+/// the line against 1/thickness finds no bias where there is none; the thickness effect at
+/// 64 x 64 is pooled with 48 x 48's.
 #[test]
 fn the_domain_study_judges_equivalence_by_its_interval() {
     let dir = tempfile::tempdir().unwrap();
@@ -207,6 +208,19 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
         .find(|l| l.starts_with("| cracks per R² |") && l.contains("% ±"))
         .unwrap_or_else(|| panic!("{said}"));
     assert!(trend.contains("| 0.5 ± ") && trend.contains("(+2.0% ± 0."), "{trend}");
+    // against 1/thickness: the broken joints, the same at every thickness, have no bias; the
+    // cracks, 2 % more per 10 R, are fewer at 30 than in the infinitely thick limit
+    let limit = |label: &str| -> Vec<String> {
+        let line = said
+            .lines()
+            .skip_while(|l| !l.contains("y = a + b / thickness"))
+            .find(|l| l.starts_with(&format!("| {label}")))
+            .unwrap_or_else(|| panic!("{said}"));
+        line.trim().trim_matches('|').split('|').map(|c| c.trim().to_string()).collect()
+    };
+    let broken = limit("broken joints per R²");
+    assert!(broken[2].starts_with("+0.0% (") || broken[2].starts_with("-0.0% ("), "{broken:?}");
+    assert!(limit("cracks per R²")[2].starts_with("-"), "{said}");
     // the thickness at 64 x 64, alone and pooled with 48 x 48's
     assert!(
         said.contains("64 × 64, bonded at one pressure: first body 30 thick against 70"),
