@@ -620,8 +620,9 @@ def main():
     # (the default against the thickest body, so that the reference is the larger scene)
     thick64 = {}
     for v in BONDED_THICK64:
-        name, size, nd, t, thin = v
+        size, t = v[1], v[3]
         got = {seed: s for _, seed, _, s in thickness_rows(a.work, v)}
+        # the thinner bodies of that box are BONDED_BOXES' (v[4] names them)
         if len(got) < 2 or size not in bonded_boxes:
             continue
         thick64[t] = got
