@@ -210,6 +210,14 @@ def paired_table(label_a, label_b, ra, rb, size):
         print(f"| {label} | {fmt(a)} | {fmt(b)} | {r - 1:+.1%} | {lo:+.1%} … {hi:+.1%} | {'yes' if lo > -0.10 and hi < 0.10 else 'no'} |")
 
 
+def line_fit(x, y):
+    """Least-squares line y = c0 + c1 x: the coefficients and their covariance."""
+    X = np.c_[np.ones(len(y)), x]
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    r = y - X @ coef
+    return coef, r @ r / (len(y) - 2) * np.linalg.inv(X.T @ X)
+
+
 def thickness_trend(bonded):
     """Prints the least-squares line of each damage metric against the first body's
     thickness over the bodies bonded at one pressure (`bonded`: thickness → seed →
@@ -221,10 +229,8 @@ def thickness_trend(bonded):
     print("|---|---|---|")
     for key, label, per_area in REGRESSED:
         y = np.array([value(s, key, per_area, 48) for got in bonded.values() for s in got.values()])
-        X = np.c_[np.ones(len(y)), t - mid]
-        b, *_ = np.linalg.lstsq(X, y, rcond=None)
-        r = y - X @ b
-        se = np.sqrt(np.diag(r @ r / (len(y) - 2) * np.linalg.inv(X.T @ X)))
+        b, cov = line_fit(t - mid, y)
+        se = np.sqrt(np.diag(cov))
         print(f"| {label} | {b[0]:.4g} ± {se[0]:.2g} | {10 * b[1]:+.3g} ± {10 * se[1]:.2g} ({10 * b[1] / b[0]:+.1%} ± {10 * se[1] / b[0]:.1%}) |")
 
 
@@ -256,16 +262,13 @@ def thickness_limit(bonded, size=48, shown=(30, 50, 70)):
             continue
         h = np.array([th for th, _ in pts], dtype=float)
         y = np.array([v for _, v in pts])
-        X = np.c_[np.ones(len(y)), 1.0 / h]
-        coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+        coef, cov = line_fit(1.0 / h, y)
         n, g = len(y), len(groups)
         # pure error (within thicknesses) and lack of fit (the means off the line)
         means = {th: y[h == th].mean() for th in groups}
         pure = sum(((y[h == th] - means[th]) ** 2).sum() for th in groups)
         lack = sum((h == th).sum() * (means[th] - (coef[0] + coef[1] / th)) ** 2 for th in groups)
         p = 1.0 - stats.f.cdf((lack / (g - 2)) / (pure / (n - g)), g - 2, n - g)
-        resid = y - X @ coef
-        cov = resid @ resid / (n - 2) * np.linalg.inv(X.T @ X)
         a, b = coef
         t = stats.t.ppf(0.95, n - 2)
         cells = []
@@ -427,6 +430,16 @@ def relative(a, b):
     return ma / mb - 1.0, se, df
 
 
+def relative_of(ra, rb, key, per_area, size_a, size_b):
+    """`relative` of one metric between the summaries `ra` (box side `size_a`) and `rb`
+    (`size_b`), or None when either side has fewer than two values."""
+    va = [value(s, key, per_area, size_a) for s in ra]
+    vb = [value(s, key, per_area, size_b) for s in rb]
+    if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) < 2:
+        return None
+    return relative(va, vb)
+
+
 def compare(a, b):
     """Relative difference (mean a - mean b) / mean b and its 90 % CI (Welch, delta method)."""
     rel, se, df = relative(a, b)
@@ -447,12 +460,7 @@ def pooled_table(label, pairs):
     print("|---|---|---|---|---|---|")
     out = {}
     for key, name, per_area in METRICS:
-        got = []
-        for size, ra, rb in pairs:
-            va = [value(s, key, per_area, size) for s in ra]
-            vb = [value(s, key, per_area, size) for s in rb]
-            if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) >= 2:
-                got.append((size, *relative(va, vb)))
+        got = [(size, *r) for size, ra, rb in pairs if (r := relative_of(ra, rb, key, per_area, size, size))]
         if len(got) < 2:
             continue
         w = np.array([1.0 / se**2 for _, _, se, _ in got])
@@ -632,12 +640,8 @@ def main():
             pooled = pooled_table(f"(30 − {t}) / {t}", [(48, list(bonded[30].values()), list(bonded[t].values())), (size, list(bonded_boxes[size].values()), list(got.values()))])
             larger = max(bonded_boxes)
             if larger > size:
-                box = {}
-                for key, _, per_area in METRICS:
-                    va = [value(x, key, per_area, size) for x in bonded_boxes[size].values()]
-                    vb = [value(x, key, per_area, larger) for x in bonded_boxes[larger].values()]
-                    if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) >= 2:
-                        box[key] = relative(va, vb)
+                ra, rb = list(bonded_boxes[size].values()), list(bonded_boxes[larger].values())
+                box = {key: r for key, _, per_area in METRICS if (r := relative_of(ra, rb, key, per_area, size, larger))}
                 combined_table(f"{size} × {size} × 30 against {larger} × {larger} × {t}", box, pooled)
     if len(bonded_boxes) > 1:
         print("\nMean depth of the broken joints below a threshold (R), bodies bonded at one pressure:")
