@@ -165,6 +165,10 @@ pub fn joints_kernel(
     breaks
 }
 
+/// Two lanes of a row (its x and y).
+#[cfg(target_arch = "x86_64")]
+type Row2 = std::arch::x86_64::__m128d;
+
 /// A raw pointer that segments share; each writes only what it owns (see [`JointSums`]).
 #[derive(Clone, Copy)]
 struct Ptr<T>(*mut T);
@@ -269,6 +273,30 @@ impl Dest<'_> {
             _ => None,
         }
     }
+
+    /// Stores the lanes' results of the segment's joints `k .. k + BLOCK` (spheres `pairs`),
+    /// which they left in `spare`, joint by joint. Routed, each row is read back whole, as
+    /// the lanes stored it, and split in registers: loads of its single values would wait
+    /// until the wide stores reach the cache.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn emit_block(&mut self, k: usize, pairs: &[[u32; 2]], spare: &SlotBlock) {
+        use std::arch::x86_64::*;
+        for (l, &pair) in pairs.iter().enumerate().take(BLOCK) {
+            match self {
+                Dest::Routed(out) => {
+                    let row = |q: usize| {
+                        // SAFETY: a row is four f64, aligned to 32 bytes with its block
+                        let r = unsafe { _mm256_load_pd(spare.j[l].r[q].as_ptr()) };
+                        (_mm256_castpd256_pd128(r), _mm_cvtsd_f64(_mm256_extractf128_pd::<1>(r)))
+                    };
+                    out.emit_rows(k + l, pair, row(0), row(1), row(2))
+                }
+                Dest::PerJoint(_) => self.emit(k + l, pair, spare.get(l)),
+            }
+        }
+    }
 }
 
 /// One segment's writer: shares of owned spheres go into their sums, those of shared
@@ -294,6 +322,50 @@ impl SegmentOut<'_> {
             d.t[c] = t[c];
         }
         self.next += 1;
+    }
+
+    /// [`SegmentOut::emit`] of a result held in registers, each row as its (x, y) pair and
+    /// its z: the force on i `f`, the torques `ti` and `tj`. The sums of x and y are taken
+    /// two lanes at a time, each lane the scalar addition or subtraction, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn emit_rows(&mut self, k: usize, [i, m]: [u32; 2], f: (Row2, f64), ti: (Row2, f64), tj: (Row2, f64)) {
+        use std::arch::x86_64::*;
+        let (i, m) = (i as usize, m as usize);
+        assert!(i < self.n && m < self.n);
+        let side = self.side[k];
+        // SAFETY: a sum holds three f64 (i, m < n, the sums' length); SSE2 is part of x86_64
+        let add = |dst: *mut V3, (xy, z): (Row2, f64), sub: bool| unsafe {
+            let d = dst as *mut f64;
+            let a = _mm_loadu_pd(d);
+            _mm_storeu_pd(d, if sub { _mm_sub_pd(a, xy) } else { _mm_add_pd(a, xy) });
+            *d.add(2) = if sub { *d.add(2) - z } else { *d.add(2) + z };
+        };
+        let put = |dst: &mut V3, (xy, z): (Row2, f64)| {
+            // SAFETY: as above
+            unsafe { _mm_storeu_pd(dst.as_mut_ptr(), xy) };
+            dst[2] = z;
+        };
+        if side & 1 != 0 {
+            let d = &mut self.slots[self.next];
+            put(&mut d.f, f);
+            put(&mut d.t, ti);
+            self.next += 1;
+        } else {
+            // SAFETY: this segment owns sphere i
+            add(unsafe { self.force.0.add(i) }, f, false);
+            add(unsafe { self.torque.0.add(i) }, ti, false);
+        }
+        if side & 2 != 0 {
+            let d = &mut self.slots[self.next];
+            put(&mut d.f, f);
+            put(&mut d.t, tj);
+            self.next += 1;
+        } else {
+            // SAFETY: this segment owns sphere m
+            add(unsafe { self.force.0.add(m) }, f, true);
+            add(unsafe { self.torque.0.add(m) }, tj, false);
+        }
     }
 
     /// Routes the result `s` of the segment's joint `k` (spheres `i`, `m`).
@@ -452,9 +524,8 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
             let block = unsafe { lanes::block(laws, p, t, b, &ch.broken[k..k + lanes::W], lx, ly, silica, dst) };
             if let Some(broke) = block {
                 if !whole {
-                    for l in 0..lanes::W {
-                        ch.out.emit(k + l, t.pairs[b + l], spare.get(l));
-                    }
+                    // SAFETY: as above
+                    unsafe { ch.out.emit_block(k, &t.pairs[b..b + lanes::W], &spare) };
                 }
                 for (l, &broke) in broke.iter().enumerate() {
                     if broke {
