@@ -19,8 +19,8 @@ and, when run, work/domain48t20/, domain48t40/ and domain48t50/seed*/at_detached
 work/domain48t50m30/seed*/at_detached_338.json (pipelines/domain48t50m30.json: the 50-thick
 samples under the 30-thick body's upper-wall mass, which separates the thickness from the
 wall's mass), and work/domain48t30u1/, domain48t50u1/ (pipelines/domain48t30u1.json,
-domain48t50u1.json: 30 and 50 thick, bonded at one pressure; domain48t70u1/, 70 thick, if
-run), work/domain64u1/
+domain48t50u1.json: 30 and 50 thick, bonded at one pressure; domain48t70u1/ and
+domain48t110u1/, 70 and 110 thick, if run), work/domain64u1/
 (pipelines/domain64u1.json: 64 x 64 bonded at one pressure, against 48 x 48 bonded alike),
 work/domain80u1/ (pipelines/domain80u1.json: 80 x 80 bonded alike, against 64 x 64, if run),
 work/domain64t70u1/ (pipelines/domain64t70u1.json: 64 x 64, 70 thick, bonded alike, against
@@ -83,7 +83,12 @@ WALL_MASSES = [("domain48t50m30", 48, 338, 50, 10727.0, 30)]
 # bodies bonded at one pressure (sinter.unload_check_every = 1; docs/accuracy.md §6c): work
 # directory, box side, N_d, thickness, and the run of the same loose samples sintered with
 # the pressure checked every 50 steps
-BONDED = [("domain48t30u1", 48, 338, 30, "domain48"), ("domain48t50u1", 48, 338, 50, "domain48t50"), ("domain48t70u1", 48, 338, 70, None)]
+BONDED = [
+    ("domain48t30u1", 48, 338, 30, "domain48"),
+    ("domain48t50u1", 48, 338, 50, "domain48t50"),
+    ("domain48t70u1", 48, 338, 70, None),
+    ("domain48t110u1", 48, 338, 110, None),
+]
 
 # the box study again with bodies bonded at one pressure (the default since §6c): work
 # directory, box side, N_d, thickness, and the run of the same loose samples unloaded with
@@ -560,13 +565,18 @@ def main():
     # (the coordination is kept in the archived summary, COORDINATION, once measured)
     samples = []
     for name, t, label in [("domain48", 30, "checked every 50 steps")] + [(v[0], v[3], "checked every 50 steps") for v in THICKNESSES] + [(v[0], v[3], "bonded at one pressure") for v in BONDED]:
+        got = []
         for seed, s in load_set(a.work, name, 338).items():
             snap = os.path.join(a.work, name, f"seed{seed}", "compact.h5")
             if os.path.exists(snap):
                 s[COORDINATION] = bottom_coordination(snap)
                 archive(name, seed, s)
             if COORDINATION in s:
-                samples.append((t, s[COORDINATION], s, label, seed, name))
+                got.append((t, s[COORDINATION], s, label, seed, name))
+        # a thickness enters with two samples or more, as everywhere in the study (a lone
+        # sample of a new thickness would steer the thickness slope alone)
+        if len(got) >= 2:
+            samples += got
     if len(samples) >= 4:
         print("\nCoordination 2–12 R above the first body's bottom (mean ± s.e.):")
         for name in dict.fromkeys(x[5] for x in samples):
