@@ -8,8 +8,10 @@ Their number grows with the body's volume. The samples of a thickness study are 
 one N_d, so a thicker body reaches that N_d with fewer spheres detached by the abrasion
 itself.
 
-For each run named on the command line, this script reads every sample's compact.h5
-(N_d0: the detached count when the abrasion starts) and abrade.h5 (the time series). It
+For each run named on the command line (a directory under the work directory, or a path),
+this script reads every abrade.h5 below it that has a compact.h5 beside it: N_d0, the
+detached count when the abrasion starts, from the compact.h5, and the time series from the
+abrade.h5. It
 prints N_d0 and the broken joints per R² at the first series row where the abrasion has
 detached k spheres (N_d − N_d0 ≥ k), for each k given. Work directories are scratch, so
 only the samples still there are read.
@@ -51,7 +53,7 @@ def mean_se(v):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("runs", nargs="+", help="run names under the work directory (e.g. domain48t70u1)")
+    ap.add_argument("runs", nargs="+", help="run directories, under the work directory or as paths (e.g. domain48t70u1)")
     ap.add_argument("--work", default=os.path.join(ROOT, "work"))
     ap.add_argument("--side", type=float, default=48.0, help="box side lx = ly (R)")
     ap.add_argument("-k", default="", help="spheres detached by the abrasion, comma-separated (e.g. 168,229)")
@@ -63,7 +65,8 @@ def main():
     print("|---|---|---|---|" + "---|" * len(ks))
     for run in a.runs:
         got = []
-        for ab in sorted(glob.glob(os.path.join(a.work, run, "seed*", "abrade.h5"))):
+        top = run if os.path.isdir(run) else os.path.join(a.work, run)
+        for ab in sorted(glob.glob(os.path.join(top, "**", "abrade.h5"), recursive=True)):
             compact = os.path.join(os.path.dirname(ab), "compact.h5")
             if os.path.exists(compact):
                 got.append(sample(compact, ab))

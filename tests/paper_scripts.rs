@@ -55,6 +55,21 @@ fn the_paper_scripts_run_on_a_miniature_study() {
     }
     assert_eq!(snaps.len(), 16, "{snaps:?}");
     let args: Vec<&str> = snaps.iter().map(String::as_str).collect();
+    // abraded_state.py finds every sample's compaction and abrasion: each starts with some
+    // spheres detached and detaches more, to the study's N_d = 6 at least
+    let state = script("abraded_state.py", &["--side", "12", "-k", "1", &work]);
+    let row = state
+        .lines()
+        .find(|l| l.starts_with(&format!("| {work} |")))
+        .unwrap_or_else(|| panic!("{state}"));
+    let cells: Vec<&str> = row.trim_matches('|').split('|').map(str::trim).collect();
+    assert_eq!(cells[1], "8", "{state}");
+    let mean = |c: &str| c.split(' ').next().unwrap().parse::<f64>().unwrap_or_else(|_| panic!("{state}"));
+    assert!(mean(cells[2]) + mean(cells[3]) >= 6.0, "{state}");
+    assert!(
+        cells[4].ends_with("(8)"),
+        "every sample detached one sphere by the abrasion: {state}"
+    );
     let ages = script("crack_age.py", &args);
     for h5 in &snaps {
         let json = h5.replace(".h5", ".json");
