@@ -346,26 +346,22 @@ impl SegmentOut<'_> {
             unsafe { _mm_storeu_pd(dst.as_mut_ptr(), xy) };
             dst[2] = z;
         };
-        if side & 1 != 0 {
-            let d = &mut self.slots[self.next];
-            put(&mut d.f, f);
-            put(&mut d.t, ti);
-            self.next += 1;
-        } else {
-            // SAFETY: this segment owns sphere i
-            add(unsafe { self.force.0.add(i) }, f, false);
-            add(unsafe { self.torque.0.add(i) }, ti, false);
-        }
-        if side & 2 != 0 {
-            let d = &mut self.slots[self.next];
-            put(&mut d.f, f);
-            put(&mut d.t, tj);
-            self.next += 1;
-        } else {
-            // SAFETY: this segment owns sphere m
-            add(unsafe { self.force.0.add(m) }, f, true);
-            add(unsafe { self.torque.0.add(m) }, tj, false);
-        }
+        // one side's share: to its side slot when the sphere `q` is shared, otherwise into
+        // its sums (the force on j is −f)
+        let mut share = |shared: bool, q: usize, t: (Row2, f64), on_j: bool| {
+            if shared {
+                let d = &mut self.slots[self.next];
+                put(&mut d.f, f);
+                put(&mut d.t, t);
+                self.next += 1;
+            } else {
+                // SAFETY: this segment owns sphere q (below n)
+                add(unsafe { self.force.0.add(q) }, f, on_j);
+                add(unsafe { self.torque.0.add(q) }, t, false);
+            }
+        };
+        share(side & 1 != 0, i, ti, false);
+        share(side & 2 != 0, m, tj, true);
     }
 
     /// Routes the result `s` of the segment's joint `k` (spheres `i`, `m`).
