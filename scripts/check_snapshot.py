@@ -53,8 +53,9 @@ Invariants
     detached <= N; kinetic >= 0.
   * Provenance: stage equals /ssdem stage; parent_sha256 is "" when parent
     is "", otherwise 64 hex digits.
-  * Optional /ssdem/milestones (abrade): kind 0 or 1, detached-count
-    milestones at or above their count, steps after the start of abrasion,
+  * Optional /ssdem/milestones (abrade): kind 0 (N_d), 1 (time) or 2 (N_d
+    minus the N_d0 of the abrade start), count milestones at or above their
+    count, steps after the start of abrasion,
     at or before the state's step and non-decreasing, statuses in {0,1,2}.
   * Optional /ssdem/analysis (stage analyze): h, particle_density and
     broken_density are 1-D of one length, finite and >= 0.
@@ -728,8 +729,8 @@ def check_analysis(ctx):
 
 
 def check_milestones(ctx):
-    """Optional milestones (states kept where the abrasion first reached an N_d or a time):
-    kinds 0 or 1, counts reached, steps within the abrasion, statuses valid."""
+    """Optional milestones (states kept where the abrasion first reached an N_d, an N_d - N_d0
+    or a time): kinds 0, 1 or 2, counts reached, steps within the abrasion, statuses valid."""
     if ctx.node(MILESTONES, quiet=True) is None:
         return
     load_datasets(ctx, MILESTONE_DATASETS)
@@ -737,10 +738,15 @@ def check_milestones(ctx):
     step, nd = ctx.get(MILESTONES + "/step"), ctx.get(MILESTONES + "/n_detached")
     status = ctx.get(MILESTONES + "/status")
     if kind is not None:
-        report(ctx, MILESTONES + "/kind", ~np.isin(kind, (0, 1)), "values not in {0,1}", kind)
+        report(ctx, MILESTONES + "/kind", ~np.isin(kind, (0, 1, 2)), "values not in {0,1,2}", kind)
     if kind is not None and value is not None and nd is not None:
         report(ctx, MILESTONES + "/n_detached", (kind == 0) & (nd < value),
                "detached-count milestones below their count", nd)
+        state = ctx.node(STATE, quiet=True)
+        nd0 = state.attrs.get("abrade_start_detached") if state is not None else None
+        if nd0 is not None:
+            report(ctx, MILESTONES + "/n_detached", (kind == 2) & (nd - nd0 < value),
+                   "abraded-count milestones below their count (N_d - abrade_start_detached)", nd)
         report(ctx, MILESTONES + "/value", ~(value > 0), "values not > 0", value)
     if step is not None:
         last = ctx.attr(STATE, "step")

@@ -170,9 +170,13 @@ enum Cmd {
         /// Stop at this abrasion time
         #[arg(long)]
         until_time: Option<f64>,
-        /// Stop when this many particles are detached
+        /// Stop when this many particles are detached (N_d)
         #[arg(long)]
         until_detached: Option<usize>,
+        /// Stop when the abrasion itself has detached this many (N_d − N_d0, N_d0: detached
+        /// when the tool started)
+        #[arg(long)]
+        until_abraded: Option<usize>,
         /// Stop only when every --until-* condition holds (otherwise: at the first one met)
         #[arg(long)]
         until_all: bool,
@@ -192,8 +196,12 @@ enum Cmd {
         #[arg(long)]
         json: Option<PathBuf>,
         /// Analyze the state where the abrasion first had this many detached particles
-        #[arg(long, conflicts_with = "at_time")]
+        #[arg(long, conflicts_with_all = ["at_time", "at_abraded"])]
         at_detached: Option<usize>,
+        /// Analyze the state where the abrasion itself had first detached this many
+        /// (N_d − N_d0)
+        #[arg(long, conflicts_with = "at_time")]
+        at_abraded: Option<usize>,
         /// Analyze the state where the abrasion time first reached this value
         #[arg(long)]
         at_time: Option<f64>,
@@ -332,6 +340,7 @@ fn main() {
             steps,
             until_time,
             until_detached,
+            until_abraded,
             until_all,
             c,
             st,
@@ -342,6 +351,7 @@ fn main() {
                 steps,
                 until_time,
                 until_detached,
+                until_abraded,
                 all: until_all,
             },
             &stepping(c, st),
@@ -351,10 +361,11 @@ fn main() {
             out,
             json,
             at_detached,
+            at_abraded,
             at_time,
             c,
         } => {
-            let at = stages::analyze::At::from_args(at_detached, at_time);
+            let at = stages::analyze::At::from_args(at_detached, at_abraded, at_time);
             stages::analyze::run(&input, &out, json.as_deref(), at, &common(c))
         }
         Cmd::Run {

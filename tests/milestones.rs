@@ -1,6 +1,6 @@
-//! `analyze --at-detached N` / `--at-time T` (issue 8): the milestone `abrade` keeps is the
-//! exact state where the run first reached the point, so analysing it equals analysing a run
-//! stopped there; milestones survive continuation; `--until-all` waits for every condition;
+//! `analyze --at-detached N` / `--at-abraded N` / `--at-time T` (issue 8): the milestone
+//! `abrade` keeps is the exact state where the run first reached the point, so analysing it
+//! equals analysing a run stopped there; milestones survive continuation; `--until-all` waits for every condition;
 //! a pipeline with `seeds` runs each sample in its own directory.
 
 mod common;
@@ -88,6 +88,46 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     let f: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("zf.json")).unwrap()).unwrap();
     assert_eq!(f["at"]["exact"], false);
     assert!(f["abrasion_time"].as_f64().unwrap() >= 699.9, "{}", f["abrasion_time"]);
+}
+
+/// N_d − N_d0 counts only what the abrasion detached: the tiny body has a sphere that never
+/// bonded (N_d0 = 1), so `abraded_3` is N_d = 4, one sphere after `detached_3`.
+#[test]
+fn an_abraded_milestone_counts_from_the_detached_at_the_start() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let ms = ["--set", "output.milestones_abraded=[3]", "--set", "output.milestones_detached=[3]"];
+    ssdem(
+        &[
+            &["abrade", &c, "-o", &at(d, "a.h5"), "--until-abraded", "3", "--quiet"][..],
+            &ms[..],
+        ]
+        .concat(),
+    );
+    // B: 2,000 steps, then continued from its snapshot until the abrasion detached 5
+    ssdem(&[&["abrade", &c, "-o", &at(d, "b1.h5"), "--steps", "2000", "--quiet"][..], &ms[..]].concat());
+    ssdem(&["abrade", &at(d, "b1.h5"), "-o", &at(d, "b.h5"), "--until-abraded", "5", "--quiet"]);
+    let a = ssdem::io::read(&d.join("a.h5")).unwrap();
+    let b = ssdem::io::read(&d.join("b.h5")).unwrap();
+    let nd0 = a.sys.abrade_start_detached;
+    assert_eq!(nd0, 1, "the tiny body starts with one loose sphere");
+    assert_eq!(b.sys.abrade_start_detached, nd0, "N_d0 survives a continuation");
+    let m = b.sys.milestones.get(ssdem::model::Mark::Abraded(3)).expect("milestone abraded_3");
+    assert_eq!(m.step, a.sys.step, "the milestone is at the step where run A stopped");
+    assert_eq!(m.n_detached, 4);
+    let early = b.sys.milestones.get(ssdem::model::Mark::Detached(3)).expect("milestone detached_3");
+    assert!(early.step < m.step && early.n_detached == 3, "{} {}", early.step, m.step);
+    analyze_at(d, "a.h5", "za", &[]);
+    analyze_at(d, "b.h5", "zb", &["--at-abraded", "3"]);
+    let (za, zb) = (summary(&d.join("za.json")), summary(&d.join("zb.json")));
+    assert_eq!(za, zb);
+    assert_eq!((za["n_detached"].as_u64(), za["n_abraded"].as_u64()), (Some(4), Some(3)));
+    assert_eq!(za["n_detached_at_abrade_start"], 1);
+    let ok = script("check_snapshot.py", &[&at(d, "b.h5")]);
+    assert!(ok.starts_with("OK"), "{ok}");
+    let err = ssdem_fails(&["analyze", &at(d, "b.h5"), "-o", &at(d, "zx.h5"), "--at-abraded", "100000"]);
+    assert!(err.contains("never reached abraded_100000"), "{err}");
 }
 
 #[test]

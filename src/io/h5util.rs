@@ -178,6 +178,11 @@ impl Reader {
             .map_err(|e| anyhow!("{}: {object}: attribute {name} has the wrong type ({e})", self.path))
     }
 
+    /// Whether the group `object` has the attribute `name`.
+    pub fn has_attr(&self, object: &str, name: &str) -> bool {
+        self.file.group(object).is_ok_and(|g| g.attr(name).is_ok())
+    }
+
     /// Reads a scalar string attribute.
     pub fn attr_str(&self, object: &str, name: &str) -> Result<String> {
         let s = self.attr::<VarLenUnicode>(object, name)?;

@@ -144,6 +144,7 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     attr(&st, "time", sys.time)?;
     attr(&st, "abrade_start_step", sys.abrade_start.0)?;
     attr(&st, "abrade_start_time", sys.abrade_start.1)?;
+    attr(&st, "abrade_start_detached", sys.abrade_start_detached)?;
     ds2(&st, "position", &p.pos, Some("R"))?;
     ds2(&st, "velocity", &p.vel, Some("R/T"))?;
     ds2(&st, "orientation", &p.quat, None)?;
@@ -229,8 +230,8 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     Ok(())
 }
 
-/// `/ssdem/milestones`: one row per milestone, in the order reached: `kind` (0 detached count,
-/// 1 abrasion time), `value`, `step`, `time`, `n_detached`, `n_broken`, `upper_z`, `tool_x`,
+/// `/ssdem/milestones`: one row per milestone, in the order reached: `kind` (0 detached count
+/// N_d, 1 abrasion time, 2 count detached by the abrasion N_d − N_d0), `value`, `step`, `time`, `n_detached`, `n_broken`, `upper_z`, `tool_x`,
 /// `position [K][N][3]`, `status [K][N]`. Absent when there is none.
 fn write_milestones(root: &Group, ms: &Milestones, n: usize) -> hdf5::Result<()> {
     let list: Vec<&Milestone> = ms.list.iter().filter(|m| m.position.len() == n).collect();
@@ -238,14 +239,14 @@ fn write_milestones(root: &Group, ms: &Milestones, n: usize) -> hdf5::Result<()>
         return Ok(());
     }
     let g = root.create_group("milestones")?;
-    let kind: Vec<u8> = list.iter().map(|m| matches!(m.mark, Mark::Time(_)) as u8).collect();
-    let value: Vec<f64> = list
+    let (kind, value): (Vec<u8>, Vec<f64>) = list
         .iter()
         .map(|m| match m.mark {
-            Mark::Detached(d) => d as f64,
-            Mark::Time(t) => t,
+            Mark::Detached(d) => (0, d as f64),
+            Mark::Time(t) => (1, t),
+            Mark::Abraded(d) => (2, d as f64),
         })
-        .collect();
+        .unzip();
     ds1(&g, "kind", &kind, None)?;
     ds1(&g, "value", &value, None)?;
     ds1(&g, "step", &list.iter().map(|m| m.step).collect::<Vec<_>>(), None)?;
@@ -292,8 +293,9 @@ fn read_milestones(r: &Reader, n: usize) -> Result<Milestones> {
         let mark = match kind[m] {
             0 if value[m] >= 1.0 && value[m].fract() == 0.0 => Mark::Detached(value[m] as usize),
             1 if value[m].is_finite() && value[m] > 0.0 => Mark::Time(value[m]),
+            2 if value[m] >= 1.0 && value[m].fract() == 0.0 => Mark::Abraded(value[m] as usize),
             _ => bail!(
-                "{fp}: {g}: row {m}: expected kind 0 with a whole count ≥ 1 or kind 1 with a time > 0, found kind {} value {}",
+                "{fp}: {g}: row {m}: expected kind 0 or 2 with a whole count ≥ 1 or kind 1 with a time > 0, found kind {} value {}",
                 kind[m],
                 value[m]
             ),
@@ -412,7 +414,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     let sfx: Vec<f64> = r.vec("/ssdem/series/force_x", ns)?;
     let sfz: Vec<f64> = r.vec("/ssdem/series/force_z", ns)?;
     let ske: Vec<f64> = r.vec("/ssdem/series/kinetic", ns)?;
-    let series = (0..sstep.len())
+    let series: crate::model::Series = (0..sstep.len())
         .map(|k| SeriesRow {
             step: sstep[k],
             time: stime[k],
@@ -458,10 +460,27 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         r.attr::<i64>("/ssdem/state", "abrade_start_step")?,
         r.attr::<f64>("/ssdem/state", "abrade_start_time")?,
     );
+    // snapshots written before the attribute: N_d0 is the series row of the abrade start
+    let abrade_start_detached = if r.has_attr("/ssdem/state", "abrade_start_detached") {
+        let n = r.attr::<i64>("/ssdem/state", "abrade_start_detached")?;
+        if n < -1 || (n >= 0) != (abrade_start.0 >= 0) {
+            bail!(
+                "{}: /ssdem/state: attribute abrade_start_detached: expected a count ≥ 0 after abrasion started and −1 before, found {n} (abrade_start_step {})",
+                r.path,
+                abrade_start.0
+            );
+        }
+        n
+    } else if abrade_start.0 < 0 {
+        -1
+    } else {
+        series.iter().find(|row| row.step == abrade_start.0).map_or(-1, |row| row.detached)
+    };
     let sys = System {
         step,
         time,
         abrade_start,
+        abrade_start_detached,
         lx: last[0],
         ly: last[1],
         particles,

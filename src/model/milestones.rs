@@ -1,7 +1,13 @@
 //! Milestones (`/ssdem/milestones` in the snapshot): the exact state of the first step at
-//! which an abrasion reached a detached count N_d or an abrasion time, so that the paper's
-//! comparisons (Fig. 10 at N_d = 150, Fig. 9 at t = 3e4) can be analysed after the run went
-//! on (`analyze --at-detached N`, `--at-time T`).
+//! which an abrasion reached a detached count N_d, a count N_d − N_d0 detached by the
+//! abrasion itself, or an abrasion time, so that the paper's comparisons (Fig. 10 at
+//! N_d = 150, Fig. 9 at t = 3e4) can be analysed after the run went on
+//! (`analyze --at-detached N`, `--at-abraded N`, `--at-time T`).
+//!
+//! N_d counts every detached silica sphere, including the N_d0 that were already loose when
+//! the tool started (spheres that never bonded in sintering: about 0.5 % of a body, so more
+//! in a thicker one). Comparing bodies of different thickness at one N_d therefore compares
+//! different amounts of abrasion; `abraded_N` compares them at equal abrasion.
 //!
 //! A milestone keeps what the analysis needs and the final state does not: positions and
 //! statuses of that step and the walls. Which joints were broken then is not copied: it is
@@ -18,15 +24,19 @@ use crate::math::V3;
 pub enum Mark {
     /// N_d first reached this count.
     Detached(usize),
+    /// N_d − N_d0, the count detached by the abrasion, first reached this value.
+    Abraded(usize),
     /// The abrasion time first reached this value (within half a step, as `--until-time`).
     Time(f64),
 }
 
 impl Mark {
-    /// The name of its group under `/ssdem/milestones` (`detached_150`, `time_30000`).
+    /// The name of its group under `/ssdem/milestones` (`detached_150`, `abraded_168`,
+    /// `time_30000`).
     pub fn label(&self) -> String {
         match self {
             Mark::Detached(n) => format!("detached_{n}"),
+            Mark::Abraded(n) => format!("abraded_{n}"),
             Mark::Time(t) => format!("time_{t}"),
         }
     }
@@ -35,6 +45,8 @@ impl Mark {
     pub fn parse(label: &str) -> Option<Mark> {
         if let Some(n) = label.strip_prefix("detached_") {
             n.parse().ok().map(Mark::Detached)
+        } else if let Some(n) = label.strip_prefix("abraded_") {
+            n.parse().ok().map(Mark::Abraded)
         } else if let Some(t) = label.strip_prefix("time_") {
             t.parse().ok().filter(|t: &f64| t.is_finite()).map(Mark::Time)
         } else {
@@ -66,6 +78,30 @@ pub struct Milestone {
     pub status: Vec<u8>,
 }
 
+/// The milestones a scene asks for (`output.milestones_*`).
+#[derive(Clone, Copy, Debug)]
+pub struct Wanted<'a> {
+    /// Detached counts N_d.
+    pub detached: &'a [usize],
+    /// Counts detached by the abrasion, N_d − N_d0.
+    pub abraded: &'a [usize],
+    /// Abrasion times.
+    pub times: &'a [f64],
+}
+
+/// Where an abrasion stands after a step, for [`Milestones::due`].
+#[derive(Clone, Copy, Debug)]
+pub struct Now {
+    /// N_d.
+    pub detached: usize,
+    /// N_d − N_d0.
+    pub abraded: usize,
+    /// Abrasion time.
+    pub abrasion_time: f64,
+    /// Half the time step: an abrasion time within it of a wanted one reaches it.
+    pub half_dt: f64,
+}
+
 /// The milestones of a lineage, in the order reached.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Milestones {
@@ -79,13 +115,18 @@ impl Milestones {
         self.list.iter().find(|m| m.mark == mark)
     }
 
-    /// The marks of `detached` and `times` whose condition holds now and that are not yet
-    /// recorded (`abrasion_time` plus half a step reaching `t` counts as reaching it). The
-    /// result is empty, and allocates nothing, on almost every step.
-    pub fn due(&self, detached: &[usize], times: &[f64], n_detached: usize, abrasion_time: f64, half_dt: f64) -> Vec<Mark> {
-        let d = detached.iter().filter(|&&n| n_detached >= n).map(|&n| Mark::Detached(n));
-        let t = times.iter().filter(|&&t| abrasion_time + half_dt >= t).map(|&t| Mark::Time(t));
-        d.chain(t).filter(|m| self.get(*m).is_none()).collect()
+    /// The marks `wanted` whose condition holds `now` and that are not yet recorded (an
+    /// abrasion time plus half a step reaching `t` counts as reaching it). The result is
+    /// empty, and allocates nothing, on almost every step.
+    pub fn due(&self, wanted: Wanted, now: Now) -> Vec<Mark> {
+        let d = wanted.detached.iter().filter(|&&n| now.detached >= n).map(|&n| Mark::Detached(n));
+        let a = wanted.abraded.iter().filter(|&&n| now.abraded >= n).map(|&n| Mark::Abraded(n));
+        let t = wanted
+            .times
+            .iter()
+            .filter(|&&t| now.abrasion_time + now.half_dt >= t)
+            .map(|&t| Mark::Time(t));
+        d.chain(a).chain(t).filter(|m| self.get(*m).is_none()).collect()
     }
 }
 
@@ -157,7 +198,7 @@ mod tests {
 
     #[test]
     fn labels_round_trip() {
-        for m in [Mark::Detached(150), Mark::Time(30000.0), Mark::Time(2.5)] {
+        for m in [Mark::Detached(150), Mark::Abraded(168), Mark::Time(30000.0), Mark::Time(2.5)] {
             assert_eq!(Mark::parse(&m.label()), Some(m));
         }
         assert_eq!(Mark::Time(3e4).label(), "time_30000");
@@ -168,9 +209,20 @@ mod tests {
     #[test]
     fn due_once() {
         let mut ms = Milestones::default();
-        assert!(ms.due(&[150], &[3e4], 149, 100.0, 0.05).is_empty());
-        let due = ms.due(&[150], &[3e4], 150, 29999.96, 0.05);
-        assert_eq!(due, vec![Mark::Detached(150), Mark::Time(3e4)]);
+        let wanted = Wanted {
+            detached: &[150],
+            abraded: &[100],
+            times: &[3e4],
+        };
+        let now = |detached, abraded, abrasion_time| Now {
+            detached,
+            abraded,
+            abrasion_time,
+            half_dt: 0.05,
+        };
+        assert!(ms.due(wanted, now(149, 99, 100.0)).is_empty());
+        let due = ms.due(wanted, now(150, 100, 29999.96));
+        assert_eq!(due, vec![Mark::Detached(150), Mark::Abraded(100), Mark::Time(3e4)]);
         ms.list.push(Milestone {
             mark: Mark::Detached(150),
             step: 1,
@@ -182,6 +234,7 @@ mod tests {
             position: vec![],
             status: vec![],
         });
-        assert_eq!(ms.due(&[150], &[3e4], 151, 0.0, 0.05), Vec::<Mark>::new());
+        assert_eq!(ms.due(wanted, now(151, 0, 0.0)), Vec::<Mark>::new());
+        assert_eq!(ms.due(wanted, now(151, 101, 0.0)), vec![Mark::Abraded(100)]);
     }
 }

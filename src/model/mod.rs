@@ -25,6 +25,9 @@ pub struct System {
     pub time: f64,
     /// Step and time at which abrasion started (step −1 before).
     pub abrade_start: (i64, f64),
+    /// N_d0: the detached count when abrasion started (spheres that never bonded in sintering,
+    /// or came loose before the tool moved); −1 before. The abrasion has detached N_d − N_d0.
+    pub abrade_start_detached: i64,
     /// Box lengths (x, y periodic).
     pub lx: f64,
     /// Box length along y.
@@ -51,6 +54,7 @@ impl Default for System {
             step: 0,
             time: 0.0,
             abrade_start: (-1, 0.0),
+            abrade_start_detached: -1,
             lx: 0.0,
             ly: 0.0,
             particles: Default::default(),
@@ -71,6 +75,16 @@ impl System {
             0.0
         } else {
             self.time - self.abrade_start.1
+        }
+    }
+
+    /// The particles the abrasion has detached, N_d − N_d0, given the current N_d (0 before
+    /// abrasion).
+    pub fn abraded(&self, n_detached: usize) -> usize {
+        if self.abrade_start.0 < 0 || self.abrade_start_detached < 0 {
+            0
+        } else {
+            n_detached.saturating_sub(self.abrade_start_detached as usize)
         }
     }
 

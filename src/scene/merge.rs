@@ -31,8 +31,8 @@ pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
         bail!("--set {assignment:?}: expected KEY=VALUE, for example abrade.pressure=7e-6");
     };
     let key = key.trim();
-    let defaults = Scene::default().to_value();
-    let mut known = &defaults;
+    let all = Scene::every_key();
+    let mut known = &all;
     let mut slot = doc;
     let parts: Vec<&str> = key.split('.').collect();
     for (n, part) in parts.iter().enumerate() {
@@ -45,7 +45,14 @@ pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
             bail!("--set {key}: {} is not a section", parts[..n].join("."));
         }
         let obj = slot.as_object_mut().expect("checked");
-        slot = obj.entry(part.to_string()).or_insert_with(|| next_known.clone());
+        // a missing section starts empty (the serde defaults fill it): never from `all`,
+        // whose optional keys hold placeholders
+        let fresh = if next_known.is_object() {
+            Value::Object(Default::default())
+        } else {
+            Value::Null
+        };
+        slot = obj.entry(part.to_string()).or_insert(fresh);
     }
     let value: Value = serde_json::from_str(raw).unwrap_or_else(|_| Value::String(raw.to_string()));
     *slot = value;

@@ -256,6 +256,12 @@ pub struct Output {
     /// the detached count N_d reaches each of these values, for `analyze --at-detached N`
     /// (see `model::milestones`).
     pub milestones_detached: Vec<usize>,
+    /// `abrade` keeps the exact state of the first step at which the count detached by the
+    /// abrasion itself, N_d − N_d0 (N_d0: detached when the tool started), reaches each of
+    /// these values, for `analyze --at-abraded N`: bodies of different thickness start with
+    /// different N_d0. Left out of the document when empty (older scenes keep their hashes).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub milestones_abraded: Vec<usize>,
     /// `abrade` keeps the exact state of the first step at which the abrasion time reaches
     /// each of these values, for `analyze --at-time T`.
     pub milestones_time: Vec<f64>,
@@ -424,6 +430,7 @@ impl Default for Output {
             // 600: the paper's N_d = 150 per 32 × 32 (Fig. 10) on the default 64 × 64; 338 is
             // the same damage per area on 48 × 48
             milestones_detached: vec![50, 100, 150, 200, 300, 338, 600],
+            milestones_abraded: vec![],
             milestones_time: vec![1e4, 2e4, 3e4, 5e4],
         }
     }
@@ -442,6 +449,14 @@ impl Scene {
     /// The pressure used by `compact`.
     pub fn compact_pressure(&self) -> f64 {
         self.compact.pressure.unwrap_or(self.abrade.pressure)
+    }
+
+    /// Every key a document may hold, as a document: the defaults plus the optional keys left
+    /// out of the stored document while unused (with placeholder values), for `--set`.
+    pub fn every_key() -> serde_json::Value {
+        let mut s = Scene::default();
+        s.output.milestones_abraded = vec![1];
+        s.to_value()
     }
 
     /// The document as a JSON value (the resolved scene stored in every snapshot).

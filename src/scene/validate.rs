@@ -234,6 +234,12 @@ pub fn validate(s: &Scene) -> Result<()> {
         format!("{:?}", s.output.milestones_detached),
     );
     need(
+        s.output.milestones_abraded.iter().all(|&n| n > 0),
+        "output.milestones_abraded",
+        "counts of particles detached by the abrasion > 0",
+        format!("{:?}", s.output.milestones_abraded),
+    );
+    need(
         s.output.milestones_time.iter().all(|&t| t.is_finite() && t > 0.0),
         "output.milestones_time",
         "abrasion times > 0",

@@ -1,6 +1,6 @@
 //! `abrade` (§3): the tool moves along +x at V̄, the upper wall is pushed by P̄·A; joints
-//! break and particles detach. Stops at the first of `--steps`, `--until-time` and
-//! `--until-detached` met, or with `--until-all` when every `--until-*` holds (default:
+//! break and particles detach. Stops at the first of `--steps`, `--until-time`,
+//! `--until-detached` and `--until-abraded` met, or with `--until-all` when every `--until-*` holds (default:
 //! `abrade.steps`). After each step it records the milestones due (see
 //! [`crate::model::milestones`]). A continuation (`abrade` on an `abrade` output) carries on
 //! exactly where its input stopped. Checkpoints (see [`super::checkpoint`]) make a killed or
@@ -10,6 +10,7 @@ use super::checkpoint::{self, Checkpointer};
 use super::{check_output, engine_for, load, require_stage, save, Common};
 use crate::engine::Drive;
 use crate::error::{bail, Result};
+use crate::model::milestones::{Now, Wanted};
 use crate::progress::Progress;
 use std::path::Path;
 
@@ -20,8 +21,10 @@ pub struct Stop {
     pub steps: Option<u64>,
     /// Abrasion time (since the first `abrade` of this lineage started) to reach.
     pub until_time: Option<f64>,
-    /// Number of detached particles to reach.
+    /// Number of detached particles N_d to reach.
     pub until_detached: Option<usize>,
+    /// Number of particles detached by the abrasion, N_d − N_d0, to reach.
+    pub until_abraded: Option<usize>,
     /// Stop only when every `until_*` condition given holds (`--until-all`); `steps` then
     /// caps the run.
     pub all: bool,
@@ -29,20 +32,26 @@ pub struct Stop {
 
 impl Stop {
     /// Whether the run stops now: `done` steps made by this command, abrasion time `t`
-    /// (plus half a step, so that a time is reached by the step nearest to it), `n_d` detached.
-    fn reached(&self, done: u64, t: f64, n_d: usize) -> bool {
+    /// (plus half a step, so that a time is reached by the step nearest to it), `n_d`
+    /// detached, `n_a` of them by the abrasion.
+    fn reached(&self, done: u64, t: f64, n_d: usize, n_a: usize) -> bool {
         let steps = self.steps.is_some_and(|m| done >= m);
-        let time = self.until_time.map(|u| t >= u);
-        let det = self.until_detached.map(|m| n_d >= m);
-        if self.all && (time.is_some() || det.is_some()) {
-            steps || (time.unwrap_or(true) && det.unwrap_or(true))
+        let conds = [
+            self.until_time.map(|u| t >= u),
+            self.until_detached.map(|m| n_d >= m),
+            self.until_abraded.map(|m| n_a >= m),
+        ];
+        let given = conds.iter().flatten();
+        if self.all && given.clone().next().is_some() {
+            steps || given.clone().all(|&c| c)
         } else {
-            steps || time == Some(true) || det == Some(true)
+            steps || given.clone().any(|&c| c)
         }
     }
 }
 
-/// `ssdem abrade IN.h5 -o OUT.h5 [--steps N] [--until-time T] [--until-detached N] [--until-all]`.
+/// `ssdem abrade IN.h5 -o OUT.h5 [--steps N] [--until-time T] [--until-detached N]
+/// [--until-abraded N] [--until-all]`.
 pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let inp = load(input, "abrade", c)?;
@@ -80,13 +89,21 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         let mut live = super::live::Live::start(c, &e.sys)?;
         if e.sys.abrade_start.0 < 0 {
             e.sys.abrade_start = (e.sys.step, e.sys.time);
+            e.sys.abrade_start_detached = e.n_detached as i64;
+        }
+        if e.sys.abrade_start_detached < 0 && (stop.until_abraded.is_some() || !s.output.milestones_abraded.is_empty()) {
+            bail!(
+                "{}: holds no abrade_start_detached (N_d when its abrasion started) nor a series row at that step (abrade_start_step {}), so --until-abraded and output.milestones_abraded cannot be counted; continue from its compact snapshot instead",
+                input.display(),
+                e.sys.abrade_start.0
+            );
         }
         let t_start = e.sys.abrade_start.1;
         // The tool velocity of the drive applies from the first step; nothing is recomputed.
         let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
         let total = match (stop.steps, stop.until_time) {
             (Some(n), _) => Some(n),
-            (None, Some(t)) if !stop.all || stop.until_detached.is_none() => {
+            (None, Some(t)) if !stop.all || (stop.until_detached.is_none() && stop.until_abraded.is_none()) => {
                 Some(done(&e) + ((t + t_start - e.sys.time) / s.integration.dt).ceil().max(0.0) as u64)
             }
             _ => None,
@@ -97,19 +114,25 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         // spheres removed from the domain take no part: the rate counts the active ones
         let mut particle_steps = 0f64;
         let half_dt = 0.5 * s.integration.dt;
+        let wanted = Wanted {
+            detached: &s.output.milestones_detached,
+            abraded: &s.output.milestones_abraded,
+            times: &s.output.milestones_time,
+        };
         loop {
-            if stop.reached(done(&e), e.sys.time - t_start + half_dt, e.n_detached) {
+            let abraded = e.sys.abraded(e.n_detached);
+            if stop.reached(done(&e), e.sys.time - t_start + half_dt, e.n_detached, abraded) {
                 break;
             }
             e.step();
             particle_steps += e.n_active as f64;
-            for mark in e.sys.milestones.due(
-                &s.output.milestones_detached,
-                &s.output.milestones_time,
-                e.n_detached,
-                e.sys.abrasion_time(),
+            let now = Now {
+                detached: e.n_detached,
+                abraded: e.sys.abraded(e.n_detached),
+                abrasion_time: e.sys.abrasion_time(),
                 half_dt,
-            ) {
+            };
+            for mark in e.sys.milestones.due(wanted, now) {
                 e.sys.record_milestone(mark, e.n_detached, e.n_broken);
                 e.record_series();
             }
@@ -137,11 +160,12 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         let wall = bar.finish();
         e.record_series();
         eprintln!(
-            "abrade: {steps} steps to abrasion time {:.1} (tool travel {:.2}); detached {} (+{}), broken joints {} (+{}); {} -> {}",
+            "abrade: {steps} steps to abrasion time {:.1} (tool travel {:.2}); detached {} (+{}; {} by the abrasion), broken joints {} (+{}); {} -> {}",
             e.sys.abrasion_time(),
             (e.sys.time - t0) * s.abrade.velocity,
             e.n_detached,
             e.n_detached - d0,
+            e.sys.abraded(e.n_detached),
             e.n_broken,
             e.n_broken - b0,
             super::rate(particle_steps, wall),

@@ -2,9 +2,10 @@
 //! broken-joint density, written into the output snapshot (`/ssdem/analysis`) and, with
 //! `--json`, as the FORMAT.md summary.
 //!
-//! By default the final state is analysed. `--at-detached N` and `--at-time T` analyse the
-//! state where the abrasion first reached N_d = N or abrasion time T: exactly, from the
-//! milestone `abrade` kept for it (`output.milestones_detached`, `output.milestones_time`),
+//! By default the final state is analysed. `--at-detached N`, `--at-abraded N` and
+//! `--at-time T` analyse the state where the abrasion first reached N_d = N, N_d − N_d0 = N
+//! or abrasion time T: exactly, from the milestone `abrade` kept for it
+//! (`output.milestones_detached`, `output.milestones_abraded`, `output.milestones_time`),
 //! or else, with a warning giving the lag, from the first trajectory frame at or after that
 //! point. The summary says which (`at`).
 
@@ -24,16 +25,19 @@ pub enum At {
     Final,
     /// Where N_d first reached this count.
     Detached(usize),
+    /// Where N_d − N_d0 first reached this count.
+    Abraded(usize),
     /// Where the abrasion time first reached this value.
     Time(f64),
 }
 
 impl At {
-    /// From `--at-detached` and `--at-time` (at most one is given).
-    pub fn from_args(detached: Option<usize>, time: Option<f64>) -> At {
-        match (detached, time) {
-            (Some(n), _) => At::Detached(n),
-            (None, Some(t)) => At::Time(t),
+    /// From `--at-detached`, `--at-abraded` and `--at-time` (at most one is given).
+    pub fn from_args(detached: Option<usize>, abraded: Option<usize>, time: Option<f64>) -> At {
+        match (detached, abraded, time) {
+            (Some(n), _, _) => At::Detached(n),
+            (None, Some(n), _) => At::Abraded(n),
+            (None, None, Some(t)) => At::Time(t),
             _ => At::Final,
         }
     }
@@ -44,6 +48,7 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
     let mark = match at {
         At::Final => return Ok((None, json!({"point": "final", "exact": true, "step": sys.step}))),
         At::Detached(n) => Mark::Detached(n),
+        At::Abraded(n) => Mark::Abraded(n),
         At::Time(t) => Mark::Time(t),
     };
     let fp = path.display();
@@ -56,6 +61,7 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
     // the first step known to satisfy the condition: from the series (or the final state)
     let reached = |det: i64, time: f64| match mark {
         Mark::Detached(n) => det >= n as i64,
+        Mark::Abraded(n) => sys.abrade_start_detached >= 0 && det - sys.abrade_start_detached >= n as i64,
         Mark::Time(t) => sys.abrade_start.0 >= 0 && time - t0 + 0.5 * dt >= t,
     };
     let first = sys
@@ -136,6 +142,8 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
         "time": sys.time,
         "abrasion_time": sys.abrasion_time(),
         "n_detached": n_detached,
+        "n_detached_at_abrade_start": (sys.abrade_start_detached >= 0).then_some(sys.abrade_start_detached),
+        "n_abraded": (sys.abrade_start_detached >= 0).then(|| sys.abraded(n_detached)),
         "n_removed": removed,
         "n_broken": n_broken_silica,
         "n_cracks": pr.n_cracks,
@@ -170,7 +178,8 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
     (summary, pr)
 }
 
-/// `ssdem analyze IN.h5 -o OUT.h5 [--json SUMMARY.json] [--at-detached N | --at-time T]`.
+/// `ssdem analyze IN.h5 -o OUT.h5 [--json SUMMARY.json] [--at-detached N | --at-abraded N |
+/// --at-time T]`.
 pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let inp = load(input, "analyze", c)?;

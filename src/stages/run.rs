@@ -48,6 +48,9 @@ pub struct StageSpec {
     /// abrade: `--until-detached`.
     #[serde(default)]
     pub until_detached: Option<usize>,
+    /// abrade: `--until-abraded`.
+    #[serde(default)]
+    pub until_abraded: Option<usize>,
     /// abrade: `--until-all`.
     #[serde(default)]
     pub until_all: bool,
@@ -57,6 +60,9 @@ pub struct StageSpec {
     /// analyze: `--at-detached`.
     #[serde(default)]
     pub at_detached: Option<usize>,
+    /// analyze: `--at-abraded`.
+    #[serde(default)]
+    pub at_abraded: Option<usize>,
     /// analyze: `--at-time`.
     #[serde(default)]
     pub at_time: Option<f64>,
@@ -116,6 +122,12 @@ fn key(spec: &StageSpec, scene: &Value, parent_sha: &str) -> String {
     }
     if let Some(t) = spec.at_time {
         doc["at_time"] = t.into();
+    }
+    if let Some(n) = spec.until_abraded {
+        doc["until_abraded"] = n.into();
+    }
+    if let Some(n) = spec.at_abraded {
+        doc["at_abraded"] = n.into();
     }
     Sha256::digest(doc.to_string().as_bytes())
         .iter()
@@ -484,12 +496,13 @@ fn run_command(sample: &Sample, stage: &Stage, key: String, json_path: Option<&P
                 steps: spec.steps,
                 until_time: spec.until_time,
                 until_detached: spec.until_detached,
+                until_abraded: spec.until_abraded,
                 all: spec.until_all,
             };
             abrade::run(&inp()?, out, stop, &c)?
         }
         "analyze" => {
-            let at = analyze::At::from_args(spec.at_detached, spec.at_time);
+            let at = analyze::At::from_args(spec.at_detached, spec.at_abraded, spec.at_time);
             analyze::run(&inp()?, out, json_path, at, &c)?
         }
         other => bail!(
