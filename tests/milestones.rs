@@ -126,6 +126,8 @@ fn an_abraded_milestone_counts_from_the_detached_at_the_start() {
     assert_eq!(za["n_detached_at_abrade_start"], 1);
     let ok = script("check_snapshot.py", &[&at(d, "b.h5")]);
     assert!(ok.starts_with("OK"), "{ok}");
+    let shown = ssdem(&["inspect", &at(d, "b.h5")]);
+    assert!(shown.contains("N_d0 = 1 detached") && shown.contains("abraded_3 (step"), "{shown}");
     let err = ssdem_fails(&["analyze", &at(d, "b.h5"), "-o", &at(d, "zx.h5"), "--at-abraded", "100000"]);
     assert!(err.contains("never reached abraded_100000"), "{err}");
 }

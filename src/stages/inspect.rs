@@ -124,6 +124,26 @@ pub fn run(path: &Path) -> Result<()> {
         "  walls        upper z {:.4} vz {:.3e} mass {:.1}; tool x {:.3} vx {:.3e}",
         sys.walls.upper_z, sys.walls.upper_vz, sys.walls.upper_mass, sys.walls.tool_x, sys.walls.tool_vx
     );
+    if sys.abrade_start.0 >= 0 {
+        let nd0 = if sys.abrade_start_detached >= 0 {
+            sys.abrade_start_detached.to_string()
+        } else {
+            "unknown".into()
+        };
+        let ms: Vec<String> = sys
+            .milestones
+            .list
+            .iter()
+            .map(|m| format!("{} (step {})", m.mark.label(), m.step))
+            .collect();
+        println!(
+            "  abrasion     from step {} (t {:.3}), abrasion time {:.1}; N_d0 = {nd0} detached at its start; milestones: {}",
+            sys.abrade_start.0,
+            sys.abrade_start.1,
+            sys.abrasion_time(),
+            if ms.is_empty() { "none".to_string() } else { ms.join(", ") }
+        );
+    }
     let fr = &sys.frames;
     if fr.is_empty() {
         println!(
