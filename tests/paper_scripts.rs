@@ -264,3 +264,47 @@ fn the_domain_study_judges_equivalence_by_its_interval() {
     assert_eq!(study(), said);
     assert_eq!(std::fs::read_to_string(d.join("out/domain.csv")).unwrap(), csv);
 }
+
+/// `abraded_study.py` compares thicknesses at equal abrasion (N_d − N_d0) and beside it at
+/// one N_d, for the same samples: synthetic 30-thick summaries with 5 % more broken joints
+/// per area at equal abrasion and 9 % more at N_d = 338 give those differences. The summaries
+/// read are archived and supply the samples once their work directory is gone.
+#[test]
+fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let write = |name: &str, seed: usize, file: &str, broken: f64| {
+        let wobble = [0.01, -0.01, 0.02, -0.02][seed % 4];
+        let s = serde_json::json!({
+            "n_broken": broken * 48.0 * 48.0 * (1.0 + wobble),
+            "n_cracks": 0.5 * 48.0 * 48.0,
+            "decay_length_ml": 2.5 * (1.0 - wobble),
+            "n_detached_at_abrade_start": if name.contains("t30") { 52 } else { 109 },
+        });
+        let f = d.join("work").join(name).join(format!("seed{seed}")).join(file);
+        std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+        std::fs::write(f, s.to_string()).unwrap();
+    };
+    for seed in 1..=4 {
+        write("domain48t70u1", seed, "at_abraded_168.json", 0.70);
+        write("domain48t30u1", seed, "at_abraded_168.json", 0.735);
+        write("domain48t70u1", seed, "at_detached_338.json", 0.78);
+        write("domain48t30u1", seed, "at_detached_338.json", 0.8502);
+    }
+    let args = ["--work", &at(d, "work"), "--archive", &at(d, "archive"), "-k", "168"];
+    let check = |out: &str| {
+        let row = out
+            .lines()
+            .find(|l| l.starts_with("| broken joints per R²"))
+            .unwrap_or_else(|| panic!("{out}"));
+        let cells: Vec<&str> = row.trim_matches('|').split('|').map(str::trim).collect();
+        assert_eq!((cells[1], cells[4]), ("+5.0%", "+9.0%"), "{out}");
+        assert!(out.contains("| 30 (4) | 52 ± 0 |"), "{out}");
+    };
+    check(&script("abraded_study.py", &args));
+    std::fs::remove_dir_all(d.join("work")).unwrap();
+    // from the archive alone: the equal-abrasion samples (domain_study.py's archive holds
+    // the N_d = 338 ones, which this one does not write)
+    let out = script("abraded_study.py", &args);
+    assert!(out.contains("| 30 (4) |") && out.contains("| +5.0% |"), "{out}");
+}
