@@ -12,8 +12,10 @@ For each run named on the command line (a directory under the work directory, or
 this script reads every abrade.h5 below it that has a compact.h5 beside it: N_d0, the
 detached count when the abrasion starts, from the compact.h5, and the time series from the
 abrade.h5. It
-prints N_d0 and the broken joints per R² at the first series row where the abrasion has
-detached k spheres (N_d − N_d0 ≥ k), for each k given. Work directories are scratch, so
+prints N_d0, the upper wall's speed when the compaction ended (compact.max_steps can end it
+before the wall is at rest: MODEL.md's |v_wall| < 1e-5), and the broken joints per R² at the
+first series row where the abrasion has detached k spheres (N_d − N_d0 ≥ k), for each k
+given. Work directories are scratch, so
 only the samples still there are read.
 
 Run: .venv/bin/python scripts/abraded_state.py [--work DIR] [--side L] [-k K,K,...] RUN [RUN ...]
@@ -32,16 +34,18 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def sample(compact, abrade):
-    """(N_d0, step, detached, broken) of one sample: the detached count at the end of its
-    compaction, and its abrasion's series rows."""
+    """(N_d0, step, detached, broken, v_wall) of one sample: the detached count at the end of
+    its compaction, its abrasion's series rows, and the upper wall's speed when the
+    compaction ended."""
     with h5py.File(compact, "r") as h:
         s = h["ssdem/series"]
         s0, d0 = int(s["step"][-1]), int(s["detached"][-1])
+        vz = float(h["ssdem/walls"].attrs["upper_vz"])
     with h5py.File(abrade, "r") as h:
         s = h["ssdem/series"]
         step, det, br = s["step"][:], s["detached"][:], s["broken"][:]
     keep = step > s0
-    return d0, step[keep], det[keep], br[keep]
+    return d0, step[keep], det[keep], br[keep], vz
 
 
 def mean_se(v):
@@ -61,8 +65,8 @@ def main():
     area = a.side * a.side
     ks = [int(x) for x in a.k.split(",") if x]
     print("| run | samples | N_d0 (detached before the abrasion) | detached by the abrasion at the end | "
-          + " | ".join(f"broken joints per R² at N_d − N_d0 = {k} (n)" for k in ks) + " |")
-    print("|---|---|---|---|" + "---|" * len(ks))
+          + " | ".join(f"broken joints per R² at N_d − N_d0 = {k} (n)" for k in ks) + " | upper wall speed at the compaction's end |")
+    print("|---|---|---|---|" + "---|" * len(ks) + "---|")
     for run in a.runs:
         got = []
         top = run if os.path.isdir(run) else os.path.join(a.work, run)
@@ -71,20 +75,22 @@ def main():
             if os.path.exists(compact):
                 got.append(sample(compact, ab))
         if not got:
-            print(f"| {run} | 0 | – | – |" + " – |" * len(ks))
+            print(f"| {run} | 0 | – | – |" + " – |" * len(ks) + " – |")
             continue
         d0 = np.array([g[0] for g in got], dtype=float)
         end = np.array([g[2][-1] - g[0] for g in got], dtype=float)
         cells = []
         for k in ks:
             v = []
-            for d, _, det, br in got:
+            for d, _, det, br, _ in got:
                 reached = det - d >= k
                 if reached.any():
                     v.append(br[np.argmax(reached)] / area)
             v = np.array(v)
             cells.append(f"{mean_se(v)} ({len(v)})")
-        print(f"| {run} | {len(got)} | {mean_se(d0)} ({d0.min():.0f}–{d0.max():.0f}) | {mean_se(end)} | " + " | ".join(cells) + " |")
+        vz = np.array([g[4] for g in got])
+        print(f"| {run} | {len(got)} | {mean_se(d0)} ({d0.min():.0f}–{d0.max():.0f}) | {mean_se(end)} | " + " | ".join(cells)
+              + f" | {mean_se(vz)} ({vz.min():.2g} … {vz.max():.2g}) |")
 
 
 if __name__ == "__main__":
