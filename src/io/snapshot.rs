@@ -231,8 +231,9 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
 }
 
 /// `/ssdem/milestones`: one row per milestone, in the order reached: `kind` (0 detached count
-/// N_d, 1 abrasion time, 2 count detached by the abrasion N_d − N_d0), `value`, `step`, `time`, `n_detached`, `n_broken`, `upper_z`, `tool_x`,
-/// `position [K][N][3]`, `status [K][N]`. Absent when there is none.
+/// N_d, 1 abrasion time, 2 count detached by the abrasion N_d − N_d0), `value`, `step`,
+/// `time`, `n_detached`, `n_broken`, `upper_z`, `tool_x`, `position [K][N][3]`,
+/// `status [K][N]`. Absent when there is none.
 fn write_milestones(root: &Group, ms: &Milestones, n: usize) -> hdf5::Result<()> {
     let list: Vec<&Milestone> = ms.list.iter().filter(|m| m.position.len() == n).collect();
     if list.is_empty() {
