@@ -177,3 +177,37 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         Ok(())
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Stop;
+
+    #[test]
+    fn the_first_condition_met_stops_unless_all_are_asked() {
+        let s = Stop {
+            until_detached: Some(338),
+            until_abraded: Some(168),
+            ..Default::default()
+        };
+        // (steps done, abrasion time, N_d, N_d − N_d0)
+        assert!(!s.reached(10, 1.0, 337, 167));
+        assert!(s.reached(10, 1.0, 338, 100), "N_d alone");
+        assert!(s.reached(10, 1.0, 200, 168), "N_d − N_d0 alone");
+        let all = Stop { all: true, ..s };
+        assert!(!all.reached(10, 1.0, 338, 167) && !all.reached(10, 1.0, 300, 168));
+        assert!(all.reached(10, 1.0, 338, 168));
+        let capped = Stop { steps: Some(10), ..all };
+        assert!(capped.reached(10, 1.0, 0, 0), "--steps caps an --until-all run");
+        let time = Stop {
+            until_time: Some(5.0),
+            until_abraded: Some(3),
+            all: true,
+            ..Default::default()
+        };
+        assert!(!time.reached(0, 5.0, 9, 2) && time.reached(0, 5.0, 9, 3));
+        assert!(
+            !Stop::default().reached(1_000_000, 1e9, 1_000_000, 1_000_000),
+            "nothing asked: never"
+        );
+    }
+}
