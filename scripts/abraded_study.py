@@ -38,15 +38,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def keep(archive, name, k, seed, summary):
     """Writes `summary` as archive/name/abraded_k/seedS.json (atomically, only when changed)."""
-    if not archive:
-        return
-    path = os.path.join(archive, name, f"abraded_{k}", f"seed{seed}.json")
-    text = json.dumps(summary, indent=1, sort_keys=True) + "\n"
-    if not os.path.exists(path) or open(path).read() != text:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        with open(path + ".tmp", "w") as fh:
-            fh.write(text)
-        os.replace(path + ".tmp", path)
+    if archive:
+        ds.keep_json(os.path.join(archive, name, f"abraded_{k}", f"seed{seed}.json"), summary)
 
 
 def load(work, archive, name, k):

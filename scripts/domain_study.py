@@ -113,17 +113,20 @@ COORDINATION = "study_coordination_2_12"
 KEPT = [COORDINATION]
 
 
-def archive(name, seed, summary):
-    """Writes `summary` as ARCHIVE/name/seedK.json (atomically, and only when it changed)."""
-    if not ARCHIVE:
-        return
-    kept = os.path.join(ARCHIVE, name, f"seed{seed}.json")
+def keep_json(path, summary):
+    """Writes `summary` to `path` as sorted JSON, atomically, and only when it changed."""
     text = json.dumps(summary, indent=1, sort_keys=True) + "\n"
-    if not os.path.exists(kept) or open(kept).read() != text:
-        os.makedirs(os.path.dirname(kept), exist_ok=True)
-        with open(kept + ".tmp", "w") as fh:
+    if not os.path.exists(path) or open(path).read() != text:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        with open(path + ".tmp", "w") as fh:
             fh.write(text)
-        os.replace(kept + ".tmp", kept)
+        os.replace(path + ".tmp", path)
+
+
+def archive(name, seed, summary):
+    """Writes `summary` as ARCHIVE/name/seedK.json (see keep_json)."""
+    if ARCHIVE:
+        keep_json(os.path.join(ARCHIVE, name, f"seed{seed}.json"), summary)
 
 
 def load_set(work, name, nd):
