@@ -1,7 +1,7 @@
 //! `abrade` (§3): the tool moves along +x at V̄, the upper wall is pushed by P̄·A; joints
 //! break and particles detach. Stops at the first of `--steps`, `--until-time`,
-//! `--until-detached` and `--until-abraded` met, or with `--until-all` when every `--until-*` holds (default:
-//! `abrade.steps`). After each step it records the milestones due (see
+//! `--until-detached` and `--until-abraded` met, or with `--until-all` when every `--until-*`
+//! holds (default: `abrade.steps`). After each step it records the milestones due (see
 //! [`crate::model::milestones`]). A continuation (`abrade` on an `abrade` output) carries on
 //! exactly where its input stopped. Checkpoints (see [`super::checkpoint`]) make a killed or
 //! interrupted run resumable with `--resume`, with the same final bits.
@@ -41,11 +41,11 @@ impl Stop {
             self.until_detached.map(|m| n_d >= m),
             self.until_abraded.map(|m| n_a >= m),
         ];
-        let given = conds.iter().flatten();
-        if self.all && given.clone().next().is_some() {
-            steps || given.clone().all(|&c| c)
+        let mut given = conds.into_iter().flatten().peekable();
+        if self.all && given.peek().is_some() {
+            steps || given.all(|c| c)
         } else {
-            steps || given.clone().any(|&c| c)
+            steps || given.any(|c| c)
         }
     }
 }
