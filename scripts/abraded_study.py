@@ -17,8 +17,14 @@ read from there) and prints, for each K:
   - for the samples also analysed at N_d = 338 (at_detached_338.json, or domain_study.py's
     archive), the same difference at one N_d, so that the effect of the offset shows.
 
+With --figure PNG it also draws the broken joints per R² of each thickness against N_d and
+against N_d - N_d0 (mean over the samples, ± one standard error), and the differences from
+the reference at the first K and at one N_d. The curves come from each sample's abrade.h5
+series (the broken-joint count at the first row where N_d reaches each value), kept as
+ARCHIVE/NAME/curves/seedS.csv so that they outlive the work directory.
+
 Run: .venv/bin/python scripts/abraded_study.py [--work DIR] [--archive DIR] [-k 168,229]
-     [--reference 70]
+     [--reference 70] [--figure PNG]
 """
 
 import argparse
@@ -34,6 +40,10 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import domain_study as ds  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+# the metrics the figure's right panel shows
+FIGURE_METRICS = ("n_broken", "n_cracks", "decay_length_ml", "crack_depth_p90")
 
 
 def keep(archive, name, k, seed, summary):
@@ -68,6 +78,136 @@ def at_one_nd(work, archive, name, nd, seeds):
     return got
 
 
+def curve_from_run(run):
+    """(N_d0, detached, broken) of the sample in directory `run`, or None without its
+    compact.h5 and abrade.h5: N_d0 from the abrade.h5's `abrade_start_detached` (else the
+    last row of the compaction's series), and for each N_d from N_d0 to the last reached,
+    the broken joints at the first series row of the abrasion where the detached count
+    reached it."""
+    import h5py
+
+    compact, abrade = os.path.join(run, "compact.h5"), os.path.join(run, "abrade.h5")
+    if not (os.path.exists(compact) and os.path.exists(abrade)):
+        return None
+    with h5py.File(compact, "r") as h:
+        s = h["ssdem/series"]
+        s0, d0 = int(s["step"][-1]), int(s["detached"][-1])
+    with h5py.File(abrade, "r") as h:
+        d0 = int(h["ssdem/state"].attrs.get("abrade_start_detached", d0))
+        s = h["ssdem/series"]
+        step, det, br = s["step"][:], s["detached"][:], s["broken"][:]
+    keep = step >= s0
+    det, br = det[keep], br[keep]
+    nd = np.arange(d0, int(det.max()) + 1)
+    first = np.searchsorted(np.maximum.accumulate(det), nd)
+    return d0, nd, br[first]
+
+
+def curves(work, archive, name):
+    """Seed -> (N_d0, detached, broken) of pipeline `name`: from the work directory (kept as
+    ARCHIVE/name/curves/seedS.csv), then from the archive for the seeds whose directory is
+    gone."""
+    got = {}
+    for run in glob.glob(os.path.join(work, name, "seed*")):
+        c = curve_from_run(run)
+        if c is None:
+            continue
+        seed = int(os.path.basename(run)[4:])
+        got[seed] = c
+        if archive:
+            text = f"# N_d0 = {c[0]}\ndetached,broken\n" + "".join(f"{a},{b}\n" for a, b in zip(c[1], c[2]))
+            path = os.path.join(archive, name, "curves", f"seed{seed}.csv")
+            if not os.path.exists(path) or open(path).read() != text:
+                os.makedirs(os.path.dirname(path), exist_ok=True)
+                with open(path + ".tmp", "w") as fh:
+                    fh.write(text)
+                os.replace(path + ".tmp", path)
+    if archive:
+        for f in glob.glob(os.path.join(archive, name, "curves", "seed*.csv")):
+            seed = int(os.path.basename(f)[4:-4])
+            if seed not in got:
+                d0 = int(open(f).readline().split("=")[1])
+                t = np.loadtxt(f, delimiter=",", skiprows=2, dtype=np.int64, ndmin=2)
+                got[seed] = (d0, t[:, 0], t[:, 1])
+    return dict(sorted(got.items()))
+
+
+def mean_band(samples, shift, area):
+    """x, mean and standard error of the broken joints per area over `samples` (lists of
+    (N_d0, detached, broken)), at x = detached − N_d0 if `shift` else detached, where at least
+    two samples have reached x."""
+    xs = [(nd - d0 if shift else nd, br / area) for d0, nd, br in samples]
+    lo, hi = max(x[0] for x, _ in xs), sorted(x[-1] for x, _ in xs)[-2]
+    grid = np.arange(lo, hi + 1)
+    v = np.full((len(xs), len(grid)), np.nan)
+    for r, (x, y) in enumerate(xs):
+        inside = (grid >= x[0]) & (grid <= x[-1])
+        v[r, inside] = y[grid[inside] - x[0]]
+    n = np.isfinite(v).sum(axis=0)
+    m = np.nanmean(v, axis=0)
+    se = np.nanstd(v, axis=0, ddof=1) / np.sqrt(np.maximum(n, 1))
+    ok = n >= 2
+    return grid[ok], m[ok], se[ok]
+
+
+def figure(path, sets, curve_sets, diffs, k, nd, reference):
+    """The figure of --figure: curves against N_d and N_d − N_d0, and the differences."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, figsize=(16, 5.4))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for c, (name, side, _, t) in zip(colors, sets):
+        samples = list(curve_sets.get(name, {}).values())
+        if len(samples) < 2:
+            continue
+        for a, shift in zip(ax[:2], (False, True)):
+            x, m, se = mean_band(samples, shift, side * side)
+            a.plot(x, m, color=c, label=f"{t:g} thick ({len(samples)})")
+            a.fill_between(x, m - se, m + se, color=c, alpha=0.25, lw=0)
+    ax[0].axvline(nd, color="k", ls=":", lw=1)
+    ax[0].set_xlabel("$N_d$, every detached sphere")
+    ax[1].set_xlabel("$N_d - N_{d0}$, spheres detached by the abrasion")
+    for kk in k:
+        ax[1].axvline(kk, color="k", ls=":", lw=1)
+    for a in ax[:2]:
+        a.set_ylabel("broken joints per $R^2$")
+        a.legend(loc="lower right", fontsize=8)
+        a.grid(alpha=0.3)
+    ax[0].set_title(f"at one $N_d$ (dotted: {nd})")
+    ax[1].set_title("at equal abrasion (dotted: " + ", ".join(map(str, k)) + ")")
+    labels = [label for _, label, _ in ds.METRICS if any(label == d[1] for d in diffs)]
+    width = 0.8 / max(1, len({(d[0], d[2]) for d in diffs}))
+    keys = sorted({(d[0], d[2]) for d in diffs})
+    for o, (t, where) in enumerate(keys):
+        for d in diffs:
+            if (d[0], d[2]) != (t, where):
+                continue
+            y = labels.index(d[1]) + (o - (len(keys) - 1) / 2) * width
+            col = colors[[s[3] for s in sets].index(t) % len(colors)]
+            open_ = where != "abraded"
+            ax[2].errorbar(100 * d[3], y, xerr=[[100 * (d[3] - d[4])], [100 * (d[5] - d[3])]], fmt="o",
+                           color=col, mfc="white" if open_ else col, capsize=3)
+    for t in sorted({d[0] for d in diffs}):
+        col = colors[[s[3] for s in sets].index(t) % len(colors)]
+        ax[2].plot([], [], "o", color=col, label=f"{t:g} thick")
+    ax[2].plot([], [], "o", color="gray", label=f"at {k[0]} abraded")
+    ax[2].plot([], [], "o", color="gray", mfc="white", label=f"at $N_d$ = {nd}")
+    ax[2].axvspan(-10, 10, color="green", alpha=0.08)
+    ax[2].axvline(0, color="k", lw=0.8)
+    ax[2].set_yticks(range(len(labels)))
+    ax[2].set_yticklabels(labels, fontsize=8)
+    ax[2].set_xlabel(f"difference from {reference:g} thick (%), 90 % interval")
+    ax[2].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=4)
+    ax[2].grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path + ".tmp.png", dpi=110)
+    os.replace(path + ".tmp.png", path)
+
+
 def mean_se(v):
     v = np.asarray(v, dtype=float)
     v = v[np.isfinite(v)]
@@ -93,6 +233,7 @@ def main():
                     help="keeps every summary read (NAME/abraded_K/seedS.json); '' for none")
     ap.add_argument("-k", default="168,229", help="the counts N_d - N_d0 to compare at")
     ap.add_argument("--reference", type=float, default=70.0, help="the thickness the others are compared with")
+    ap.add_argument("--figure", default=None, help="draws the curves and the differences into this PNG")
     ap.add_argument("--pipelines", default=",".join(v[0] for v in ds.BONDED),
                     help="the thickness pipelines (names in domain_study.py's BONDED, or NAME:SIDE:THICKNESS)")
     a = ap.parse_args()
@@ -103,7 +244,9 @@ def main():
         name, *rest = spec.split(":")
         side, nd, t = (int(rest[0]), None, float(rest[1])) if rest else known[name]
         sets.append((name, side, nd, t))
-    for k in [int(x) for x in a.k.split(",")]:
+    ks = [int(x) for x in a.k.split(",")]
+    diffs = []  # (thickness, metric label, "abraded" or "one", rel, lo, hi), at the first K
+    for k in ks:
         data = [(name, side, nd, t, load(a.work, archive, name, k)) for name, side, nd, t in sets]
         data = [d for d in data if d[4]]
         print(f"\n## At N_d - N_d0 = {k} (spheres detached by the abrasion)\n")
@@ -141,8 +284,17 @@ def main():
                 oa = [ds.value(x, key, per_area, side) for x in one_a.values()]
                 ob = [ds.value(x, key, per_area, rside) for x in one_b.values()]
                 o = difference(oa, ob)
+                if k == ks[0] and key in FIGURE_METRICS:
+                    diffs.append((t, label, "abraded", rel, lo, hi))
+                    if o:
+                        diffs.append((t, label, "one", *o))
                 ocells = f"{o[0]:+.1%} | {o[1]:+.1%} … {o[2]:+.1%}" if o else "– | –"
                 print(f"| {label} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {ok} | {ocells} |")
+
+    if a.figure:
+        figure(a.figure, sets, {name: curves(a.work, archive, name) for name, _, _, _ in sets}, diffs, ks,
+               next((nd for _, _, nd, _ in sets if nd), 338), a.reference)
+        print(f"\nfigure: {a.figure}")
 
 
 if __name__ == "__main__":

@@ -302,6 +302,21 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
         assert!(out.contains("| 30 (4) | 52 ± 0 |"), "{out}");
     };
     check(&script("abraded_study.py", &args));
+    // the figure's curves: kept as ARCHIVE/NAME/curves/seedS.csv (from each sample's
+    // abrade.h5 when there is one), read back from there
+    for (name, d0) in [("domain48t70u1", 109), ("domain48t30u1", 52)] {
+        for seed in 1..=2 {
+            let rows: String = (0..=200).map(|k| format!("{},{}\n", d0 + k, 7 * k + seed)).collect();
+            let f = d.join("archive").join(name).join("curves").join(format!("seed{seed}.csv"));
+            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+            std::fs::write(f, format!("# N_d0 = {d0}\ndetached,broken\n{rows}")).unwrap();
+        }
+    }
+    let png = d.join("abraded.png");
+    let png_arg = at(d, "abraded.png");
+    let with_figure: Vec<&str> = args.iter().copied().chain(["--figure", &png_arg]).collect();
+    check(&script("abraded_study.py", &with_figure));
+    assert!(png.metadata().unwrap().len() > 10_000);
     std::fs::remove_dir_all(d.join("work")).unwrap();
     // from the archive alone: the equal-abrasion samples (domain_study.py's archive holds
     // the N_d = 338 ones, which this one does not write)
