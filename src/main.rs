@@ -29,7 +29,7 @@ struct CommonArgs {
     /// No progress bars
     #[arg(long)]
     quiet: bool,
-    /// Overwrite an existing output
+    /// Overwrite an existing output; a stepping stage also runs a time step beyond the stability limit
     #[arg(long)]
     force: bool,
     /// Continue this command from its checkpoint (OUT.ckpt.h5), if there is one
@@ -227,6 +227,9 @@ enum Cmd {
         /// Samples (seeds) run at once, sharing the threads (default 1: one after another)
         #[arg(long, default_value_t = 1)]
         jobs: usize,
+        /// Run stages whose time step exceeds the stability limit (refused without it)
+        #[arg(long)]
+        force: bool,
     },
     /// Measure the step loop's speed on the shared benchmark scene or generated blocks
     Bench {
@@ -316,6 +319,7 @@ fn common(c: CommonArgs) -> Common {
         threads: c.threads,
         quiet: c.quiet,
         force: c.force,
+        unstable: c.force,
         command: std::env::args().collect::<Vec<_>>().join(" "),
         pipeline_key: String::new(),
         resume: c.resume,
@@ -375,10 +379,12 @@ fn main() {
             quiet,
             seeds,
             jobs,
+            force,
         } => {
             let c = Common {
                 threads,
                 quiet,
+                unstable: force,
                 ..Default::default()
             };
             let opts = stages::run::RunOptions { workdir, seeds, jobs };

@@ -208,3 +208,34 @@ fn sigterm_stops_the_whole_run_and_a_rerun_goes_on() {
     let again = ssdem(&args.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(work.join("seed1/s.h5").exists() && work.join("seed2/s.h5").exists(), "{again}");
 }
+
+/// `ssdem run` replaces a stage's out-of-date output, but a time step beyond the stability
+/// limit is still refused, with the numbers, unless `ssdem run --force`.
+#[test]
+fn run_refuses_an_unstable_time_step_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pipeline = d.join("unstable.json");
+    let doc = serde_json::json!({
+        "scene": {"seed": 3, "domain": {"lx": 12.0, "ly": 12.0}, "silica": {"thickness": 4.0},
+                  "abrasive": {"grains": 1}, "integration": {"dt": 0.9}},
+        "stages": [
+            {"stage": "generate", "out": "generate.h5"},
+            {"stage": "sinter", "in": "generate.h5", "out": "sinter.h5"}
+        ]
+    });
+    std::fs::write(&pipeline, doc.to_string()).unwrap();
+    let args = ["run", &pipeline.display().to_string(), "--workdir", &at(d, "w"), "--quiet"];
+    let e = ssdem_fails(&args);
+    assert!(e.contains("integration.dt = 0.9 exceeds the stability limit"), "{e}");
+    assert!(!d.join("w/sinter.h5").exists());
+    // forced, it steps (here until the blow-up check stops it, with the same numbers)
+    let forced: Vec<&str> = args.iter().copied().chain(["--force"]).collect();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ssdem"))
+        .args(&forced)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("exceeds the stability limit 0.136; running anyway"), "{err}");
+    assert!(err.contains("numerical blow-up") || out.status.success(), "{err}");
+}

@@ -38,6 +38,9 @@ pub struct Common {
     pub quiet: bool,
     /// Overwrite an existing output.
     pub force: bool,
+    /// Step even with a time step beyond the stability limit (see [`regime::check`]);
+    /// `--force` on a stage's command line, `ssdem run --force` for a pipeline.
+    pub unstable: bool,
     /// The command line, for provenance.
     pub command: String,
     /// Pipeline key stored in the output (set by `run`).

@@ -89,7 +89,7 @@ pub fn check(stage: &str, s: &Scene, sys: &System, c: &Common) -> Result<Regime>
         eprintln!("warning: {w}");
     }
     if r.dt > r.limit && r.limit.is_finite() {
-        if c.force {
+        if c.unstable {
             eprintln!(
                 "warning: {stage}: dt = {} exceeds the stability limit {:.3}; running anyway (--force)",
                 r.dt, r.limit
@@ -145,7 +145,14 @@ mod tests {
             e.contains("integration.dt = 0.5 exceeds the stability limit") && e.contains("--force"),
             "{e}"
         );
-        let forced = Common { force: true, ..quiet };
+        // overwriting an output (what `ssdem run` does for a stage not up to date) is not
+        // leave to run an unstable step
+        let overwrite = Common {
+            force: true,
+            ..quiet.clone()
+        };
+        assert!(check("abrade", &s, &one_sphere(1.0), &overwrite).is_err());
+        let forced = Common { unstable: true, ..quiet };
         assert!(check("abrade", &s, &one_sphere(1.0), &forced).is_ok());
     }
 

@@ -466,7 +466,10 @@ fn run_command(sample: &Sample, stage: &Stage, key: String, json_path: Option<&P
     let sets: Vec<String> = spec.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
     let mut c = Common {
         set: sets,
+        // a stage not up to date replaces its output; a time step beyond the stability
+        // limit is still refused unless `ssdem run --force`
         force: true,
+        unstable: base.unstable,
         // an interrupted stage goes on from its checkpoint, to the same bits
         resume: true,
         pipeline_key: key,
