@@ -54,6 +54,49 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
         ds.write(&v).unwrap();
     });
     refuse(&n, "non-finite value at particle 3");
+    // codes and values out of range, each named with its dataset and row
+    let orientation = damaged(d, &c, "orientation.h5", |f| {
+        let ds = f.dataset("ssdem/state/orientation").unwrap();
+        let mut q = ds.read_2d::<f64>().unwrap();
+        q[[2, 0]] = 2.0;
+        ds.write(&q).unwrap();
+    });
+    refuse(
+        &orientation,
+        "dataset /ssdem/state/orientation: particle 2: expected a finite unit quaternion",
+    );
+    let species = damaged(d, &c, "species.h5", |f| {
+        let ds = f.dataset("particles/all/species").unwrap();
+        let mut s = ds.read_1d::<i32>().unwrap();
+        s[4] = 256;
+        ds.write(&s).unwrap();
+    });
+    refuse(
+        &species,
+        "dataset /particles/all/species: particle 4: expected a code 0, 1 or 2, found 256",
+    );
+    let kind = damaged(d, &c, "kind.h5", |f| {
+        let ds = f.dataset("ssdem/joints/kind").unwrap();
+        let mut k = ds.read_1d::<u8>().unwrap();
+        k[1] = 7;
+        ds.write(&k).unwrap();
+    });
+    refuse(
+        &kind,
+        "dataset /ssdem/joints/kind: row 1: expected 0 (silica) or 1 (abrasive), found 7",
+    );
+    let rest = damaged(d, &c, "rest.h5", |f| {
+        let ds = f.dataset("ssdem/joints/rest_length").unwrap();
+        let mut r = ds.read_1d::<f64>().unwrap();
+        r[0] = -5.0;
+        ds.write(&r).unwrap();
+    });
+    refuse(&rest, "dataset /ssdem/joints/rest_length: row 0: expected a finite length > 0");
+    let mass = damaged(d, &c, "wall_mass.h5", |f| {
+        let g = f.group("ssdem/walls").unwrap();
+        g.attr("upper_mass").unwrap().write_scalar(&-1.0f64).unwrap();
+    });
+    refuse(&mass, "attribute upper_mass: expected a finite mass ≥ 0, found -1");
     // unknown format version
     let v = damaged(d, &c, "version.h5", |f| {
         let g = f.group("ssdem").unwrap();

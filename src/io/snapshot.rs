@@ -6,7 +6,7 @@
 use super::atomic::{sha256_file, write_atomically};
 use super::h5util::{attr, attr_str, ds1, ds2, vstr, Reader};
 use crate::error::{anyhow, bail, Context, Result};
-use crate::model::{BreakEvents, Frames, Joints, Mark, Milestone, Milestones, Particles, SeriesRow, System, Walls};
+use crate::model::{joints, BreakEvents, Frames, Joints, Mark, Milestone, Milestones, Particles, SeriesRow, System, Walls};
 use crate::scene::Scene;
 use hdf5::Group;
 use std::path::Path;
@@ -322,6 +322,35 @@ fn read_milestones(r: &Reader, n: usize) -> Result<Milestones> {
     Ok(Milestones { list })
 }
 
+/// Checks a joint table read from `fp`: kinds and broken flags are known codes, anchors
+/// finite, rest lengths finite and > 0; the error names the dataset and the row.
+fn check_joints(fp: &str, j: &Joints) -> Result<()> {
+    let g = "/ssdem/joints";
+    if let Some(k) = j.kind.iter().position(|&x| x != joints::SILICA && x != joints::ABRASIVE) {
+        bail!(
+            "{fp}: dataset {g}/kind: row {k}: expected {} (silica) or {} (abrasive), found {}",
+            joints::SILICA,
+            joints::ABRASIVE,
+            j.kind[k]
+        );
+    }
+    if let Some(k) = j.broken.iter().position(|&x| x > 1) {
+        bail!("{fp}: dataset {g}/broken: row {k}: expected 0 or 1, found {}", j.broken[k]);
+    }
+    for (name, rows) in [("anchor_i", &j.anchor_i), ("anchor_j", &j.anchor_j)] {
+        if let Some(k) = rows.iter().position(|r| r.iter().any(|x| !x.is_finite())) {
+            bail!("{fp}: dataset {g}/{name}: row {k}: expected finite values, found {:?}", rows[k]);
+        }
+    }
+    if let Some(k) = j.rest_length.iter().position(|&x| !(x > 0.0 && x.is_finite())) {
+        bail!(
+            "{fp}: dataset {g}/rest_length: row {k}: expected a finite length > 0, found {}",
+            j.rest_length[k]
+        );
+    }
+    Ok(())
+}
+
 /// Reads and checks a snapshot; errors name the file and the dataset.
 pub fn read(path: &Path) -> Result<Snapshot> {
     let r = Reader::open(path)?;
@@ -339,6 +368,13 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     let time: f64 = r.attr("/ssdem/state", "time")?;
     let pos = r.rows::<f64, 3>("/ssdem/state/position", None)?;
     let n = Some(pos.len());
+    let species: Vec<i32> = r.vec("/particles/all/species", n)?;
+    if let Some(k) = species.iter().position(|s| !(0..=2).contains(s)) {
+        bail!(
+            "{fp}: dataset /particles/all/species: particle {k}: expected a code 0, 1 or 2, found {}",
+            species[k]
+        );
+    }
     let particles = Particles {
         vel: r.rows("/ssdem/state/velocity", n)?,
         quat: r.rows("/ssdem/state/orientation", n)?,
@@ -347,7 +383,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         torque: r.rows("/ssdem/state/torque", n)?,
         radius: r.vec("/particles/all/radius", n)?,
         mass: r.vec("/particles/all/mass", n)?,
-        species: r.vec::<i32>("/particles/all/species", n)?.into_iter().map(|s| s as u8).collect(),
+        species: species.into_iter().map(|s| s as u8).collect(),
         status: r.vec("/ssdem/state/status", n)?,
         grain: r.vec("/ssdem/state/grain", n)?,
         pos,
@@ -363,8 +399,28 @@ pub fn read(path: &Path) -> Result<Snapshot> {
             bail!("{fp}: dataset /ssdem/state/{name}: non-finite value at particle {k}");
         }
     }
-    if particles.species.iter().any(|&s| s > 2) || particles.status.iter().any(|&s| s > 2) {
-        bail!("{fp}: /particles/all/species and /ssdem/state/status: expected codes 0, 1 or 2");
+    // orientations are unit quaternions, normalised at every turn: a norm off by more than
+    // rounding is a damaged file
+    if let Some(k) = particles.quat.iter().position(|q| {
+        let n2: f64 = q.iter().map(|x| x * x).sum();
+        !((n2 - 1.0).abs() < 1e-9)
+    }) {
+        bail!(
+            "{fp}: dataset /ssdem/state/orientation: particle {k}: expected a finite unit quaternion, found {:?}",
+            particles.quat[k]
+        );
+    }
+    if let Some(k) = particles.status.iter().position(|&s| s > 2) {
+        bail!(
+            "{fp}: dataset /ssdem/state/status: particle {k}: expected a code 0, 1 or 2, found {}",
+            particles.status[k]
+        );
+    }
+    if let Some(k) = particles.grain.iter().position(|&g| g < -1) {
+        bail!(
+            "{fp}: dataset /ssdem/state/grain: particle {k}: expected a grain id ≥ 0, or −1 for no grain, found {}",
+            particles.grain[k]
+        );
     }
     if particles.radius.iter().any(|&x| !(x > 0.0 && x.is_finite())) || particles.mass.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
         bail!("{fp}: /particles/all/radius and mass: expected finite values > 0");
@@ -384,6 +440,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         anchor_j: r.rows("/ssdem/joints/anchor_j", nb)?,
         rest_length: r.vec("/ssdem/joints/rest_length", nb)?,
     };
+    check_joints(fp, &joints)?;
     let walls = Walls {
         upper_z: r.attr("/ssdem/walls", "upper_z")?,
         upper_vz: r.attr("/ssdem/walls", "upper_vz")?,
@@ -391,6 +448,23 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         tool_x: r.attr("/ssdem/walls", "tool_x")?,
         tool_vx: r.attr("/ssdem/walls", "tool_vx")?,
     };
+    for (name, x) in [
+        ("upper_z", walls.upper_z),
+        ("upper_vz", walls.upper_vz),
+        ("tool_x", walls.tool_x),
+        ("tool_vx", walls.tool_vx),
+    ] {
+        if !x.is_finite() {
+            bail!("{fp}: group /ssdem/walls: attribute {name}: expected a finite value, found {x}");
+        }
+    }
+    // 0 until the compaction gives the wall its mass
+    if !(walls.upper_mass >= 0.0 && walls.upper_mass.is_finite()) {
+        bail!(
+            "{fp}: group /ssdem/walls: attribute upper_mass: expected a finite mass ≥ 0, found {}",
+            walls.upper_mass
+        );
+    }
     let eg = "/ssdem/events/joint_breaks";
     let estep: Vec<i64> = r.vec(&format!("{eg}/step"), None)?;
     let ne = Some(estep.len());
