@@ -4,7 +4,7 @@
 ssdem stores the paper's reduced units (length R, time T; FORMAT.md), which MDAnalysis's
 reader does not know: it accepts only physical unit names and refuses any other `unit`
 attribute, even with ``convert_units=False``. This script registers the reduced names with
-the reader as labels (``R`` for length, ``T`` for time, ``R/T`` for velocity, ``K*R`` for
+the reader as labels (``R`` for length, ``T`` for time, ``R/T`` for velocity, ``M*R/T^2`` for
 force) and reads without unit conversion, which is the only meaningful reading of reduced
 units. Everything else is MDAnalysis's own H5MD reading: ``/particles/all/position``,
 the box from ``/particles/all/box`` (edges per frame, periodic x and y).
@@ -22,12 +22,15 @@ import numpy as np
 import MDAnalysis as mda
 from MDAnalysis.coordinates.H5MD import H5MDReader
 
-REDUCED = {"time": "T", "length": "R", "velocity": "R/T", "force": "K*R"}
+# the reduced unit names of FORMAT.md (R, T, M and combinations); "K*R" is how files
+# written before 2026-12-19 named the force unit (K = M/T^2, MODEL.md)
+REDUCED = {"time": ["T"], "length": ["R"], "velocity": ["R/T"], "force": ["M*R/T^2", "K*R"]}
 
 
 def register_reduced_units():
-    for kind, name in REDUCED.items():
-        H5MDReader._unit_translation[kind].setdefault(name, name)
+    for kind, names in REDUCED.items():
+        for name in names:
+            H5MDReader._unit_translation[kind].setdefault(name, name)
 
 
 def main():

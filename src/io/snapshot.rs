@@ -149,8 +149,8 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     ds2(&st, "velocity", &p.vel, Some("R/T"))?;
     ds2(&st, "orientation", &p.quat, None)?;
     ds2(&st, "angular_velocity", &p.omega, Some("1/T"))?;
-    ds2(&st, "force", &p.force, Some("K*R"))?;
-    ds2(&st, "torque", &p.torque, Some("K*R*R"))?;
+    ds2(&st, "force", &p.force, Some("M*R/T^2"))?;
+    ds2(&st, "torque", &p.torque, Some("M*R^2/T^2"))?;
     ds1(&st, "status", &p.status, None)?;
     ds1(&st, "grain", &p.grain, None)?;
 
@@ -182,8 +182,8 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     ds1(&ev, "x", &e.x, Some("R"))?;
     ds1(&ev, "y", &e.y, Some("R"))?;
     ds1(&ev, "z", &e.z, Some("R"))?;
-    ds1(&ev, "normal_force", &e.normal_force, Some("K*R"))?;
-    ds1(&ev, "shear_force", &e.shear_force, Some("K*R"))?;
+    ds1(&ev, "normal_force", &e.normal_force, Some("M*R/T^2"))?;
+    ds1(&ev, "shear_force", &e.shear_force, Some("M*R/T^2"))?;
 
     let sg = root.create_group("series")?;
     let s = &sys.series;
@@ -192,9 +192,9 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     ds1(&sg, "detached", &s.iter().map(|r| r.detached).collect::<Vec<_>>(), None)?;
     ds1(&sg, "broken", &s.iter().map(|r| r.broken).collect::<Vec<_>>(), None)?;
     ds1(&sg, "upper_z", &s.iter().map(|r| r.upper_z).collect::<Vec<_>>(), Some("R"))?;
-    ds1(&sg, "force_x", &s.iter().map(|r| r.force_x).collect::<Vec<_>>(), Some("K*R"))?;
-    ds1(&sg, "force_z", &s.iter().map(|r| r.force_z).collect::<Vec<_>>(), Some("K*R"))?;
-    ds1(&sg, "kinetic", &s.iter().map(|r| r.kinetic).collect::<Vec<_>>(), Some("K*R*R"))?;
+    ds1(&sg, "force_x", &s.iter().map(|r| r.force_x).collect::<Vec<_>>(), Some("M*R/T^2"))?;
+    ds1(&sg, "force_z", &s.iter().map(|r| r.force_z).collect::<Vec<_>>(), Some("M*R/T^2"))?;
+    ds1(&sg, "kinetic", &s.iter().map(|r| r.kinetic).collect::<Vec<_>>(), Some("M*R^2/T^2"))?;
 
     let cfg = serde_json::to_string_pretty(&snap.scene).expect("scene serialises");
     root.new_dataset_builder().with_data(&ndarray::arr0(vstr(&cfg))).create("config")?;
