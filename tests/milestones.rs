@@ -218,3 +218,33 @@ fn a_blow_up_in_a_pipeline_is_recorded_and_not_retried() {
     assert!(again.contains("failed before with the same inputs, not retried"), "{again}");
     assert_eq!(again.matches("is up to date").count(), 4, "{again}");
 }
+
+/// Without `--steps`, `abrade.steps` caps a run that stops on `--until-*`: an unreachable
+/// target stops there, with a warning naming the cap and the target.
+#[test]
+fn an_unreachable_target_stops_at_the_step_cap() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let a = at(d, "a.h5");
+    let out = ssdem(&[
+        "abrade",
+        &c,
+        "-o",
+        &a,
+        "--until-detached",
+        "1000000",
+        "--set",
+        "abrade.steps=40",
+        "--quiet",
+    ]);
+    assert!(
+        out.contains("stopped at the step cap abrade.steps = 40 before N_d = 1000000"),
+        "{out}"
+    );
+    let start = ssdem::io::read(&d.join("a.h5")).unwrap().sys;
+    assert_eq!(start.step - start.abrade_start.0, 40);
+    // a target met before the cap: no warning
+    let out = ssdem(&["abrade", &a, "-o", &at(d, "b.h5"), "--until-time", "1", "--quiet"]);
+    assert!(!out.contains("step cap"), "{out}");
+}

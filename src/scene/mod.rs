@@ -237,7 +237,9 @@ pub struct Abrade {
     pub velocity: f64,
     /// Re-circulating flow (§3.1.5): detached silica crossing an x boundary is removed.
     pub recirculate: bool,
-    /// Default stop: number of steps when no `--steps`, `--until-time`, `--until-detached`.
+    /// Default stop: number of steps when no `--steps`, `--until-time`, `--until-detached`
+    /// or `--until-abraded` is given; without `--steps`, also the most steps a run on
+    /// `--until-*` takes.
     pub steps: u64,
 }
 

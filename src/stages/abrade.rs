@@ -1,7 +1,9 @@
 //! `abrade` (§3): the tool moves along +x at V̄, the upper wall is pushed by P̄·A; joints
 //! break and particles detach. Stops at the first of `--steps`, `--until-time`,
 //! `--until-detached` and `--until-abraded` met, or with `--until-all` when every `--until-*`
-//! holds (default: `abrade.steps`). After each step it records the milestones due (see
+//! holds (default: `abrade.steps`). Without `--steps`, `abrade.steps` also caps a run that
+//! stops on `--until-*`, so that an unreachable target cannot run for ever; a run the cap
+//! ends says so. After each step it records the milestones due (see
 //! [`crate::model::milestones`]). A continuation (`abrade` on an `abrade` output) carries on
 //! exactly where its input stopped. Checkpoints (see [`super::checkpoint`]) make a killed or
 //! interrupted run resumable with `--resume`, with the same final bits.
@@ -31,6 +33,17 @@ pub struct Stop {
 }
 
 impl Stop {
+    /// The `--until-*` targets in words ("N_d = 338 and N_d − N_d0 = 168").
+    fn targets(&self) -> String {
+        let t = [
+            self.until_time.map(|t| format!("abrasion time {t}")),
+            self.until_detached.map(|n| format!("N_d = {n}")),
+            self.until_abraded.map(|n| format!("N_d − N_d0 = {n}")),
+        ];
+        let t: Vec<String> = t.into_iter().flatten().collect();
+        t.join(if self.all { " and " } else { " or " })
+    }
+
     /// Whether the run stops now: `done` steps made by this command, abrasion time `t`
     /// (plus half a step, so that a time is reached by the step nearest to it), `n_d`
     /// detached, `n_a` of them by the abrasion.
@@ -68,13 +81,11 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         recirculate: s.abrade.recirculate,
         ..Default::default()
     };
-    let stop = if stop == Stop::default() {
-        Stop {
-            steps: Some(s.abrade.steps),
-            ..stop
-        }
-    } else {
-        stop
+    // the default stop, and the cap of an --until-* run without --steps
+    let capped = stop.steps.is_none();
+    let stop = Stop {
+        steps: stop.steps.or(Some(s.abrade.steps)),
+        ..stop
     };
     let key = checkpoint::command_key("abrade", &inp.snap.provenance.parent_sha256, &format!("{stop:?}"), &s);
     let mut snap = inp.snap;
@@ -101,9 +112,10 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         let t_start = e.sys.abrade_start.1;
         // The tool velocity of the drive applies from the first step; nothing is recomputed.
         let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
+        let asked = stop.until_time.is_some() || stop.until_detached.is_some() || stop.until_abraded.is_some();
         let total = match (stop.steps, stop.until_time) {
-            (Some(n), _) => Some(n),
-            (None, Some(t)) if !stop.all || (stop.until_detached.is_none() && stop.until_abraded.is_none()) => {
+            (Some(n), _) if !capped || !asked => Some(n),
+            (_, Some(t)) if !stop.all || (stop.until_detached.is_none() && stop.until_abraded.is_none()) => {
                 Some(done(&e) + ((t + t_start - e.sys.time) / s.integration.dt).ceil().max(0.0) as u64)
             }
             _ => None,
@@ -159,6 +171,16 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         }
         let wall = bar.finish();
         e.record_series();
+        let unmet = Stop { steps: None, ..stop };
+        let t_now = e.sys.time - t_start + half_dt;
+        if capped && asked && !unmet.reached(done(&e), t_now, e.n_detached, e.sys.abraded(e.n_detached)) {
+            eprintln!(
+                "warning: abrade: stopped at the step cap abrade.steps = {} before {}; continue from {} or raise abrade.steps",
+                s.abrade.steps,
+                stop.targets(),
+                out.display()
+            );
+        }
         eprintln!(
             "abrade: {steps} steps to abrasion time {:.1} (tool travel {:.2}); detached {} (+{}; {} by the abrasion), broken joints {} (+{}); {} -> {}",
             e.sys.abrasion_time(),
