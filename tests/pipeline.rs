@@ -119,6 +119,10 @@ fn bad_input_gets_a_clear_error_and_no_output() {
         ("integration.dt=\"fast\"", "integration.dt"),
         ("abrade.recirculate=3", "abrade.recirculate"),
         ("abrade.presure=1e-6", "presure"),
+        ("compact.wall_drag=-1", "compact.wall_drag"),
+        ("compact.approach_speed=-0.1", "compact.approach_speed"),
+        ("analyze.bin=1e-300", "analyze.bin = 1e-300: expected a bin width >= 0.001"),
+        ("units.packing=0", "units.packing"),
     ] {
         let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--set", set]);
         assert!(e.contains(key) && e.lines().count() == 1, "--set {set}: {e}");

@@ -251,7 +251,43 @@ pub fn validate(s: &Scene) -> Result<()> {
         "a number of steps > 0",
         s.compact.check_every.to_string(),
     );
-    need(pos(s.analyze.bin), "analyze.bin", "a bin width > 0", s.analyze.bin.to_string());
+    // thresholds, margins and rates that are off at 0 and meaningless below it
+    let non_neg = |x: f64| x.is_finite() && x >= 0.0;
+    for (key, x, what) in [
+        ("sinter.bond_pressure", s.sinter.bond_pressure, "a pressure >= 0"),
+        ("sinter.rest_kinetic", s.sinter.rest_kinetic, "an energy >= 0"),
+        ("compact.rest_kinetic", s.compact.rest_kinetic, "an energy >= 0"),
+        ("compact.rest_speed", s.compact.rest_speed, "a speed >= 0"),
+        ("compact.rest_force", s.compact.rest_force, "a relative imbalance >= 0"),
+        ("compact.gap_margin", s.compact.gap_margin, "a clearance >= 0"),
+        ("compact.approach_speed", s.compact.approach_speed, "a speed >= 0 (0: no cap)"),
+        ("compact.wall_drag", s.compact.wall_drag, "a drag rate >= 0 (0: none)"),
+    ] {
+        need(non_neg(x), key, what, format!("{x:?}"));
+    }
+    for (key, x, what) in [
+        ("units.young_modulus", s.units.young_modulus, "a modulus in Pa > 0"),
+        ("units.density", s.units.density, "a density in kg/m³ > 0"),
+        ("units.yield_stress", s.units.yield_stress, "a stress in Pa > 0"),
+    ] {
+        need(pos(x), key, what, format!("{x:?}"));
+    }
+    need(
+        s.units.packing > 0.0 && s.units.packing <= 1.0,
+        "units.packing",
+        "a volume fraction in (0, 1]",
+        s.units.packing.to_string(),
+    );
+    if let Some(r) = s.units.radius_m {
+        need(pos(r), "units.radius_m", "a radius in metres > 0", r.to_string());
+    }
+    // a bin of 1e-3 R already resolves less than any sphere; finer ones only cost memory
+    need(
+        s.analyze.bin.is_finite() && s.analyze.bin >= 1e-3,
+        "analyze.bin",
+        "a bin width >= 0.001",
+        format!("{:?}", s.analyze.bin),
+    );
     need(
         s.analyze.bulk_fraction > 0.0 && s.analyze.bulk_fraction <= 1.0,
         "analyze.bulk_fraction",
