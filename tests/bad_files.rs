@@ -180,3 +180,23 @@ fn a_numerical_blow_up_stops_with_the_cause_and_a_diagnostic_snapshot() {
         snap.sys.step - start
     );
 }
+
+/// `analyze --json` obeys the output rules: an existing summary is kept without `--force`,
+/// a summary in a missing directory is refused before anything is written.
+#[test]
+fn the_summary_json_is_an_output_like_the_snapshot() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let (out, json) = (at(d, "an.h5"), at(d, "an.json"));
+    std::fs::write(&json, "{\"kept\": true}").unwrap();
+    let e = ssdem_fails(&["analyze", &c, "-o", &out, "--json", &json]);
+    assert!(e.contains("an.json: exists; pass --force"), "{e}");
+    assert!(!Path::new(&out).exists());
+    assert_eq!(std::fs::read_to_string(&json).unwrap(), "{\"kept\": true}");
+    let e = ssdem_fails(&["analyze", &c, "-o", &out, "--json", &at(d, "no/such/an.json")]);
+    assert!(e.contains("does not exist"), "{e}");
+    assert!(!Path::new(&out).exists());
+    ssdem(&["analyze", &c, "-o", &out, "--json", &json, "--force"]);
+    assert!(std::fs::read_to_string(&json).unwrap().contains("n_broken"));
+}

@@ -182,6 +182,12 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
 /// --at-time T]`.
 pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
+    // the summary obeys the output's rules: not over an existing file without --force, nor
+    // over the input or the snapshot, into an existing directory, one writer at a time
+    if json_out == Some(out) {
+        bail!("{}: --json names the snapshot output -o; choose another path", out.display());
+    }
+    let _json_lock = json_out.map(|j| check_output(j, Some(input), c)).transpose()?;
     let inp = load(input, "analyze", c)?;
     let mut snap = inp.snap;
     let (state, point) = select(&snap.sys, at, snap.scene.integration.dt, input)?;
