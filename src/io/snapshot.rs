@@ -403,7 +403,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     // rounding is a damaged file
     if let Some(k) = particles.quat.iter().position(|q| {
         let n2: f64 = q.iter().map(|x| x * x).sum();
-        !((n2 - 1.0).abs() < 1e-9)
+        !n2.is_finite() || (n2 - 1.0).abs() >= 1e-9
     }) {
         bail!(
             "{fp}: dataset /ssdem/state/orientation: particle {k}: expected a finite unit quaternion, found {:?}",
