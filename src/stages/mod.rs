@@ -17,6 +17,7 @@ pub mod regime;
 pub mod run;
 pub mod sinter;
 pub mod stability;
+pub mod used_up;
 
 use crate::engine::{Drive, Engine};
 use crate::error::{bail, Context, Result};
@@ -86,7 +87,19 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let mut snap = io::read(path)?;
     let parent_stage = snap.provenance.stage.clone();
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
-    let scene = scene::resolve(Some(snap.scene.to_value()), &configs, &c.set)?;
+    let mut scene = scene::resolve(Some(snap.scene.to_value()), &configs, &c.set)?;
+    let old = snap.scene.to_value();
+    let mut new = scene.to_value();
+    let kept = used_up::keep_used_up(&old, &mut new, &used_up::used_up_before(stage));
+    if !kept.is_empty() {
+        for (key, was, asked) in &kept {
+            eprintln!(
+                "warning: {stage}: {key} = {asked} has no effect: an earlier stage used {key} = {was} to make {}; the output keeps {was}",
+                path.display()
+            );
+        }
+        scene = scene::merge::from_value(new, &format!("{}: resolved scene", path.display()))?;
+    }
     // a changed recording cadence (`output`) is no branch: the physics is the same
     let mut same_physics = scene.clone();
     same_physics.output = snap.scene.output.clone();
