@@ -65,8 +65,9 @@ pub struct Profiles {
     pub decay_length_ml_se: f64,
 }
 
-/// Computes the profiles of `sys` given the attached flags.
-pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -> Profiles {
+/// Computes the profiles of `sys` given the attached flags, in bins of `bin`; the bulk
+/// density leaves out the wall layer, `top_layer` thick (`silica.top_layer`).
+pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64, top_layer: f64) -> Profiles {
     let p = &sys.particles;
     let silica_attached = |i: usize| p.species[i] == Species::Silica as u8 && attached[i] && p.status[i] != Status::Removed as u8;
     let mut h0 = f64::INFINITY;
@@ -128,9 +129,12 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64) -
         }
     }
     let h: Vec<f64> = (0..nbins).map(|k| (k as f64 + 0.5) * bin).collect();
-    // bulk: the upper half of the body, without the top two bins (the wall layer's surface)
+    // bulk: the upper half of the body, without the wall layer (`silica.top_layer`, and at
+    // least the top two bins, its surface); the defaults (bins of 1, a layer of 2) exclude
+    // the two bins either way
     let top = (h1 - h0).max(0.0);
-    let in_bulk: Vec<usize> = (0..nbins).filter(|&k| h[k] >= 0.5 * top && h[k] <= top - 2.0 * bin).collect();
+    let skip = top_layer.max(2.0 * bin);
+    let in_bulk: Vec<usize> = (0..nbins).filter(|&k| h[k] >= 0.5 * top && h[k] <= top - skip).collect();
     let bulk = if in_bulk.is_empty() {
         pd.iter().cloned().fold(0.0, f64::max)
     } else {
@@ -330,7 +334,7 @@ mod tests {
     fn mean_surface_is_the_gibbs_surface_and_moves_smoothly() {
         let sys = thinned_lattice([0.25, 0.5, 0.75]);
         let attached = vec![true; sys.particles.len()];
-        let pr = profiles(&sys, &attached, 1.0, 0.9);
+        let pr = profiles(&sys, &attached, 1.0, 0.9, 2.0);
         assert!((pr.bulk_density - 1.0).abs() < 1e-12, "{}", pr.bulk_density);
         // 1.5 layers missing below the bulk: the flat surface of equal content lies at 1.5
         assert!((pr.mean_surface - 1.5).abs() < 1e-12, "{}", pr.mean_surface);
@@ -342,10 +346,28 @@ mod tests {
         // the third layer filled to 90 % instead of 75 %: h_r jumps by a whole layer, h_s
         // moves by the 0.15 layer added
         let sys = thinned_lattice([0.25, 0.5, 0.9]);
-        let pr = profiles(&sys, &vec![true; sys.particles.len()], 1.0, 0.9);
+        let pr = profiles(&sys, &vec![true; sys.particles.len()], 1.0, 0.9, 2.0);
         assert_eq!(pr.roughness_thickness, 2.0);
         assert!((pr.mean_surface - 1.35).abs() < 1e-12, "{}", pr.mean_surface);
         assert!((pr.crack_depth_p90 - 4.15).abs() < 1e-12, "{}", pr.crack_depth_p90);
+    }
+
+    #[test]
+    fn the_bulk_leaves_out_the_wall_layer() {
+        // the top four layers (17–20) at twice the density, as a wall layer might be
+        let mut sys = thinned_lattice([1.0, 1.0, 1.0]);
+        for z in 17..21 {
+            for n in 0..100 {
+                let (x, y) = ((n % 10) as f64 + 0.75, (n / 10) as f64 + 0.5);
+                sys.particles.push([x, y, 100.0 + z as f64], 0.5, Species::Silica, -1);
+            }
+        }
+        let all = vec![true; sys.particles.len()];
+        // a layer 3 thick leaves out bins 17.5 and up; one 2 thick (two bins) keeps bin 17.5
+        let three = profiles(&sys, &all, 1.0, 0.9, 3.0).bulk_density;
+        assert!((three - 1.0).abs() < 1e-12, "{three}");
+        let two = profiles(&sys, &all, 1.0, 0.9, 2.0).bulk_density;
+        assert!((two - 9.0 / 8.0).abs() < 1e-12, "{two}");
     }
 
     #[test]

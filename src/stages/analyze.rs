@@ -126,7 +126,7 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
     );
     let n_detached = detach::count_detached(&sys.particles, &attached);
     let s = &snap.scene;
-    let pr = profiles::profiles(sys, &attached, s.analyze.bin, s.analyze.bulk_fraction);
+    let pr = profiles::profiles(sys, &attached, s.analyze.bin, s.analyze.bulk_fraction, s.silica.top_layer);
     let n_broken_silica = (0..sys.joints.len())
         .filter(|&b| sys.joints.broken[b] != 0 && sys.joints.kind[b] == joints::SILICA)
         .count();
