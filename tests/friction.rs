@@ -165,3 +165,33 @@ fn friction_keeps_results_independent_of_threads() {
     assert_eq!(f.scene.contact.friction, 0.3);
     assert!(f.sys.particles.omega.iter().any(|w| w[2] != 0.0), "friction spins the spheres");
 }
+
+/// A crack face slides with friction: a pair whose joint is broken gets the same frictional
+/// contact, to the bit, as the same pair without a joint (the joint path and the contact
+/// path evaluate one law), so friction does not vanish where the body has cracked.
+#[test]
+fn a_broken_joint_pair_has_the_same_friction_as_a_plain_contact() {
+    let plain = sliding_pair(0.4);
+    let mut sys = plain.sys.clone();
+    bond(&mut sys, 0, 1, ssdem::model::joints::SILICA);
+    sys.joints.broken[0] = 1;
+    let mut cracked = engine(sys, plain.laws, 0.01);
+    let mut plain = plain;
+    for _ in 0..2000 {
+        plain.step();
+        cracked.step();
+    }
+    let bits = |e: &ssdem::engine::Engine| {
+        let p = &e.sys.particles;
+        p.pos
+            .iter()
+            .chain(&p.vel)
+            .chain(&p.omega)
+            .flatten()
+            .map(|x| x.to_bits())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&cracked), bits(&plain));
+    // and the friction acted: the spins changed
+    assert_ne!(plain.sys.particles.omega[0], [0.0, 0.0, 0.02]);
+}

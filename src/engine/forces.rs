@@ -124,7 +124,9 @@ pub fn joints_kernel(
         pre: pre.filter(|c| c.fits(laws, j.len(), n)),
     };
     let kind = &j.kind;
-    let lanes = lanes && crate::lanes_available();
+    // the lanes have the frictionless contact law only: with friction every joint takes the
+    // scalar path ([`joint_one`])
+    let lanes = lanes && crate::lanes_available() && laws.mu == 0.0;
     let (seg, side, first) = (sums.seg, &sums.side, &sums.first);
     let pr: &Particles = p;
     let breaks = newly
@@ -581,9 +583,23 @@ pub(super) fn joint_one(laws: &Laws, p: &Particles, t: Table, b: usize, kind: u8
     }
     let sum = p.radius[i] + p.radius[m];
     if d2 < sum * sum && dist != 0.0 {
-        // contact::force_on_i, on the geometry above
         let vrel = v(&p.vel[m]) - v(&p.vel[i]);
-        f += contact::overlapping_on_i(laws, sum - dist, &n, &vrel, p.mass[i], p.mass[m]);
+        if laws.mu > 0.0 {
+            // the contact law with Coulomb friction, as for a pair without a joint: crack
+            // faces (broken joints) and bonded pairs in compression slide against it too
+            let (ri, rm) = (p.radius[i], p.radius[m]);
+            let (wi, wm) = (v(&p.omega[i]), v(&p.omega[m]));
+            if let Some(c) = contact::frictional_on_i(laws, &d, ri, rm, &vrel, &wi, &wm, p.mass[i], p.mass[m]) {
+                f += c.f;
+                for k in 0..3 {
+                    out.ti[k] += (ri - c.half_overlap) * c.n_cross_ft[k];
+                    out.tj[k] += (rm - c.half_overlap) * c.n_cross_ft[k];
+                }
+            }
+        } else {
+            // contact::force_on_i, on the geometry above
+            f += contact::overlapping_on_i(laws, sum - dist, &n, &vrel, p.mass[i], p.mass[m]);
+        }
     }
     out.f = a(&f);
     (broke, out)
