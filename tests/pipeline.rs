@@ -120,6 +120,11 @@ fn bad_input_gets_a_clear_error_and_no_output() {
         ("abrade.recirculate=3", "abrade.recirculate"),
         ("abrade.presure=1e-6", "presure"),
         ("compact.wall_drag=-1", "compact.wall_drag"),
+        ("seed.x=1", "--set seed.x: seed is a value, not a section"),
+        (
+            "integration.dt=\"fast\"",
+            "--set integration.dt=\"fast\": key \"integration.dt\": invalid type",
+        ),
         ("compact.approach_speed=-0.1", "compact.approach_speed"),
         ("analyze.bin=1e-300", "analyze.bin = 1e-300: expected a bin width >= 0.001"),
         ("units.packing=0", "units.packing"),

@@ -1,13 +1,16 @@
 //! Building the resolved scene: defaults ← input document ← `--config` (a partial document,
-//! merged as an RFC 7386 JSON merge patch) ← `--set KEY=VALUE` (dotted key, JSON value), in
-//! that order (FORMAT.md). Unknown keys are errors that name the key.
+//! merged like an RFC 7386 JSON merge patch, except that `null` is stored as a value instead
+//! of deleting the key: it is how the optional keys say "none", e.g. `compact.pressure`)
+//! ← `--set KEY=VALUE` (dotted key, JSON value), in that order (FORMAT.md). Unknown keys are
+//! errors that name the key.
 
 use super::Scene;
 use crate::error::{bail, Context, Result};
 use serde_json::Value;
 use std::path::Path;
 
-/// Merges `patch` into `base` (objects recursively; any other value replaces).
+/// Merges `patch` into `base`: objects recursively; any other value, `null` included,
+/// replaces (RFC 7386 would delete a key patched with `null`).
 pub fn merge_patch(base: &mut Value, patch: &Value) {
     match (base, patch) {
         (Value::Object(b), Value::Object(p)) => {
@@ -37,7 +40,10 @@ pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
     let parts: Vec<&str> = key.split('.').collect();
     for (n, part) in parts.iter().enumerate() {
         let Some(next_known) = known.get(part) else {
-            let choices: Vec<String> = known.as_object().map(|o| o.keys().cloned().collect()).unwrap_or_default();
+            let Some(section) = known.as_object() else {
+                bail!("--set {key}: {} is a value, not a section", parts[..n].join("."));
+            };
+            let choices: Vec<String> = section.keys().cloned().collect();
             bail!("--set {key}: unknown key {part:?}; expected one of: {}", choices.join(", "));
         };
         known = next_known;
@@ -93,6 +99,8 @@ pub fn resolve(base: Option<Value>, configs: &[&Path], sets: &[String]) -> Resul
     }
     for s in sets {
         apply_set(&mut doc, s)?;
+        // a value of the wrong type is named with the --set that gave it
+        from_value(doc.clone(), &format!("--set {s}"))?;
     }
     let mut scene = from_value(doc, "scene")?;
     super::validate::apply_si(&mut scene);

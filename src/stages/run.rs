@@ -252,7 +252,8 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
         errors.push("interrupted (SIGINT or SIGTERM): no further stage was started; run the same command again to go on".into());
     }
     if !errors.is_empty() {
-        bail!("{}: {}", pipeline.display(), errors.join("\n"));
+        // one line (FORMAT.md): each failure was also printed as it happened
+        bail!("{}: {}", pipeline.display(), errors.join("; "));
     }
     if !pl.check.is_empty() {
         let python = std::env::var("SSDEM_PYTHON").unwrap_or_else(|_| {
@@ -345,10 +346,10 @@ fn run_stages(
     }
     if !errors.is_empty() {
         bail!(
-            "{} stage(s) failed in {} (the others ran):\n  {}",
+            "{} stage(s) failed in {} (the others ran): {}",
             errors.len(),
             dir.display(),
-            errors.join("\n  ")
+            errors.join("; ")
         );
     }
     if let Some(v) = last_json.and_then(|j| {
