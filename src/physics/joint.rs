@@ -91,6 +91,11 @@ pub fn evaluate_at(laws: &Laws, g: &JointGeometry, breakable: bool, dist: f64, n
             // action points, each force at its own point. It is conservative as well as
             // momentum-conserving, so a grain's floppy "gear" modes cannot pump energy
             // (the midpoint law above does once the action points separate along n).
+            // Along the line of centres it adds K_s to the traction term above and to the
+            // contact law in compression: a grain's joints are K_n + K_s (2K at the paper's
+            // stiffnesses) stiff there, twice a silica joint. Grains are meant to be near
+            // rigid, so this choice (not the paper's, which gives grains no law) only
+            // stiffens them; the critical time step allows for it (`Laws::critical_dt`).
             let fs = s * laws.ks;
             out.shear = fs.norm();
             out.t_i = ri.cross(&fs);

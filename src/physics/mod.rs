@@ -29,10 +29,13 @@ pub struct Laws {
 }
 
 impl Laws {
-    /// A rough critical time step 2/ω_max for a sphere of mass `m` with `z` neighbours: a
-    /// bonded pair in compression adds the contact and joint stiffnesses (K + K_n), and the
-    /// stiffest mode couples translation with rotation (2.5·K_s/M, a force at the periphery
-    /// of a sphere of inertia 0.4·M·R²), so ω_max² ≈ z·(K + K_n + 2.5·K_s)/M.
+    /// A rough critical time step 2/ω_max for a sphere of mass `m` with `z` neighbours. Along
+    /// the line of centres a silica joint is K stiff in compression (the contact law) and
+    /// K_n in traction (the joint), never both at once; an abrasive joint's spring along the
+    /// whole of s adds K_s to either (see [`joint::evaluate_at`]). K + K_n bounds all of
+    /// these for the paper's equal stiffnesses. The stiffest mode couples translation with
+    /// rotation (2.5·K_s/M, a force at the periphery of a sphere of inertia 0.4·M·R²), so
+    /// ω_max² ≈ z·(K + K_n + 2.5·K_s)/M.
     pub fn critical_dt(&self, m: f64, z: f64) -> f64 {
         2.0 / (z * (self.k + self.kn + 2.5 * self.ks) / m).sqrt()
     }
