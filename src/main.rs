@@ -230,6 +230,12 @@ enum Cmd {
         /// Run stages whose time step exceeds the stability limit (refused without it)
         #[arg(long)]
         force: bool,
+        /// Accepted for FORMAT.md's common options: run always resumes an interrupted stage from its checkpoint
+        #[arg(long)]
+        resume: bool,
+        /// Steps between checkpoints of every stepping stage (default: every 5 minutes of wall time)
+        #[arg(long)]
+        checkpoint_every: Option<u64>,
     },
     /// Measure the step loop's speed on the shared benchmark scene or generated blocks
     Bench {
@@ -380,11 +386,14 @@ fn main() {
             seeds,
             jobs,
             force,
+            resume: _,
+            checkpoint_every,
         } => {
             let c = Common {
                 threads,
                 quiet,
                 unstable: force,
+                checkpoint_every,
                 ..Default::default()
             };
             let opts = stages::run::RunOptions { workdir, seeds, jobs };

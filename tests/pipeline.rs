@@ -238,8 +238,13 @@ fn run_refuses_an_unstable_time_step_unless_forced() {
     let e = ssdem_fails(&args);
     assert!(e.contains("integration.dt = 0.9 exceeds the stability limit"), "{e}");
     assert!(!d.join("w/sinter.h5").exists());
-    // forced, it steps (here until the blow-up check stops it, with the same numbers)
-    let forced: Vec<&str> = args.iter().copied().chain(["--force"]).collect();
+    // forced, it steps (here until the blow-up check stops it, with the same numbers); run
+    // takes the common options --resume and --checkpoint-every too
+    let forced: Vec<&str> = args
+        .iter()
+        .copied()
+        .chain(["--force", "--resume", "--checkpoint-every", "1000"])
+        .collect();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_ssdem"))
         .args(&forced)
         .output()

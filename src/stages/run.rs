@@ -473,6 +473,7 @@ fn run_command(sample: &Sample, stage: &Stage, key: String, json_path: Option<&P
         unstable: base.unstable,
         // an interrupted stage goes on from its checkpoint, to the same bits
         resume: true,
+        checkpoint_every: base.checkpoint_every,
         pipeline_key: key,
         threads: match share {
             Some(sh) => (sh.cores / sh.busy.load(Ordering::SeqCst).max(1)).max(1),
