@@ -32,7 +32,14 @@ struct CommonArgs {
     /// Overwrite an existing output; a stepping stage also runs a time step beyond the stability limit
     #[arg(long)]
     force: bool,
-    /// Continue this command from its checkpoint (OUT.ckpt.h5), if there is one
+    #[command(flatten)]
+    ck: CheckpointArgs,
+}
+
+/// The checkpoint options, of the stages and of `run`.
+#[derive(Args, Clone, Default)]
+struct CheckpointArgs {
+    /// Continue from the checkpoint (OUT.ckpt.h5) of an interrupted command, if there is one (`run` always does)
     #[arg(long)]
     resume: bool,
     /// Steps between checkpoints of a stepping stage (default: every 5 minutes of wall time)
@@ -230,12 +237,8 @@ enum Cmd {
         /// Run stages whose time step exceeds the stability limit (refused without it)
         #[arg(long)]
         force: bool,
-        /// Accepted for FORMAT.md's common options: run always resumes an interrupted stage from its checkpoint
-        #[arg(long)]
-        resume: bool,
-        /// Steps between checkpoints of every stepping stage (default: every 5 minutes of wall time)
-        #[arg(long)]
-        checkpoint_every: Option<u64>,
+        #[command(flatten)]
+        ck: CheckpointArgs,
     },
     /// Measure the step loop's speed on the shared benchmark scene or generated blocks
     Bench {
@@ -328,8 +331,8 @@ fn common(c: CommonArgs) -> Common {
         unstable: c.force,
         command: std::env::args().collect::<Vec<_>>().join(" "),
         pipeline_key: String::new(),
-        resume: c.resume,
-        checkpoint_every: c.checkpoint_every,
+        resume: c.ck.resume,
+        checkpoint_every: c.ck.checkpoint_every,
     }
 }
 
@@ -386,14 +389,13 @@ fn main() {
             seeds,
             jobs,
             force,
-            resume: _,
-            checkpoint_every,
+            ck,
         } => {
             let c = Common {
                 threads,
                 quiet,
                 unstable: force,
-                checkpoint_every,
+                checkpoint_every: ck.checkpoint_every,
                 ..Default::default()
             };
             let opts = stages::run::RunOptions { workdir, seeds, jobs };

@@ -16,6 +16,16 @@ fn damaged(dir: &Path, src: &Path, name: &str, damage: impl FnOnce(&hdf5::File))
     p.display().to_string()
 }
 
+/// A copy of `src` named `name` in which row `k` of the 1-D `dataset` is `x`.
+fn one_value<T: hdf5::H5Type + Copy>(dir: &Path, src: &Path, name: &str, dataset: &str, k: usize, x: T) -> String {
+    damaged(dir, src, name, |f| {
+        let ds = f.dataset(dataset).unwrap();
+        let mut v = ds.read_1d::<T>().unwrap();
+        v[k] = x;
+        ds.write(&v).unwrap();
+    })
+}
+
 #[test]
 fn damaged_snapshots_are_refused_with_the_dataset_named() {
     let (dir, c) = tiny_chain();
@@ -65,32 +75,17 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
         &orientation,
         "dataset /ssdem/state/orientation: particle 2: expected a finite unit quaternion",
     );
-    let species = damaged(d, &c, "species.h5", |f| {
-        let ds = f.dataset("particles/all/species").unwrap();
-        let mut s = ds.read_1d::<i32>().unwrap();
-        s[4] = 256;
-        ds.write(&s).unwrap();
-    });
+    let species = one_value(d, &c, "species.h5", "particles/all/species", 4, 256i32);
     refuse(
         &species,
         "dataset /particles/all/species: particle 4: expected a code 0, 1 or 2, found 256",
     );
-    let kind = damaged(d, &c, "kind.h5", |f| {
-        let ds = f.dataset("ssdem/joints/kind").unwrap();
-        let mut k = ds.read_1d::<u8>().unwrap();
-        k[1] = 7;
-        ds.write(&k).unwrap();
-    });
+    let kind = one_value(d, &c, "kind.h5", "ssdem/joints/kind", 1, 7u8);
     refuse(
         &kind,
         "dataset /ssdem/joints/kind: row 1: expected 0 (silica) or 1 (abrasive), found 7",
     );
-    let rest = damaged(d, &c, "rest.h5", |f| {
-        let ds = f.dataset("ssdem/joints/rest_length").unwrap();
-        let mut r = ds.read_1d::<f64>().unwrap();
-        r[0] = -5.0;
-        ds.write(&r).unwrap();
-    });
+    let rest = one_value(d, &c, "rest.h5", "ssdem/joints/rest_length", 0, -5.0f64);
     refuse(&rest, "dataset /ssdem/joints/rest_length: row 0: expected a finite length > 0");
     let mass = damaged(d, &c, "wall_mass.h5", |f| {
         let g = f.group("ssdem/walls").unwrap();
