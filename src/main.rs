@@ -320,6 +320,15 @@ fn stepping(c: CommonArgs, st: StepArgs) -> Common {
     c
 }
 
+/// The options of a stage that does not step: the checkpoint options are accepted (they are
+/// common to every stage, FORMAT.md) but have nothing to act on, which it says.
+fn not_stepping(stage: &str, c: CommonArgs) -> Common {
+    if c.ck.resume || c.ck.checkpoint_every.is_some() {
+        eprintln!("warning: {stage}: --resume and --checkpoint-every have no effect (it does not step; it writes its output at once)");
+    }
+    common(c)
+}
+
 fn common(c: CommonArgs) -> Common {
     Common {
         mcap: None,
@@ -344,7 +353,7 @@ fn main() {
     );
     let cli = Cli::parse();
     let result = match cli.cmd {
-        Cmd::Generate { out, c } => stages::generate::run(&out, &common(c)),
+        Cmd::Generate { out, c } => stages::generate::run(&out, &not_stepping("generate", c)),
         Cmd::Sinter { input, out, c, st } => stages::sinter::run(&input, &out, &stepping(c, st)),
         Cmd::Compact { input, out, c, st } => stages::compact::run(&input, &out, &stepping(c, st)),
         Cmd::Abrade {
@@ -379,7 +388,7 @@ fn main() {
             c,
         } => {
             let at = stages::analyze::At::from_args(at_detached, at_abraded, at_time);
-            stages::analyze::run(&input, &out, json.as_deref(), at, &common(c))
+            stages::analyze::run(&input, &out, json.as_deref(), at, &not_stepping("analyze", c))
         }
         Cmd::Run {
             pipeline,
