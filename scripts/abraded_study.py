@@ -134,10 +134,10 @@ def curves(work, archive, name):
 
 def mean_band(samples, shift, area):
     """x, mean and standard error of the broken joints per area over `samples` (lists of
-    (N_d0, detached, broken)), at x = detached − N_d0 if `shift` else detached, where at least
-    two samples have reached x."""
+    (N_d0, detached, broken)), at x = detached − N_d0 if `shift` else detached, where every
+    sample has a value (so that the mean is of the same samples all along)."""
     xs = [(nd - d0 if shift else nd, br / area) for d0, nd, br in samples]
-    lo, hi = max(x[0] for x, _ in xs), sorted(x[-1] for x, _ in xs)[-2]
+    lo, hi = max(x[0] for x, _ in xs), min(x[-1] for x, _ in xs)
     grid = np.arange(lo, hi + 1)
     v = np.full((len(xs), len(grid)), np.nan)
     for r, (x, y) in enumerate(xs):
