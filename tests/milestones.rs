@@ -210,7 +210,8 @@ fn a_blow_up_in_a_pipeline_is_recorded_and_not_retried() {
     let p = d.join("p.json");
     std::fs::write(&p, pipeline.to_string()).unwrap();
     let w = at(d, "w");
-    let args = ["run", &p.display().to_string(), "--workdir", &w, "--quiet"];
+    // --force: dt = 3 is far beyond the stability limit, which run refuses without it
+    let args = ["run", &p.display().to_string(), "--workdir", &w, "--quiet", "--force"];
     let first = ssdem_fails(&args);
     assert!(first.contains("numerical blow-up"), "{first}");
     assert!(d.join("w/a.failed.json").exists() && d.join("w/b.h5").exists(), "{first}");
