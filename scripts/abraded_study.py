@@ -116,12 +116,7 @@ def curves(work, archive, name):
         got[seed] = c
         if archive:
             text = f"# N_d0 = {c[0]}\ndetached,broken\n" + "".join(f"{a},{b}\n" for a, b in zip(c[1], c[2]))
-            path = os.path.join(archive, name, "curves", f"seed{seed}.csv")
-            if not os.path.exists(path) or open(path).read() != text:
-                os.makedirs(os.path.dirname(path), exist_ok=True)
-                with open(path + ".tmp", "w") as fh:
-                    fh.write(text)
-                os.replace(path + ".tmp", path)
+            ds.keep_text(os.path.join(archive, name, "curves", f"seed{seed}.csv"), text)
     if archive:
         for f in glob.glob(os.path.join(archive, name, "curves", "seed*.csv")):
             seed = int(os.path.basename(f)[4:-4])

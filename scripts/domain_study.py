@@ -115,7 +115,11 @@ KEPT = [COORDINATION]
 
 def keep_json(path, summary):
     """Writes `summary` to `path` as sorted JSON, atomically, and only when it changed."""
-    text = json.dumps(summary, indent=1, sort_keys=True) + "\n"
+    keep_text(path, json.dumps(summary, indent=1, sort_keys=True) + "\n")
+
+
+def keep_text(path, text):
+    """Writes `text` to `path` atomically, and only when it changed."""
     if not os.path.exists(path) or open(path).read() != text:
         os.makedirs(os.path.dirname(path), exist_ok=True)
         with open(path + ".tmp", "w") as fh:

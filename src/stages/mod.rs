@@ -87,8 +87,8 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let mut snap = io::read(path)?;
     let parent_stage = snap.provenance.stage.clone();
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
-    let mut scene = scene::resolve(Some(snap.scene.to_value()), &configs, &c.set)?;
     let old = snap.scene.to_value();
+    let mut scene = scene::resolve(Some(old.clone()), &configs, &c.set)?;
     let mut new = scene.to_value();
     let kept = used_up::keep_used_up(&old, &mut new, &used_up::used_up_before(stage));
     if !kept.is_empty() {
