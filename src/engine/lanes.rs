@@ -192,7 +192,7 @@ fn bit_mask(bits: u32) -> F {
 
 #[cfg(test)]
 mod tests {
-    use crate::engine::forces::{self, JointSlot};
+    use crate::engine::forces::{self, JointSlot, CHUNK};
     use crate::engine::sums::{JointSums, Mode};
     use crate::math::{q_store, wrap};
     use crate::model::{joints, Particles, Species, Status};
@@ -278,7 +278,8 @@ mod tests {
         v.into_iter().flat_map(|x| x.map(f64::to_bits)).collect()
     }
 
-    /// The kernel's sums and slots, its breaks and the joint table's flags after it.
+    /// The kernel's sums and slots, its breaks and the joint table's flags after it; routed
+    /// sums with segments of `seg` joints.
     #[allow(clippy::type_complexity)]
     fn run(
         l: &Laws,
@@ -286,9 +287,16 @@ mod tests {
         j0: &joints::Joints,
         lanes: bool,
         mode: Mode,
+        seg: usize,
     ) -> (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>) {
         let (mut p, mut j) = (p.clone(), j0.clone());
-        let mut sums = JointSums::with_mode(&j.pairs, p.len(), mode);
+        let mut sums = match mode {
+            Mode::PerJoint => JointSums::with_mode(&j.pairs, p.len(), mode),
+            Mode::Routed => JointSums::with_segments(&j.pairs, p.len(), seg),
+        };
+        // what an earlier step left: every mode must start each sum from zero
+        p.force.fill([7.0, -3.0, 1e300]);
+        p.torque.fill([-2.0, 5.0, 1e-300]);
         let mut newly = vec![0u8; j.len()];
         // the lanes with their pairs' constants per joint, the scalar path without
         let pre = lanes.then(|| forces::PairConstants::new(l, &p, &j.pairs));
@@ -320,8 +328,8 @@ mod tests {
         for (seed, l) in [(1, laws(0.3, 0.0, true)), (2, laws(0.0, 1e-4, true)), (3, laws(0.3, 0.0, false))] {
             let (p, j0) = scene(seed, 2_001);
             let n = p.len();
-            for mode in [Mode::PerJoint, Mode::Routed] {
-                let (a, b) = (run(&l, &p, &j0, false, mode), run(&l, &p, &j0, true, mode));
+            for (mode, seg) in [(Mode::PerJoint, CHUNK), (Mode::Routed, CHUNK), (Mode::Routed, 3 * CHUNK)] {
+                let (a, b) = (run(&l, &p, &j0, false, mode, seg), run(&l, &p, &j0, true, mode, seg));
                 let ((fa, ta), (fb, tb)) = (finished(&a, false), finished(&b, true));
                 assert!(a.0 > 10, "some joints break ({})", a.0);
                 let torqued = ta.iter().filter(|t| **t != [0.0; 3]).count();
@@ -396,20 +404,17 @@ mod tests {
                 }
             }
         }
-        for (lanes, mode) in [
-            (false, Mode::PerJoint),
-            (true, Mode::PerJoint),
-            (false, Mode::Routed),
-            (true, Mode::Routed),
-        ] {
-            let out = run(&l, &p, &j0, lanes, mode);
-            if mode == Mode::Routed {
-                let sums = &out.2;
-                assert!(sums.n_segments() > 5 && sums.shared_fraction() > 0.02 && sums.shared_fraction() < 0.5);
+        for lanes in [false, true] {
+            for (mode, seg) in [(Mode::PerJoint, CHUNK), (Mode::Routed, CHUNK), (Mode::Routed, 2 * CHUNK)] {
+                let out = run(&l, &p, &j0, lanes, mode, seg);
+                if mode == Mode::Routed {
+                    let sums = &out.2;
+                    assert!(sums.n_segments() > 2 && sums.shared_fraction() > 0.02 && sums.shared_fraction() < 0.5);
+                }
+                let (f, t) = finished(&out, lanes && crate::lanes_available());
+                assert_eq!(bits(&f), bits(&f_ref), "lanes {lanes}, {mode:?}, segments of {seg}");
+                assert_eq!(bits(&t), bits(&t_ref), "lanes {lanes}, {mode:?}, segments of {seg}");
             }
-            let (f, t) = finished(&out, lanes && crate::lanes_available());
-            assert_eq!(bits(&f), bits(&f_ref), "lanes {lanes}, {mode:?}");
-            assert_eq!(bits(&t), bits(&t_ref), "lanes {lanes}, {mode:?}");
         }
     }
 }

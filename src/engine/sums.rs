@@ -177,7 +177,14 @@ impl JointSums {
                 ..Default::default()
             };
         }
-        let seg = segment_len(pairs.len());
+        JointSums::with_segments(pairs, n, segment_len(pairs.len()))
+    }
+
+    /// Routed sums of the joints `pairs` among `n` particles with segments of `seg` joints (a
+    /// multiple of [`CHUNK`]) instead of [`segment_len`]'s; the bits are the same for any
+    /// length, which the lanes' tests check.
+    pub(crate) fn with_segments(pairs: &[[u32; 2]], n: usize, seg: usize) -> JointSums {
+        assert!(seg > 0 && seg.is_multiple_of(CHUNK), "segments of {seg} joints");
         let mut owner = vec![u32::MAX; n];
         let mut shared = vec![false; n];
         for (b, pr) in pairs.iter().enumerate() {
@@ -226,7 +233,7 @@ impl JointSums {
             }
         }
         JointSums {
-            mode,
+            mode: Mode::Routed,
             n_joints: pairs.len(),
             per_joint: Vec::new(),
             row_start: Vec::new(),
