@@ -23,8 +23,11 @@ the reference at the first K and at one N_d. The curves come from each sample's 
 series (the broken-joint count at the first row where N_d reaches each value), kept as
 ARCHIVE/NAME/curves/seedS.csv so that they outlive the work directory.
 
+With --pool 70,110 it also compares each other thickness with the samples of those
+thicknesses taken together, a larger reference group, where they agree with each other.
+
 Run: .venv/bin/python scripts/abraded_study.py [--work DIR] [--archive DIR] [-k 168,229]
-     [--reference 70] [--figure PNG]
+     [--reference 70] [--pool 70,110] [--figure PNG]
 """
 
 import argparse
@@ -221,6 +224,38 @@ def difference(va, vb):
     return rel, lo, hi
 
 
+def pooled_table(k, data, pool_t):
+    """Prints, at K = k, each thickness not in `pool_t` against the samples of the
+    thicknesses in `pool_t` taken together as one group (per-area metrics are compared per
+    area, so the group's boxes must have the same side for the depths to be comparable):
+    the relative difference of the means, its 90 % interval (as `difference`) and whether it
+    lies inside ±10 %. A group is only a fair reference where its thicknesses agree, which
+    the tables against the reference show."""
+    group = [d for d in data if d[3] in pool_t]
+    if len(group) < 2:
+        return
+    sides = {d[1] for d in group}
+    label = " and ".join(f"{d[3]:g}" for d in group)
+    for name, side, nd, t, got in data:
+        if t in pool_t:
+            continue
+        n_ref = sum(len(d[4]) for d in group)
+        print(f"\n{t:g} thick against {label} thick together ({n_ref} samples"
+              f"{'' if len(sides) == 1 else ', boxes of different sides'}):\n")
+        print(f"| metric | at {k} abraded | 90 % interval | within 10 % |")
+        print("|---|---|---|---|")
+        for key, mlabel, per_area in ds.METRICS:
+            va = [ds.value(x, key, per_area, side) for x in got.values()]
+            vb = [ds.value(x, key, per_area, gside) for _, gside, _, _, g in group for x in g.values()]
+            d = difference(va, vb)
+            if d is None:
+                print(f"| {mlabel} | (fewer than two samples a side) | | |")
+                continue
+            rel, lo, hi = d
+            ok = "yes" if lo > -0.10 and hi < 0.10 else "no"
+            print(f"| {mlabel} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {ok} |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--work", default=os.path.join(ROOT, "work"))
@@ -228,6 +263,10 @@ def main():
                     help="keeps every summary read (NAME/abraded_K/seedS.json); '' for none")
     ap.add_argument("-k", default="168,229", help="the counts N_d - N_d0 to compare at")
     ap.add_argument("--reference", type=float, default=70.0, help="the thickness the others are compared with")
+    ap.add_argument("--pool", default="",
+                    help="thicknesses whose samples also serve together as one reference group "
+                         "(e.g. 70,110, once they agree at equal abrasion): each other thickness "
+                         "is compared with the group too")
     ap.add_argument("--figure", default=None, help="draws the curves and the differences into this PNG")
     ap.add_argument("--pipelines", default=",".join(v[0] for v in ds.BONDED),
                     help="the thickness pipelines (names in domain_study.py's BONDED, or NAME:SIDE:THICKNESS)")
@@ -255,6 +294,9 @@ def main():
             nd0 = [x.get("n_detached_at_abrade_start", float("nan")) for x in s]
             cells = [mean_se([ds.value(x, key, per_area, side) for x in s]) for key, _, per_area in ds.METRICS]
             print(f"| {t:g} ({len(s)}) | {mean_se(nd0)} | " + " | ".join(cells) + " |")
+        pool_t = [float(x) for x in a.pool.split(",") if x]
+        if len(pool_t) > 1:
+            pooled_table(k, data, pool_t)
         ref = [d for d in data if d[3] == a.reference]
         if not ref:
             continue

@@ -288,6 +288,7 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
     for seed in 1..=4 {
         write("domain48t70u1", seed, "at_abraded_168.json", 0.70);
         write("domain48t30u1", seed, "at_abraded_168.json", 0.735);
+        write("domain48t110u1", seed, "at_abraded_168.json", 0.68);
         write("domain48t70u1", seed, "at_detached_338.json", 0.78);
         write("domain48t30u1", seed, "at_detached_338.json", 0.8502);
     }
@@ -302,6 +303,19 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
         assert!(out.contains("| 30 (4) | 52 ± 0 |"), "{out}");
     };
     check(&script("abraded_study.py", &args));
+    // --pool: 30 thick against the 70- and 110-thick samples together (mean 0.69 per R²)
+    let pooled: Vec<&str> = args.iter().copied().chain(["--pool", "70,110"]).collect();
+    let out = script("abraded_study.py", &pooled);
+    let table = out
+        .split("30 thick against 70 and 110 thick together (8 samples)")
+        .nth(1)
+        .unwrap_or_else(|| panic!("{out}"));
+    let row = table.lines().find(|l| l.starts_with("| broken joints per R²")).unwrap();
+    assert!(row.starts_with("| broken joints per R² | +6.5% |"), "{row}");
+    assert!(
+        out.contains("110 thick against 70 thick") && out.contains("| broken joints per R² | -2.9% |"),
+        "{out}"
+    );
     // the figure's curves: kept as ARCHIVE/NAME/curves/seedS.csv (from each sample's
     // abrade.h5 when there is one), read back from there
     for (name, d0) in [("domain48t70u1", 109), ("domain48t30u1", 52)] {
