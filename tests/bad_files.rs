@@ -174,6 +174,24 @@ fn a_numerical_blow_up_stops_with_the_cause_and_a_diagnostic_snapshot() {
         "detected within 100 steps, at {}",
         snap.sys.step - start
     );
+    // a run that ends between two periodic checks (here after 10 steps, blown up by then)
+    // is checked at its end too: no snapshot of the blown-up state under the output's name
+    std::fs::remove_file(d.join("a.blowup.h5")).unwrap();
+    let e = ssdem_fails(&[
+        "abrade",
+        &c.display().to_string(),
+        "-o",
+        &at(d, "a.h5"),
+        "--steps",
+        "10",
+        "--set",
+        "integration.dt=1.2",
+        "--force",
+        "--quiet",
+    ]);
+    assert!(e.contains("numerical blow-up"), "{e}");
+    assert!(!d.join("a.h5").exists() && d.join("a.blowup.h5").exists());
+    assert_eq!(ssdem::io::read(&d.join("a.blowup.h5")).unwrap().sys.step, start + 10);
 }
 
 /// `analyze --json` obeys the output rules: an existing summary is kept without `--force`,

@@ -210,3 +210,31 @@ fn two_processes_never_write_the_same_output() {
     // the dead writer's lock is taken over
     ssdem(&["abrade", &c, "-o", &out, "--steps", "10", "--quiet", "--force"]);
 }
+
+/// `compact` interrupted at a step where it checks for rest, one check before the one that
+/// ends it, and resumed, stops where the uninterrupted run stops, with the same bits: the
+/// checkpoint holds that step's rest count.
+#[test]
+fn compact_interrupted_at_a_rest_check_resumes_to_the_same_bits() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let s = at(d, "s.h5");
+    let end = ssdem::io::read(&c).unwrap().sys.step;
+    // check_every is 500 by default; the run stopped at its third calm check
+    let run = |out: &str, at_step: Option<i64>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_ssdem"));
+        cmd.args(["compact", &s, "-o", out, "--resume", "--quiet"]);
+        if let Some(k) = at_step {
+            cmd.env(ssdem::stages::checkpoint::INTERRUPT_AT_STEP, k.to_string());
+        }
+        cmd.output().unwrap()
+    };
+    let out = at(d, "ci.h5");
+    let res = run(&out, Some(end - 500));
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success() && err.contains("interrupted at step"), "{err}");
+    assert!(d.join("ci.ckpt.h5").exists() && !d.join("ci.h5").exists());
+    let res = run(&out, None);
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    assert_same_state(&c, &d.join("ci.h5"));
+}

@@ -150,26 +150,30 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             }
             live.after_step(&e.sys)?;
             steps += 1;
-            if ck.interrupted() {
-                bar.finish();
+            let interrupted = ck.interrupted(e.sys.step);
+            let saving = interrupted || ck.due(done(&e));
+            // a checkpoint never holds a blown-up state
+            if saving || steps.is_multiple_of(super::HEALTH_EVERY) {
+                super::check_blow_up("abrade", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
+            }
+            if saving {
                 ck.write(&e, &s, &prov)?;
+            }
+            if interrupted {
+                bar.finish();
                 bail!(
                     "abrade: interrupted at step {}; checkpoint {} written; run the same command with --resume to continue",
                     e.sys.step,
                     ck.path().display()
                 );
             }
-            if ck.due(done(&e)) {
-                ck.write(&e, &s, &prov)?;
-            }
-            if steps.is_multiple_of(super::HEALTH_EVERY) {
-                super::check_blow_up("abrade", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
-            }
             if steps.is_multiple_of(500) {
                 bar.update(done(&e), format!("N_d {}  N_bj {}", e.n_detached, e.n_broken));
             }
         }
         let wall = bar.finish();
+        // the last steps since the last check (a stop condition or --steps ends the loop anywhere)
+        super::check_blow_up("abrade", out, &e, &s, &prov)?;
         e.record_series();
         let unmet = Stop { steps: None, ..stop };
         let t_now = e.sys.time - t_start + half_dt;

@@ -3,6 +3,10 @@
 //! wall time) and when SIGINT or SIGTERM arrives; `--resume` continues the same command from
 //! it. Because a snapshot holds the whole state (forces of the last evaluation included), the
 //! resumed run ends with the same bits as an uninterrupted one.
+//!
+//! For tests, the environment variable `SSDEM_INTERRUPT_AT_STEP=N` acts as a SIGINT that
+//! arrives during step N (the state's step count), so that an interruption at a chosen step
+//! (a rest check, a milestone) can be resumed and compared with the uninterrupted run.
 
 use crate::engine::Engine;
 use crate::error::{anyhow, Result};
@@ -48,7 +52,12 @@ pub struct Checkpointer {
     key: String,
     start_step: i64,
     stop_flag: Arc<AtomicBool>,
+    /// `SSDEM_INTERRUPT_AT_STEP`: the step at which to act as if SIGINT had arrived.
+    interrupt_at: Option<i64>,
 }
+
+/// The environment variable that interrupts a stepping stage at a given step (for tests).
+pub const INTERRUPT_AT_STEP: &str = "SSDEM_INTERRUPT_AT_STEP";
 
 impl Checkpointer {
     /// Checkpoints of `out`, every `every` steps (None: every [`DEFAULT_INTERVAL`]); SIGINT
@@ -58,7 +67,16 @@ impl Checkpointer {
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             signal_hook::flag::register(sig, Arc::clone(&stop_flag)).map_err(|e| anyhow!("cannot catch signals: {e}"))?;
         }
+        let interrupt_at = match std::env::var(INTERRUPT_AT_STEP) {
+            Ok(v) => Some(
+                v.trim()
+                    .parse()
+                    .map_err(|_| anyhow!("environment variable {INTERRUPT_AT_STEP}: expected a step count, got {v:?}"))?,
+            ),
+            Err(_) => None,
+        };
         Ok(Checkpointer {
+            interrupt_at,
             path: path_for(out),
             every,
             last: Instant::now(),
@@ -73,9 +91,10 @@ impl Checkpointer {
         &self.path
     }
 
-    /// Whether SIGINT or SIGTERM arrived.
-    pub fn interrupted(&self) -> bool {
-        self.stop_flag.load(Ordering::Relaxed)
+    /// Whether SIGINT or SIGTERM arrived, once the state is at `step` (or `step` is the one
+    /// [`INTERRUPT_AT_STEP`] names).
+    pub fn interrupted(&self, step: i64) -> bool {
+        self.stop_flag.load(Ordering::Relaxed) || self.interrupt_at == Some(step)
     }
 
     /// Whether a checkpoint is due after `steps` steps of this command.

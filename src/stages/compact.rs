@@ -230,12 +230,10 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             live.after_step(&e.sys)?;
             let steps = done(&e);
             let state = |calm: u32| serde_json::json!({"calm": calm, "broken0": broken0});
-            if ck.interrupted() {
-                bar.finish();
-                ck.write_with(&e, &s, &prov, state(calm))?;
-                return Err(checkpoint::interrupted_error("compact", e.sys.step, ck.path()));
-            }
-            if steps.is_multiple_of(super::HEALTH_EVERY) {
+            let interrupted = ck.interrupted(e.sys.step);
+            let saving = interrupted || ck.due(steps);
+            // a checkpoint never holds a blown-up state
+            if saving || steps.is_multiple_of(super::HEALTH_EVERY) {
                 super::check_blow_up("compact", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
             }
             if steps.is_multiple_of(s.compact.check_every) {
@@ -250,11 +248,20 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                     break;
                 }
             }
-            if ck.due(steps) {
+            // after this step's rest check, so that a resumed run goes on from the same calm
+            // count as an uninterrupted one
+            if saving {
                 ck.write_with(&e, &s, &prov, state(calm))?;
+            }
+            if interrupted {
+                bar.finish();
+                return Err(checkpoint::interrupted_error("compact", e.sys.step, ck.path()));
             }
         }
         let wall = bar.finish();
+        // the last steps since the last check (the rest test or compact.max_steps ends the
+        // loop anywhere)
+        super::check_blow_up("compact", out, &e, &s, &prov)?;
         let steps = done(&e);
         e.record_series();
         let n = e.sys.particles.len();

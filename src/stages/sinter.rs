@@ -213,8 +213,10 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                     bar.update(steps, format!("packing {packing:.4}  p {pressure:.2e}  ke/N {ke:.1e}"));
                 }
             }
-            let interrupted = ck.interrupted();
+            let interrupted = ck.interrupted(e.sys.step);
             if interrupted || ck.due(steps) {
+                // a checkpoint never holds a blown-up state
+                super::check_blow_up("sinter", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
                 let pl = e.drive.external.planes.expect("sintering planes");
                 let state = serde_json::json!({
                     "phase": phase.name(), "reason": reason, "cycles": cycles,
@@ -228,6 +230,8 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             }
         }
         let wall = bar.finish();
+        // the last steps since the last check (the settling ends the loop anywhere)
+        super::check_blow_up("sinter", out, &e, &s, &prov)?;
         let steps = done(&e);
         let pl = e.drive.external.planes.expect("planes");
         // the ceiling's pressure when the joints are made, after the settling
