@@ -43,6 +43,40 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
         .concat(),
     );
     ssdem(&[&["abrade", &at(d, "b1.h5"), "-o", &at(d, "b.h5")][..], &long[..]].concat());
+    // a milestone added on a continuation whose input had passed it already is not recorded
+    // at the continuation's first step: analyze takes the nearest frame, and says so
+    let b1 = ssdem::io::read(&d.join("b1.h5")).unwrap();
+    assert!(b1.sys.abrasion_time() > 100.0, "{}", b1.sys.abrasion_time());
+    let err = ssdem(&[
+        "abrade",
+        &at(d, "b1.h5"),
+        "-o",
+        &at(d, "late.h5"),
+        "--steps",
+        "10",
+        "--set",
+        "output.milestones_time=[100, 200]",
+        "--quiet",
+    ]);
+    assert!(err.contains("holds no milestone time_100, which its abrasion had passed"), "{err}");
+    let late = ssdem::io::read(&d.join("late.h5")).unwrap();
+    assert!(late.sys.milestones.get(ssdem::model::Mark::Time(100.0)).is_none());
+    assert!(late.sys.milestones.get(ssdem::model::Mark::Time(200.0)).is_some());
+    analyze_at(d, "late.h5", "zl", &["--at-time", "100"]);
+    let zl: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("zl.json")).unwrap()).unwrap();
+    assert_eq!(
+        (zl["at"]["exact"].as_bool(), zl["at"]["source"].as_str()),
+        (Some(false), Some("frame")),
+        "{zl}"
+    );
+    // its tool travel is the frame's, not the final state's
+    let frame_step = zl["at"]["step"].as_i64().unwrap();
+    let travel = late.scene.abrade.velocity * (frame_step - late.sys.abrade_start.0) as f64 * late.scene.integration.dt;
+    let got = zl["tool_travel"].as_f64().unwrap();
+    assert!(
+        (got - travel).abs() <= 1e-9 * travel && got < late.sys.walls.tool_x,
+        "{got} against {travel}"
+    );
     ssdem(&[&["abrade", &c, "-o", &at(d, "u.h5")][..], &ms[..], &long[..]].concat());
     assert_same_state(&d.join("b.h5"), &d.join("u.h5"));
     let b = ssdem::io::read(&d.join("b.h5")).unwrap();

@@ -98,6 +98,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(snap, drive);
         let mut live = super::live::Live::start(c, &e.sys)?;
+        let continuing = e.sys.abrade_start.0 >= 0 && e.sys.step > e.sys.abrade_start.0;
         if e.sys.abrade_start.0 < 0 {
             e.sys.abrade_start = (e.sys.step, e.sys.time);
             e.sys.abrade_start_detached = e.n_detached as i64;
@@ -131,6 +132,30 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             abraded: &s.output.milestones_abraded,
             times: &s.output.milestones_time,
         };
+        // Milestones a continuation asks for that its input had already passed unrecorded
+        // (added to output.milestones_* since): their state is gone, so they are not recorded
+        // at this run's first step as if reached there; `analyze --at-*` takes the nearest
+        // frame for them, and says so.
+        let passed = if continuing {
+            let now = Now {
+                detached: e.n_detached,
+                abraded: e.sys.abraded(e.n_detached),
+                abrasion_time: e.sys.abrasion_time(),
+                half_dt,
+            };
+            e.sys.milestones.due(wanted, now)
+        } else {
+            Vec::new()
+        };
+        for m in &passed {
+            eprintln!(
+                "warning: abrade: {} holds no milestone {}, which its abrasion had passed already (N_d {}, abrasion time {:.1}); it is not recorded, and analyze --at-* will use the nearest frame",
+                input.display(),
+                m.label(),
+                e.n_detached,
+                e.sys.abrasion_time()
+            );
+        }
         loop {
             let abraded = e.sys.abraded(e.n_detached);
             if stop.reached(done(&e), e.sys.time - t_start + half_dt, e.n_detached, abraded) {
@@ -144,7 +169,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
                 abrasion_time: e.sys.abrasion_time(),
                 half_dt,
             };
-            for mark in e.sys.milestones.due(wanted, now) {
+            for mark in e.sys.milestones.due(wanted, now).into_iter().filter(|m| !passed.contains(m)) {
                 e.sys.record_milestone(mark, e.n_detached, e.n_broken);
                 e.record_series();
             }

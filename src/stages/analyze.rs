@@ -95,14 +95,19 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
         mark.label(),
         step - first
     );
+    // The walls at the frame: the upper wall from the series row of that step (else the
+    // final one; the summary does not use it), the tool back from the final state at its
+    // final speed (exact to rounding when V̄ stayed the same since the frame).
+    let upper_z = sys.series.iter().find(|r| r.step == step).map_or(sys.walls.upper_z, |r| r.upper_z);
+    let tool_x = sys.walls.tool_x - (sys.time - time) * sys.walls.tool_vx;
     let m = Milestone {
         mark,
         step,
         time,
         n_detached: 0,
         n_broken: 0,
-        upper_z: sys.walls.upper_z,
-        tool_x: sys.walls.tool_x,
+        upper_z,
+        tool_x,
         position,
         status,
     };
