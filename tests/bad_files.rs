@@ -92,6 +92,18 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
         g.attr("upper_mass").unwrap().write_scalar(&-1.0f64).unwrap();
     });
     refuse(&mass, "attribute upper_mass: expected a finite mass ≥ 0, found -1");
+    // a box that is not the scene's (every wrap divides by it)
+    let edges = damaged(d, &c, "edges.h5", |f| {
+        let ds = f.dataset("particles/all/box/edges/value").unwrap();
+        let mut v = ds.read_2d::<f64>().unwrap();
+        let last = v.nrows() - 1;
+        v[[last, 0]] = 0.0;
+        ds.write(&v).unwrap();
+    });
+    refuse(
+        &edges,
+        "dataset /particles/all/box/edges/value: expected the last frame's box to be /ssdem/config's domain.lx × domain.ly = 12 × 12, found 0 × 12",
+    );
     // unknown format version
     let v = damaged(d, &c, "version.h5", |f| {
         let g = f.group("ssdem").unwrap();

@@ -507,6 +507,19 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     let cfg = r.string("/ssdem/config")?;
     let doc: serde_json::Value = serde_json::from_str(&cfg).map_err(|e| anyhow!("{fp}: dataset /ssdem/config: malformed JSON: {e}"))?;
     let scene = crate::scene::merge::from_value(doc, &format!("{fp}: /ssdem/config"))?;
+    // the periodic box: every wrap and minimum image divides by it
+    if !(last[0].is_finite() && last[0] > 0.0 && last[1].is_finite() && last[1] > 0.0)
+        || last[0] != scene.domain.lx
+        || last[1] != scene.domain.ly
+    {
+        bail!(
+            "{fp}: dataset /particles/all/box/edges/value: expected the last frame's box to be /ssdem/config's domain.lx × domain.ly = {} × {}, found {} × {}",
+            scene.domain.lx,
+            scene.domain.ly,
+            last[0],
+            last[1]
+        );
+    }
     let pv = "/ssdem/provenance";
     let provenance = Provenance {
         stage: r.attr_str(pv, "stage")?,
