@@ -110,6 +110,10 @@ fn bad_input_gets_a_clear_error_and_no_output() {
         ("integration.dt=-1", "integration.dt"),
         ("integration.dt=0", "integration.dt"),
         ("silica.radius_std=-0.1", "silica.radius_std"),
+        (
+            "silica.radius_clip=10",
+            "silica.radius_clip = 10 (radius_std 0.1: smallest radius 0)",
+        ),
         ("contact.damping=1", "contact.damping"),
         ("contact.damping=-0.2", "contact.damping"),
         ("silica.packing=0.8", "silica.packing"),
@@ -252,4 +256,33 @@ fn run_refuses_an_unstable_time_step_unless_forced() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("exceeds the stability limit 0.136; running anyway"), "{err}");
     assert!(err.contains("numerical blow-up") || out.status.success(), "{err}");
+}
+
+/// A sintering stopped by `sinter.max_steps` while the ceiling still comes down ends on a
+/// frame step: its last frame is its final state (the squeeze after the step included), as
+/// FORMAT.md and the checker require.
+#[test]
+fn a_sintering_stopped_while_squeezing_ends_with_its_state_as_last_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/tiny.json");
+    ssdem(&["generate", "--config", scene, "-o", &at(d, "g.h5")]);
+    let err = ssdem(&[
+        "sinter",
+        &at(d, "g.h5"),
+        "-o",
+        &at(d, "s.h5"),
+        "--set",
+        "sinter.max_steps=2000",
+        "--set",
+        "output.frame_every=1000",
+        "--quiet",
+    ]);
+    assert!(err.contains("sinter.max_steps reached"), "{err}");
+    let ok = script("check_snapshot.py", &[&at(d, "s.h5")]);
+    assert!(ok.starts_with("OK"), "{ok}");
+    let s = ssdem::io::read(&d.join("s.h5")).unwrap();
+    let f = &s.sys.frames;
+    assert_eq!(f.step.last(), Some(&s.sys.step));
+    assert_eq!(f.positions(f.len() - 1), &s.sys.particles.pos[..]);
 }

@@ -96,6 +96,16 @@ impl Frames {
         }
     }
 
+    /// Overwrites the positions of the last frame with `position` if that frame is of `step`
+    /// (a stage that moves spheres after the step, as sintering's squeeze does, keeps each
+    /// frame the state at the end of its step).
+    pub fn refresh_last(&mut self, step: i64, position: &[V3]) {
+        if self.step.last() == Some(&step) && position.len() == self.n {
+            let k = self.step.len() - 1;
+            self.position[k * self.n..(k + 1) * self.n].copy_from_slice(position);
+        }
+    }
+
     /// Keeps the frames on the doubled interval and doubles it.
     fn thin(&mut self) {
         let every = 2 * self.interval;

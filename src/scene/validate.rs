@@ -48,6 +48,18 @@ pub fn validate(s: &Scene) -> Result<()> {
         "a number of standard deviations >= 0",
         s.silica.radius_clip.to_string(),
     );
+    // generate draws radii in 1 ± clip·std: the smallest must stay a sphere
+    need(
+        s.silica.radius_clip * s.silica.radius_std < 1.0 || s.silica.radius_std == 0.0,
+        "silica.radius_clip",
+        "with silica.radius_std, a smallest radius 1 − radius_clip·radius_std > 0",
+        format!(
+            "{} (radius_std {}: smallest radius {})",
+            s.silica.radius_clip,
+            s.silica.radius_std,
+            1.0 - s.silica.radius_clip * s.silica.radius_std
+        ),
+    );
     need(
         s.silica.packing > 0.0 && s.silica.packing <= 0.74,
         "silica.packing",

@@ -102,6 +102,9 @@ fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
             p.pos[i][2] = lo + (p.pos[i][2] - lo) * ratio;
         }
     }
+    // a frame of this step shows the state after the squeeze (the last frame of a run that
+    // stops here is its final state)
+    e.sys.frames.refresh_last(e.sys.step, &e.sys.particles.pos);
 }
 
 /// `ssdem sinter IN.h5 -o OUT.h5`.
