@@ -437,8 +437,11 @@ def relative(a, b):
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
     ma, mb = a.mean(), b.mean()
     va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
-    se = math.sqrt(va + (ma / mb) ** 2 * vb) / mb
-    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    # the ratio's variance has the components va and r²·vb (r = ma/mb); Satterthwaite's
+    # degrees of freedom take the same components
+    vb_r = (ma / mb) ** 2 * vb
+    se = math.sqrt(va + vb_r) / mb
+    df = (va + vb_r) ** 2 / (va**2 / (len(a) - 1) + vb_r**2 / (len(b) - 1))
     return ma / mb - 1.0, se, df
 
 
