@@ -153,42 +153,63 @@ pub fn parse(text: &str) -> Result<BenchScene> {
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
     let num = |w: Option<&str>, line: usize, what: &str| -> Result<f64> {
-        w.ok_or_else(|| anyhow!("line {}: missing {what}", line + 1))?
+        let x = w
+            .ok_or_else(|| anyhow!("line {}: missing {what}", line + 1))?
             .parse::<f64>()
-            .map_err(|_| anyhow!("line {}: {what} is not a number", line + 1))
+            .map_err(|_| anyhow!("line {}: {what} is not a number", line + 1))?;
+        if !x.is_finite() {
+            bail!("line {}: {what} = {x}: expected a finite number", line + 1);
+        }
+        Ok(x)
+    };
+    let positive = |w: Option<&str>, line: usize, what: &str| -> Result<f64> {
+        let x = num(w, line, what)?;
+        if x <= 0.0 {
+            bail!("line {}: {what} = {x}: expected a value > 0", line + 1);
+        }
+        Ok(x)
+    };
+    let int = |w: Option<&str>, line: usize, what: &str| -> Result<usize> {
+        w.ok_or_else(|| anyhow!("line {}: missing {what}", line + 1))?
+            .parse::<usize>()
+            .map_err(|_| anyhow!("line {}: {what}: expected a whole number ≥ 0", line + 1))
     };
     while let Some((n, l)) = lines.next() {
         let mut w = l.split_whitespace();
         match w.next() {
-            Some("LX") => s.lx = num(w.next(), n, "LX")?,
-            Some("LY") => s.ly = num(w.next(), n, "LY")?,
+            Some("LX") => s.lx = positive(w.next(), n, "LX")?,
+            Some("LY") => s.ly = positive(w.next(), n, "LY")?,
             Some("LZ") | Some("rho") => {}
             Some("particles") => {
-                let count = num(w.next(), n, "particle count")? as usize;
+                let count = int(w.next(), n, "particle count")?;
                 for _ in 0..count {
                     let (n, v) = row(&mut lines, count, "id type radius mass x y z")?;
                     let f = |k: usize, what: &str| num(Some(v[k]), n, what);
-                    let id = f(0, "id")? as usize;
+                    let id = int(Some(v[0]), n, "id")?;
                     if id != s.particles.len() {
                         bail!("line {}: particle ids must run 0, 1, 2, … (found {id})", n + 1);
                     }
+                    let kind = int(Some(v[1]), n, "type")?;
+                    if !(1..=3).contains(&kind) {
+                        bail!("line {}: type {kind}: expected 1 (free), 2 (driven) or 3 (pushed)", n + 1);
+                    }
                     s.particles.push(BenchParticle {
-                        kind: f(1, "type")? as u8,
-                        radius: f(2, "radius")?,
-                        mass: f(3, "mass")?,
+                        kind: kind as u8,
+                        radius: positive(Some(v[2]), n, "radius")?,
+                        mass: positive(Some(v[3]), n, "mass")?,
                         pos: [f(4, "x")?, f(5, "y")?, f(6, "z")?],
                     });
                 }
             }
             Some("bonds") => {
-                let count = num(w.next(), n, "bond count")? as usize;
+                let count = int(w.next(), n, "bond count")?;
                 for _ in 0..count {
                     let (n, v) = row(&mut lines, count, "i j rest_length")?;
-                    let (i, j) = (num(Some(v[0]), n, "i")? as usize, num(Some(v[1]), n, "j")? as usize);
+                    let (i, j) = (int(Some(v[0]), n, "i")?, int(Some(v[1]), n, "j")?);
                     if i >= s.particles.len() || j >= s.particles.len() || i == j {
                         bail!("line {}: bond {i}–{j} does not join two particles", n + 1);
                     }
-                    s.bonds.push((i, j, num(Some(v[2]), n, "rest length")?));
+                    s.bonds.push((i, j, positive(Some(v[2]), n, "rest length")?));
                 }
             }
             Some(other) => bail!("line {}: unknown keyword {other:?}", n + 1),
@@ -255,5 +276,27 @@ mod tests {
         let s = super::parse(t).unwrap();
         assert_eq!((s.particles.len(), s.bonds.len(), s.particles[1].kind), (2, 1, 3));
         assert!(super::parse("LX 1\nparticles 1\n0 1 1\n").is_err());
+        // each bad value is named with its line and what was expected
+        for (bad, want) in [
+            (t.replace("LX 10", "LX NaN"), "line 2: LX = NaN: expected a finite number"),
+            (t.replace("LY 10", "LY 0"), "line 3: LY = 0: expected a value > 0"),
+            (
+                t.replace("1 3 1.0", "1 4 1.0"),
+                "line 8: type 4: expected 1 (free), 2 (driven) or 3 (pushed)",
+            ),
+            (
+                t.replace("0 1 1.0 1.0", "0 1 -1.0 1.0"),
+                "line 7: radius = -1: expected a value > 0",
+            ),
+            (
+                t.replace("0 1 1.0 1.0", "0 1 1.0 inf"),
+                "line 7: mass = inf: expected a finite number",
+            ),
+            (t.replace("0 1 2.0", "0 1.5 2.0"), "line 10: j: expected a whole number"),
+            (t.replace("0 1 2.0", "0 1 0"), "line 10: rest length = 0: expected a value > 0"),
+        ] {
+            let e = super::parse(&bad).unwrap_err().to_string();
+            assert!(e.contains(want), "{e}");
+        }
     }
 }
