@@ -84,19 +84,23 @@ fn kernels(c: &mut Criterion) {
         let pre = lanes.then_some(&pre);
         b.iter(|| {
             one_thread(|| {
-                forces::joints_kernel(
-                    &l,
-                    &mut parts,
-                    &mut joints,
-                    0,
-                    sys.lx,
-                    sys.ly,
-                    &mut sums,
-                    &mut newly,
-                    lanes,
-                    false,
-                    pre,
-                )
+                // SAFETY: `sums` was built from these joints' pairs, which the pass leaves as
+                // they are
+                unsafe {
+                    forces::joints_kernel(
+                        &l,
+                        &mut parts,
+                        &mut joints,
+                        0,
+                        sys.lx,
+                        sys.ly,
+                        &mut sums,
+                        &mut newly,
+                        lanes,
+                        false,
+                        pre,
+                    )
+                }
             })
         })
     };

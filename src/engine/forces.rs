@@ -73,8 +73,15 @@ fn inert(p: &Particles, i: usize, j: usize) -> bool {
 ///
 /// # Panics
 /// When `sums` was built for another joint table or particle count.
+///
+/// # Safety
+/// `sums` must have been built ([`JointSums::new`], [`JointSums::with_mode`]) from exactly
+/// the pairs `j.pairs` now holds. Routed sums let each segment write the sums of the
+/// spheres it owns from its own thread; with another table of the same length two segments
+/// could write one sphere's sum at once. The counts are checked (a panic), the pairs are
+/// not (that would cost a pass over the table every step).
 #[allow(clippy::too_many_arguments)]
-pub fn joints_kernel(
+pub unsafe fn joints_kernel(
     laws: &Laws,
     p: &mut Particles,
     j: &mut joints::Joints,

@@ -300,7 +300,8 @@ mod tests {
         let mut newly = vec![0u8; j.len()];
         // the lanes with their pairs' constants per joint, the scalar path without
         let pre = lanes.then(|| forces::PairConstants::new(l, &p, &j.pairs));
-        let breaks = forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes, false, pre.as_ref());
+        // SAFETY: the sums were built from j's pairs just above
+        let breaks = unsafe { forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes, false, pre.as_ref()) };
         (breaks, p, sums, newly, j.broken, j.broken_step)
     }
 

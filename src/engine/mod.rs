@@ -71,7 +71,10 @@ impl Scheme {
 
 /// The simulation engine over a [`System`].
 pub struct Engine {
-    /// The state being stepped.
+    /// The state being stepped. A change to its spheres or joints (the joint pairs above
+    /// all: the routed joint sums write each sphere from the one thread that owns it, by
+    /// the table they were built from) must be followed by [`Engine::topology_changed`]
+    /// before the next step.
     pub sys: System,
     /// Force laws.
     pub laws: Laws,
@@ -274,7 +277,10 @@ impl Engine {
                 .build(&p.pos, &p.radius, &self.active, &self.excl, &self.sys.joints.pairs, lx, ly);
             self.cslots.resize(self.nl.pairs.len(), [0.0; 3]);
         }
-        if self.laws.mu > 0.0 && self.tslots.len() != self.cslots.len() {
+        if self.laws.mu == 0.0 {
+            // no friction torques: none left from laws with μ > 0 (clearing frees nothing)
+            self.tslots.clear();
+        } else if self.tslots.len() != self.cslots.len() {
             self.tslots.resize(self.cslots.len(), [0.0; 4]);
         }
         let step = self.sys.step;
@@ -284,19 +290,23 @@ impl Engine {
             // the laws changed since the table did
             self.pairc = Some(forces::PairConstants::new(&self.laws, &self.sys.particles, &self.sys.joints.pairs));
         }
-        let breaks = forces::joints_kernel(
-            &self.laws,
-            &mut self.sys.particles,
-            &mut self.sys.joints,
-            step,
-            lx,
-            ly,
-            &mut self.jsums,
-            &mut self.jnew,
-            true,
-            prefetch,
-            self.pairc.as_ref(),
-        );
+        // SAFETY: jsums is rebuilt from the joint table whenever it changes
+        // (topology_changed), and the step loop never changes its pairs
+        let breaks = unsafe {
+            forces::joints_kernel(
+                &self.laws,
+                &mut self.sys.particles,
+                &mut self.sys.joints,
+                step,
+                lx,
+                ly,
+                &mut self.jsums,
+                &mut self.jnew,
+                true,
+                prefetch,
+                self.pairc.as_ref(),
+            )
+        };
         let candidates = forces::Candidates {
             laws: &self.laws,
             p: &self.sys.particles,
