@@ -185,20 +185,23 @@ def figure(path, sets, curve_sets, diffs, k, nd, reference):
                 continue
             y = labels.index(d[1]) + (o - (len(keys) - 1) / 2) * width
             col = colors[[s[3] for s in sets].index(t) % len(colors)]
-            open_ = where != "abraded"
-            ax[2].errorbar(100 * d[3], y, xerr=[[100 * (d[3] - d[4])], [100 * (d[5] - d[3])]], fmt="o",
-                           color=col, mfc="white" if open_ else col, capsize=3)
+            open_ = where == "one"
+            ax[2].errorbar(100 * d[3], y, xerr=[[100 * (d[3] - d[4])], [100 * (d[5] - d[3])]],
+                           fmt="s" if where == "pooled" else "o", color=col, mfc="white" if open_ else col, capsize=3)
     for t in sorted({d[0] for d in diffs}):
         col = colors[[s[3] for s in sets].index(t) % len(colors)]
         ax[2].plot([], [], "o", color=col, label=f"{t:g} thick")
     ax[2].plot([], [], "o", color="gray", label=f"at {k[0]} abraded")
     ax[2].plot([], [], "o", color="gray", mfc="white", label=f"at $N_d$ = {nd}")
+    pooled = sorted({d[6] for d in diffs if d[2] == "pooled"})
+    for label in pooled:
+        ax[2].plot([], [], "s", color="gray", label=f"at {k[0]} abraded, from {label} together")
     ax[2].axvspan(-10, 10, color="green", alpha=0.08)
     ax[2].axvline(0, color="k", lw=0.8)
     ax[2].set_yticks(range(len(labels)))
     ax[2].set_yticklabels(labels, fontsize=8)
-    ax[2].set_xlabel(f"difference from {reference:g} thick (%), 90 % interval")
-    ax[2].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=4)
+    ax[2].set_xlabel(f"difference from {reference:g} thick (%), 90 % interval" + (" (squares: from the pool)" if pooled else ""))
+    ax[2].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3)
     ax[2].grid(alpha=0.3, axis="x")
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
@@ -224,13 +227,14 @@ def difference(va, vb):
     return rel, lo, hi
 
 
-def pooled_table(k, data, pool_t):
+def pooled_table(k, data, pool_t, diffs=None):
     """Prints, at K = k, each thickness not in `pool_t` against the samples of the
     thicknesses in `pool_t` taken together as one group (per-area metrics are compared per
     area, so the group's boxes must have the same side for the depths to be comparable):
     the relative difference of the means, its 90 % interval (as `difference`) and whether it
     lies inside ±10 %. A group is only a fair reference where its thicknesses agree, which
-    the tables against the reference show."""
+    the tables against the reference show. With `diffs`, the figure's metrics are appended
+    to it as (thickness, metric label, "pooled", rel, lo, hi, group label)."""
     group = [d for d in data if d[3] in pool_t]
     if len(group) < 2:
         return
@@ -254,6 +258,8 @@ def pooled_table(k, data, pool_t):
             rel, lo, hi = d
             ok = "yes" if lo > -0.10 and hi < 0.10 else "no"
             print(f"| {mlabel} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {ok} |")
+            if diffs is not None and key in FIGURE_METRICS:
+                diffs.append((t, mlabel, "pooled", rel, lo, hi, label))
 
 
 def main():
@@ -296,7 +302,7 @@ def main():
             print(f"| {t:g} ({len(s)}) | {mean_se(nd0)} | " + " | ".join(cells) + " |")
         pool_t = [float(x) for x in a.pool.split(",") if x]
         if len(pool_t) > 1:
-            pooled_table(k, data, pool_t)
+            pooled_table(k, data, pool_t, diffs if k == ks[0] else None)
         ref = [d for d in data if d[3] == a.reference]
         if not ref:
             continue

@@ -294,7 +294,8 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
     }
     let args = ["--work", &at(d, "work"), "--archive", &at(d, "archive"), "-k", "168"];
     let check = |out: &str| {
-        let row = out
+        let against_70 = out.split("30 thick against 70 thick (").nth(1).unwrap_or_else(|| panic!("{out}"));
+        let row = against_70
             .lines()
             .find(|l| l.starts_with("| broken joints per R²"))
             .unwrap_or_else(|| panic!("{out}"));
@@ -328,7 +329,8 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
     }
     let png = d.join("abraded.png");
     let png_arg = at(d, "abraded.png");
-    let with_figure: Vec<&str> = args.iter().copied().chain(["--figure", &png_arg]).collect();
+    // (with the pool's differences drawn as squares)
+    let with_figure: Vec<&str> = args.iter().copied().chain(["--figure", &png_arg, "--pool", "70,110"]).collect();
     check(&script("abraded_study.py", &with_figure));
     assert!(png.metadata().unwrap().len() > 10_000);
     std::fs::remove_dir_all(d.join("work")).unwrap();
