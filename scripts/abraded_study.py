@@ -227,6 +227,16 @@ def difference(va, vb):
     return rel, lo, hi
 
 
+def values(summaries, key, per_area, side):
+    """One metric of each summary (per area of a box of `side` where `per_area`)."""
+    return [ds.value(x, key, per_area, side) for x in summaries]
+
+
+def within_10(lo, hi):
+    """The verdict of an interval: "yes" when it lies inside ±10 %."""
+    return "yes" if lo > -0.10 and hi < 0.10 else "no"
+
+
 def pooled_table(k, data, pool_t, diffs=None):
     """Prints, at K = k, each thickness not in `pool_t` against the samples of the
     thicknesses in `pool_t` taken together as one group (per-area metrics are compared per
@@ -249,15 +259,13 @@ def pooled_table(k, data, pool_t, diffs=None):
         print(f"| metric | at {k} abraded | 90 % interval | within 10 % |")
         print("|---|---|---|---|")
         for key, mlabel, per_area in ds.METRICS:
-            va = [ds.value(x, key, per_area, side) for x in got.values()]
-            vb = [ds.value(x, key, per_area, gside) for _, gside, _, _, g in group for x in g.values()]
-            d = difference(va, vb)
+            vb = [v for _, gside, _, _, g in group for v in values(g.values(), key, per_area, gside)]
+            d = difference(values(got.values(), key, per_area, side), vb)
             if d is None:
                 print(f"| {mlabel} | (fewer than two samples a side) | | |")
                 continue
             rel, lo, hi = d
-            ok = "yes" if lo > -0.10 and hi < 0.10 else "no"
-            print(f"| {mlabel} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {ok} |")
+            print(f"| {mlabel} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {within_10(lo, hi)} |")
             if diffs is not None and key in FIGURE_METRICS:
                 diffs.append((t, mlabel, "pooled", rel, lo, hi, label))
 
@@ -316,17 +324,13 @@ def main():
             one_a = at_one_nd(a.work, archive, name, nd, got) if nd else {}
             one_b = at_one_nd(a.work, archive, rname, rnd, rgot) if rnd else {}
             for key, label, per_area in ds.METRICS:
-                va = [ds.value(x, key, per_area, side) for x in got.values()]
-                vb = [ds.value(x, key, per_area, rside) for x in rgot.values()]
-                d = difference(va, vb)
+                d = difference(values(got.values(), key, per_area, side), values(rgot.values(), key, per_area, rside))
                 if d is None:
                     print(f"| {label} | (fewer than two samples a side) | | | | |")
                     continue
                 rel, lo, hi = d
-                ok = "yes" if lo > -0.10 and hi < 0.10 else "no"
-                oa = [ds.value(x, key, per_area, side) for x in one_a.values()]
-                ob = [ds.value(x, key, per_area, rside) for x in one_b.values()]
-                o = difference(oa, ob)
+                ok = within_10(lo, hi)
+                o = difference(values(one_a.values(), key, per_area, side), values(one_b.values(), key, per_area, rside))
                 if k == ks[0] and key in FIGURE_METRICS:
                     diffs.append((t, label, "abraded", rel, lo, hi))
                     if o:

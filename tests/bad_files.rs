@@ -162,18 +162,23 @@ fn a_numerical_blow_up_stops_with_the_cause_and_a_diagnostic_snapshot() {
     assert_eq!(e.lines().filter(|l| l.starts_with("ssdem: error")).count(), 1, "{e}");
     assert!(!d.join("a.h5").exists());
     // with it, the run blows up and says so
-    let e = ssdem_fails(&[
-        "abrade",
-        &c.display().to_string(),
-        "-o",
-        &at(d, "a.h5"),
-        "--steps",
-        "3000",
-        "--set",
-        "integration.dt=1.2",
-        "--force",
-        "--quiet",
-    ]);
+    let forced = |steps: &str| {
+        let c = c.display().to_string();
+        let args = [
+            "abrade",
+            &c,
+            "-o",
+            &at(d, "a.h5"),
+            "--steps",
+            steps,
+            "--set",
+            "integration.dt=1.2",
+            "--force",
+            "--quiet",
+        ];
+        ssdem_fails(&args)
+    };
+    let e = forced("3000");
     assert!(
         e.contains("numerical blow-up") && e.contains("critical time step") && e.contains("a.blowup.h5"),
         "{e}"
@@ -189,18 +194,7 @@ fn a_numerical_blow_up_stops_with_the_cause_and_a_diagnostic_snapshot() {
     // a run that ends between two periodic checks (here after 10 steps, blown up by then)
     // is checked at its end too: no snapshot of the blown-up state under the output's name
     std::fs::remove_file(d.join("a.blowup.h5")).unwrap();
-    let e = ssdem_fails(&[
-        "abrade",
-        &c.display().to_string(),
-        "-o",
-        &at(d, "a.h5"),
-        "--steps",
-        "10",
-        "--set",
-        "integration.dt=1.2",
-        "--force",
-        "--quiet",
-    ]);
+    let e = forced("10");
     assert!(e.contains("numerical blow-up"), "{e}");
     assert!(!d.join("a.h5").exists() && d.join("a.blowup.h5").exists());
     assert_eq!(ssdem::io::read(&d.join("a.blowup.h5")).unwrap().sys.step, start + 10);
