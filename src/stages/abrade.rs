@@ -136,14 +136,15 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         // (added to output.milestones_* since): their state is gone, so they are not recorded
         // at this run's first step as if reached there; `analyze --at-*` takes the nearest
         // frame for them, and says so.
+        // where the abrasion stands, for the milestones
+        let now = |e: &crate::engine::Engine| Now {
+            detached: e.n_detached,
+            abraded: e.sys.abraded(e.n_detached),
+            abrasion_time: e.sys.abrasion_time(),
+            half_dt,
+        };
         let passed = if continuing {
-            let now = Now {
-                detached: e.n_detached,
-                abraded: e.sys.abraded(e.n_detached),
-                abrasion_time: e.sys.abrasion_time(),
-                half_dt,
-            };
-            e.sys.milestones.due(wanted, now)
+            e.sys.milestones.due(wanted, now(&e))
         } else {
             Vec::new()
         };
@@ -163,13 +164,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             }
             e.step();
             particle_steps += e.n_active as f64;
-            let now = Now {
-                detached: e.n_detached,
-                abraded: e.sys.abraded(e.n_detached),
-                abrasion_time: e.sys.abrasion_time(),
-                half_dt,
-            };
-            for mark in e.sys.milestones.due(wanted, now).into_iter().filter(|m| !passed.contains(m)) {
+            for mark in e.sys.milestones.due(wanted, now(&e)).into_iter().filter(|m| !passed.contains(m)) {
                 e.sys.record_milestone(mark, e.n_detached, e.n_broken);
                 e.record_series();
             }
@@ -186,11 +181,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             }
             if interrupted {
                 bar.finish();
-                bail!(
-                    "abrade: interrupted at step {}; checkpoint {} written; run the same command with --resume to continue",
-                    e.sys.step,
-                    ck.path().display()
-                );
+                return Err(checkpoint::interrupted_error("abrade", e.sys.step, ck.path()));
             }
             if steps.is_multiple_of(500) {
                 bar.update(done(&e), format!("N_d {}  N_bj {}", e.n_detached, e.n_broken));
