@@ -28,7 +28,9 @@ pub fn merge_patch(base: &mut Value, patch: &Value) {
 }
 
 /// Applies one `KEY=VALUE` assignment. The key must exist in the default document; the value
-/// is parsed as JSON, falling back to a plain string.
+/// is parsed as JSON, falling back to a plain string. An object given for a section is merged
+/// into it ([`merge_patch`]), as a `--config` layer is: `--set 'abrade={"velocity":0.02}'`
+/// changes the velocity and keeps the section's other keys.
 pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
     let Some((key, raw)) = assignment.split_once('=') else {
         bail!("--set {assignment:?}: expected KEY=VALUE, for example abrade.pressure=7e-6");
@@ -61,7 +63,11 @@ pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
         slot = obj.entry(part.to_string()).or_insert(fresh);
     }
     let value: Value = serde_json::from_str(raw).unwrap_or_else(|_| Value::String(raw.to_string()));
-    *slot = value;
+    if slot.is_object() && value.is_object() {
+        merge_patch(slot, &value);
+    } else {
+        *slot = value;
+    }
     Ok(())
 }
 
@@ -85,25 +91,46 @@ pub fn read_doc(path: &Path) -> Result<Value> {
     Ok(v)
 }
 
+/// Converts the SI inputs that a layer left in `doc` (`units.pressure_pa`,
+/// `units.velocity_m_s`, `units.yield_from_stress`) into their dimensionless keys right after
+/// that layer, so that a later layer overrides them in the order of FORMAT.md: `--config
+/// si.json --set abrade.pressure=2e-6` gives P̄ = 2e-6. `origin` names the layer in errors.
+fn convert_si(doc: &mut Value, origin: &str) -> Result<()> {
+    let mut scene = from_value(doc.clone(), origin)?;
+    let u = &scene.units;
+    if u.pressure_pa.is_none() && u.velocity_m_s.is_none() && !u.yield_from_stress {
+        return Ok(());
+    }
+    super::validate::check_si(u).map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+    super::validate::apply_si(&mut scene);
+    *doc = scene.to_value();
+    Ok(())
+}
+
 /// Resolves a scene: `base` (an input snapshot's document, or the defaults), then each
-/// config file, then each `--set`; converts SI inputs; validates.
+/// config file, then each `--set`, converting the SI inputs of each layer after it;
+/// validates.
 pub fn resolve(base: Option<Value>, configs: &[&Path], sets: &[String]) -> Result<Scene> {
     let mut doc = base.unwrap_or_else(|| Scene::default().to_value());
+    convert_si(&mut doc, "the input's scene")?;
     for path in configs {
         let patch = read_doc(path)?;
+        let origin = path.display().to_string();
         // Check the patch's keys on their own, so that the error names the config file.
         let mut probe = Scene::default().to_value();
         merge_patch(&mut probe, &patch);
-        from_value(probe, &path.display().to_string())?;
+        from_value(probe, &origin)?;
         merge_patch(&mut doc, &patch);
+        convert_si(&mut doc, &origin)?;
     }
     for s in sets {
         apply_set(&mut doc, s)?;
         // a value of the wrong type is named with the --set that gave it
-        from_value(doc.clone(), &format!("--set {s}"))?;
+        let origin = format!("--set {s}");
+        from_value(doc.clone(), &origin)?;
+        convert_si(&mut doc, &origin)?;
     }
-    let mut scene = from_value(doc, "scene")?;
-    super::validate::apply_si(&mut scene);
+    let scene = from_value(doc, "scene")?;
     super::validate(&scene)?;
     Ok(scene)
 }
@@ -134,6 +161,41 @@ mod tests {
         merge_patch(&mut doc, &serde_json::json!({"contact": {"dampin": 0.1}}));
         let e = from_value(doc, "x.json").unwrap_err().to_string();
         assert!(e.contains("contact") && e.contains("dampin"), "{e}");
+    }
+
+    #[test]
+    fn a_section_object_is_merged_not_replaced() {
+        let mut doc = Scene::default().to_value();
+        apply_set(&mut doc, "abrade.pressure=8e-6").unwrap();
+        apply_set(&mut doc, r#"abrade={"velocity":0.02}"#).unwrap();
+        let s = from_value(doc, "t").unwrap();
+        assert_eq!(s.abrade.velocity, 0.02);
+        assert_eq!(s.abrade.pressure, 8e-6, "the section's other keys are kept");
+        // the same sample as the dotted key: no field falls back to a serde default
+        let mut a = Scene::default().to_value();
+        apply_set(&mut a, r#"silica={"thickness":4}"#).unwrap();
+        let mut b = Scene::default().to_value();
+        apply_set(&mut b, "silica.thickness=4").unwrap();
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn si_inputs_yield_to_a_later_set() {
+        let dir = std::env::temp_dir().join(format!("ssdem-si-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let si = dir.join("si.json");
+        std::fs::write(&si, r#"{"units": {"pressure_pa": 1e6, "velocity_m_s": 1.0}}"#).unwrap();
+        let s = resolve(None, &[si.as_path()], &["abrade.pressure=2e-6".into()]).unwrap();
+        assert_eq!(s.abrade.pressure, 2e-6, "the later --set wins");
+        assert_eq!(s.abrade.velocity, s.units.velocity_to_dimless(1.0), "the SI speed holds");
+        assert_eq!(s.units.pressure_pa, None);
+        // the other order: the SI key given last wins
+        let s = resolve(None, &[], &["abrade.pressure=2e-6".into(), "units.pressure_pa=1e6".into()]).unwrap();
+        assert_eq!(s.abrade.pressure, s.units.pressure_to_dimless(1e6));
+        // a bad SI input is named under its own key
+        let e = resolve(None, &[], &["units.pressure_pa=-1e6".into()]).unwrap_err().to_string();
+        assert!(e.contains("units.pressure_pa") && e.contains("-1000000"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -19,6 +19,43 @@ pub fn apply_si(s: &mut Scene) {
     }
 }
 
+/// Refuses SI inputs that cannot be converted, each under its own key (`units.pressure_pa`,
+/// `units.velocity_m_s`, and the material constants the conversions divide by), before
+/// [`apply_si`] replaces the dimensionless keys with them.
+pub fn check_si(u: &super::units::Units) -> Result<()> {
+    let mut errs: Vec<String> = Vec::new();
+    if let Some(p) = u.pressure_pa {
+        if !(p.is_finite() && p >= 0.0) {
+            errs.push(format!("units.pressure_pa = {p}: expected a pressure in Pa >= 0"));
+        }
+    }
+    if let Some(v) = u.velocity_m_s {
+        if !v.is_finite() {
+            errs.push(format!("units.velocity_m_s = {v}: expected a finite speed in m/s"));
+        }
+    }
+    let pos = |x: f64| x.is_finite() && x > 0.0;
+    for (key, x, what) in [
+        ("units.young_modulus", u.young_modulus, "a modulus in Pa > 0"),
+        ("units.density", u.density, "a density in kg/m³ > 0"),
+        ("units.packing", u.packing, "a volume fraction > 0"),
+    ] {
+        if !pos(x) {
+            errs.push(format!("{key} = {x}: expected {what}, to convert the SI inputs"));
+        }
+    }
+    if u.yield_from_stress && !pos(u.yield_stress) {
+        errs.push(format!(
+            "units.yield_stress = {}: expected a stress in Pa > 0 (units.yield_from_stress is true)",
+            u.yield_stress
+        ));
+    }
+    if !errs.is_empty() {
+        bail!("{}", errs.join("; "));
+    }
+    Ok(())
+}
+
 /// Refuses non-physical scenes, listing every problem found.
 pub fn validate(s: &Scene) -> Result<()> {
     let mut errs: Vec<String> = Vec::new();
