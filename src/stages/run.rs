@@ -168,6 +168,14 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
             pipeline.display()
         );
     }
+    check_stages(pipeline, &pl)?;
+    if !pl.check.is_empty() && !Path::new(&pl.check).is_file() {
+        bail!(
+            "{}: key \"check\": {} not found from the current directory (paths in a pipeline are relative to it, as \"workdir\" is); run ssdem from the folder they are relative to (the repository root for pipelines/), or set \"check\": \"\"",
+            pipeline.display(),
+            pl.check
+        );
+    }
     let started = std::time::Instant::now();
     // (work directory, scene) of each sample
     let runs: Vec<(PathBuf, Value)> = if pl.seeds.is_empty() {
@@ -273,6 +281,72 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
         }
     }
     eprintln!("run: done in {:.1} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The stages a pipeline may name.
+const STAGES: [&str; 5] = ["generate", "sinter", "compact", "abrade", "analyze"];
+
+/// Checks every stage before any runs, so that a mistake is reported at once and not when the
+/// stage is reached, hours later, or never (a stage whose input failed is skipped): a known
+/// stage name, an `"in"` for every stage but generate and none for it, only the fields the
+/// stage uses, at most one analysis point (as the CLI), no output made twice; and a `"scene"`
+/// only with a generate stage, the one stage that reads it (the others take the scene of
+/// their input and the changes of their `"set"`).
+fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
+    let mut errs: Vec<String> = Vec::new();
+    for (k, s) in pl.stages.iter().enumerate() {
+        let name = s.stage.as_str();
+        let mut bad = |what: String| errs.push(format!("stage {k} ({name}): {what}"));
+        if !STAGES.contains(&name) {
+            bad(format!("unknown stage; expected one of {}", STAGES.join(", ")));
+            continue;
+        }
+        match (name, &s.input) {
+            ("generate", Some(_)) => bad("\"in\": generate makes a new sample and takes no input".into()),
+            (n, None) if n != "generate" => bad("\"in\": missing; expected the input snapshot".into()),
+            _ => {}
+        }
+        let given = [
+            ("steps", s.steps.is_some()),
+            ("until_time", s.until_time.is_some()),
+            ("until_detached", s.until_detached.is_some()),
+            ("until_abraded", s.until_abraded.is_some()),
+            ("until_all", s.until_all),
+            ("json", s.json.is_some()),
+            ("at_detached", s.at_detached.is_some()),
+            ("at_abraded", s.at_abraded.is_some()),
+            ("at_time", s.at_time.is_some()),
+        ];
+        let allowed: &[&str] = match name {
+            "abrade" => &["steps", "until_time", "until_detached", "until_abraded", "until_all"],
+            "analyze" => &["json", "at_detached", "at_abraded", "at_time"],
+            _ => &[],
+        };
+        for (field, _) in given.iter().filter(|(f, g)| *g && !allowed.contains(f)) {
+            let expected = if allowed.is_empty() {
+                "stage, in, out and set".to_string()
+            } else {
+                format!("stage, in, out, set, {}", allowed.join(", "))
+            };
+            bad(format!("\"{field}\": not a field of the {name} stage (its fields: {expected})"));
+        }
+        if given[6..].iter().filter(|(_, g)| *g).count() > 1 {
+            bad("\"at_detached\", \"at_abraded\", \"at_time\": expected at most one analysis point".into());
+        }
+        if pl.stages[..k].iter().any(|e| e.out == s.out) {
+            bad(format!("\"out\": {} is made by an earlier stage too", s.out));
+        }
+    }
+    let scene_given = pl.scene.as_object().is_some_and(|o| !o.is_empty());
+    if scene_given && !pl.stages.iter().any(|s| s.stage == "generate") {
+        errs.push(
+            "key \"scene\": only a generate stage reads the pipeline's scene, and this pipeline has none; give the changes in each stage's \"set\"".into(),
+        );
+    }
+    if !errs.is_empty() {
+        bail!("{}: {}", pipeline.display(), errs.join("; "));
+    }
     Ok(())
 }
 
@@ -516,4 +590,79 @@ fn run_command(sample: &Sample, stage: &Stage, key: String, json_path: Option<&P
         ),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pipeline(doc: serde_json::Value) -> Pipeline {
+        serde_json::from_value(doc).unwrap()
+    }
+
+    fn error(doc: serde_json::Value) -> String {
+        check_stages(Path::new("p.json"), &pipeline(doc)).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn the_committed_pipelines_pass_the_checks() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "json") {
+                let doc: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+                if doc.get("stages").is_none() {
+                    continue; // a scene (sweep-scene.json), not a pipeline
+                }
+                let pl: Pipeline = serde_json::from_value(doc).unwrap();
+                check_stages(&path, &pl).unwrap();
+                assert!(
+                    Path::new(env!("CARGO_MANIFEST_DIR")).join(&pl.check).is_file(),
+                    "{}",
+                    path.display()
+                );
+                n += 1;
+            }
+        }
+        assert!(n >= 10, "{n} pipelines");
+    }
+
+    #[test]
+    fn every_stage_is_checked_before_any_runs() {
+        let gen = serde_json::json!({"stage": "generate", "out": "g.h5"});
+        let e = error(serde_json::json!({"stages": [gen, {"stage": "sintr", "in": "g.h5", "out": "s.h5"}]}));
+        assert!(e.starts_with("p.json: stage 1 (sintr): unknown stage"), "{e}");
+        let e = error(serde_json::json!({"stages": [gen, {"stage": "sinter", "out": "s.h5"}]}));
+        assert!(e.contains("stage 1 (sinter): \"in\": missing"), "{e}");
+        let e = error(serde_json::json!({"stages": [{"stage": "generate", "in": "x.h5", "out": "g.h5"}]}));
+        assert!(e.contains("stage 0 (generate): \"in\""), "{e}");
+        let e = error(serde_json::json!({"stages": [gen,
+            {"stage": "analyze", "in": "g.h5", "out": "a.h5", "steps": 10}]}));
+        assert!(e.contains("stage 1 (analyze): \"steps\": not a field of the analyze stage"), "{e}");
+        let e = error(serde_json::json!({"stages": [{"stage": "generate", "out": "g.h5", "until_detached": 5}]}));
+        assert!(e.contains("\"until_detached\": not a field of the generate stage"), "{e}");
+        let e = error(serde_json::json!({"stages": [gen,
+            {"stage": "analyze", "in": "g.h5", "out": "a.h5", "at_detached": 5, "at_time": 1.0}]}));
+        assert!(e.contains("at most one analysis point"), "{e}");
+        let e = error(serde_json::json!({"stages": [gen, {"stage": "sinter", "in": "g.h5", "out": "g.h5"}]}));
+        assert!(e.contains("\"out\": g.h5 is made by an earlier stage too"), "{e}");
+        // every problem in one message
+        let e = error(serde_json::json!({"stages": [{"stage": "sintr", "out": "a"}, {"stage": "compact", "out": "b"}]}));
+        assert!(e.contains("stage 0 (sintr)") && e.contains("stage 1 (compact)"), "{e}");
+    }
+
+    #[test]
+    fn a_scene_without_a_generate_stage_is_refused() {
+        let abrade = serde_json::json!({"stage": "abrade", "in": "c.h5", "out": "a.h5", "steps": 10});
+        let e = error(serde_json::json!({"scene": {"abrade": {"pressure": 1e-5}}, "stages": [abrade]}));
+        assert!(e.contains("key \"scene\": only a generate stage reads"), "{e}");
+        // without a scene, or with an empty one, such a pipeline is fine (it branches snapshots)
+        for doc in [
+            serde_json::json!({"stages": [abrade]}),
+            serde_json::json!({"scene": {}, "seeds": [1, 2], "stages": [abrade]}),
+        ] {
+            check_stages(Path::new("p.json"), &pipeline(doc)).unwrap();
+        }
+    }
 }
