@@ -238,3 +238,50 @@ fn compact_interrupted_at_a_rest_check_resumes_to_the_same_bits() {
     assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
     assert_same_state(&c, &d.join("ci.h5"));
 }
+
+/// Inside `ssdem run`, which always resumes, a checkpoint left by an interrupted stage whose
+/// pipeline was then edited belongs to another command: it is moved aside with a warning and
+/// the stage runs from its input, to the bits of a direct run, instead of stopping the run
+/// until the file is removed by hand.
+#[test]
+fn run_sets_aside_the_checkpoint_of_an_edited_stage() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let start = ssdem::io::read(&c).unwrap().sys.step;
+    let pipeline = d.join("p.json");
+    let write = |steps: u64| {
+        let doc = serde_json::json!({"stages": [
+            {"stage": "abrade", "in": c.display().to_string(), "out": "a.h5", "steps": steps}]});
+        std::fs::write(&pipeline, doc.to_string()).unwrap();
+    };
+    let p = pipeline.display().to_string();
+    let w = at(d, "w");
+    let args = ["run", &p, "--workdir", &w, "--quiet", "--threads", "1"];
+    write(300);
+    let res = run(Command::new(env!("CARGO_BIN_EXE_ssdem"))
+        .args(args)
+        .env(ssdem::stages::checkpoint::INTERRUPT_AT_STEP, (start + 100).to_string()));
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        !res.status.success() && err.contains("run the same command again to continue"),
+        "{err}"
+    );
+    assert!(d.join("w/a.ckpt.h5").exists(), "{err}");
+    write(400);
+    let again = ssdem(&args);
+    assert!(again.contains("warning: ") && again.contains("moved to"), "{again}");
+    assert!(d.join("w/a.ckpt.h5.stale").exists() && !d.join("w/a.ckpt.h5").exists());
+    let direct = at(d, "direct.h5");
+    ssdem(&[
+        "abrade",
+        &c.display().to_string(),
+        "-o",
+        &direct,
+        "--steps",
+        "400",
+        "--quiet",
+        "--threads",
+        "1",
+    ]);
+    assert_same_state(&d.join("direct.h5"), &d.join("w/a.h5"));
+}

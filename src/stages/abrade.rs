@@ -181,7 +181,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             }
             if interrupted {
                 bar.finish();
-                return Err(checkpoint::interrupted_error("abrade", e.sys.step, ck.path()));
+                return Err(checkpoint::interrupted_error("abrade", e.sys.step, ck.path(), c));
             }
             if steps.is_multiple_of(500) {
                 bar.update(done(&e), format!("N_d {}  N_bj {}", e.n_detached, e.n_broken));

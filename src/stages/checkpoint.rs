@@ -9,7 +9,7 @@
 //! (a rest check, a milestone) can be resumed and compared with the uninterrupted run.
 
 use crate::engine::Engine;
-use crate::error::{anyhow, Result};
+use crate::error::{anyhow, Context, Result};
 use crate::io::{self, Provenance, Snapshot};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -37,11 +37,14 @@ pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> S
 }
 
 /// The interruption error of a stage, saying how to resume.
-pub fn interrupted_error(stage: &str, step: i64, path: &Path) -> crate::error::Error {
-    anyhow!(
-        "{stage}: interrupted at step {step}; checkpoint {} written; run the same command with --resume to continue",
-        path.display()
-    )
+pub fn interrupted_error(stage: &str, step: i64, path: &Path, c: &super::Common) -> crate::error::Error {
+    // `ssdem run` always resumes: the same command goes on
+    let how = if c.pipeline_key.is_empty() {
+        "run the same command with --resume to continue"
+    } else {
+        "run the same command again to continue"
+    };
+    anyhow!("{stage}: interrupted at step {step}; checkpoint {} written; {how}", path.display())
 }
 
 /// Writes checkpoints for one command.
@@ -138,17 +141,33 @@ impl Checkpointer {
 
 /// With `--resume`, the checkpoint of `out` for the command `key`: its snapshot, the step at
 /// which the command started and the stage's loop state; says what it resumes from.
+///
+/// A checkpoint of another command is an error on the command line, which names it. Inside
+/// `ssdem run` (which always resumes) it is what an edited pipeline or a redone upstream stage
+/// leaves: it is moved aside to `OUT.ckpt.h5.stale` with a warning, and the stage starts from
+/// its input, so that the run goes on.
 pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Result<Option<(Snapshot, i64, serde_json::Value)>> {
     if !c.resume {
         return Ok(None);
     }
-    match load(out, key)? {
+    let path = path_for(out);
+    let found = match read(&path)? {
+        Some(snap) if snap.provenance.resume_key != key && !c.pipeline_key.is_empty() => {
+            let aside = path.with_extension("h5.stale");
+            std::fs::rename(&path, &aside).with_context(|| format!("{}: cannot move aside", path.display()))?;
+            eprintln!(
+                "warning: {}: the checkpoint of another command (the pipeline or an earlier stage changed); moved to {}, starting from the input",
+                path.display(),
+                aside.display()
+            );
+            None
+        }
+        Some(snap) => Some(checked(snap, &path, key)?),
+        None => None,
+    };
+    match found {
         Some((snap, start)) => {
-            c.say(format!(
-                "{stage}: resuming from {} at step {}",
-                path_for(out).display(),
-                snap.sys.step
-            ));
+            c.say(format!("{stage}: resuming from {} at step {}", path.display(), snap.sys.step));
             let state = serde_json::from_str(&snap.provenance.resume_state).unwrap_or_default();
             Ok(Some((snap, start, state)))
         }
@@ -159,15 +178,24 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
     }
 }
 
+/// The checkpoint at `path`, if there is one.
+fn read(path: &Path) -> Result<Option<Snapshot>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    io::read(path).map(Some)
+}
+
 /// Loads the checkpoint of `out` if it belongs to the command `key`; returns the snapshot
 /// and the step at which the command started (the loop state is in its provenance's
 /// `resume_state`).
 pub fn load(out: &Path, key: &str) -> Result<Option<(Snapshot, i64)>> {
     let path = path_for(out);
-    if !path.exists() {
-        return Ok(None);
-    }
-    let snap = io::read(&path)?;
+    read(&path)?.map(|snap| checked(snap, &path, key)).transpose()
+}
+
+/// A checkpoint's snapshot and start step, refused if it belongs to another command than `key`.
+fn checked(snap: Snapshot, path: &Path, key: &str) -> Result<(Snapshot, i64)> {
     if snap.provenance.resume_key != key {
         return Err(anyhow!(
             "{}: this checkpoint belongs to another command (other input, stop condition or scene); remove it or rerun that command",
@@ -175,5 +203,5 @@ pub fn load(out: &Path, key: &str) -> Result<Option<(Snapshot, i64)>> {
         ));
     }
     let start = snap.provenance.resume_start_step;
-    Ok(Some((snap, start)))
+    Ok((snap, start))
 }

@@ -255,7 +255,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             }
             if interrupted {
                 bar.finish();
-                return Err(checkpoint::interrupted_error("compact", e.sys.step, ck.path()));
+                return Err(checkpoint::interrupted_error("compact", e.sys.step, ck.path(), c));
             }
         }
         let wall = bar.finish();

@@ -228,7 +228,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                 ck.write_with(&e, &s, &prov, state)?;
                 if interrupted {
                     bar.finish();
-                    return Err(checkpoint::interrupted_error("sinter", e.sys.step, ck.path()));
+                    return Err(checkpoint::interrupted_error("sinter", e.sys.step, ck.path(), c));
                 }
             }
         }
