@@ -285,3 +285,50 @@ fn run_sets_aside_the_checkpoint_of_an_edited_stage() {
     ]);
     assert_same_state(&d.join("direct.h5"), &d.join("w/a.h5"));
 }
+
+/// A continuation at another frame cadence restarts the trajectory: it says so, naming the
+/// frames not carried on; at the input's cadence it carries them, silently.
+#[test]
+fn a_new_frame_cadence_warns_that_the_input_frames_are_not_carried() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let input = ssdem::io::read(&c).unwrap();
+    let frames = &input.sys.frames;
+    assert!(frames.len() > 1, "the chain records frames");
+    let c = c.display().to_string();
+    let other = (frames.base_every + 7).to_string();
+    let err = ssdem(&[
+        "abrade",
+        &c,
+        "-o",
+        &at(d, "f1.h5"),
+        "--steps",
+        "100",
+        "--frame-every",
+        &other,
+        "--quiet",
+    ]);
+    assert!(
+        err.contains("warning: abrade: output.frame_every") && err.contains("are not carried on"),
+        "{err}"
+    );
+    let kept = frames.base_every.to_string();
+    let err = ssdem(&[
+        "abrade",
+        &c,
+        "-o",
+        &at(d, "f2.h5"),
+        "--steps",
+        "100",
+        "--frame-every",
+        &kept,
+        "--quiet",
+    ]);
+    assert!(!err.contains("not carried on"), "{err}");
+    let out = ssdem::io::read(&d.join("f2.h5")).unwrap();
+    assert_eq!(
+        out.sys.frames.step[..frames.len()],
+        frames.step[..],
+        "the input's frames carried on"
+    );
+}

@@ -100,6 +100,7 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
         }
         scene = scene::merge::from_value(new, &format!("{}: resolved scene", path.display()))?;
     }
+    warn_dropped_frames(path, stage, &snap, &scene);
     // a changed recording cadence (`output`) is no branch: the physics is the same
     let mut same_physics = scene.clone();
     same_physics.output = snap.scene.output.clone();
@@ -116,6 +117,26 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     };
     snap.scene = scene;
     Ok(Input { snap, parent_stage })
+}
+
+/// Warns when a continuing stage records frames at another cadence than the input's: the
+/// trajectory restarts at the new cadence (every frame lies on multiples of one interval), so
+/// the input's frames are not carried into the output. Compact adds the grains, a new particle
+/// set, whose trajectory restarts anyway.
+fn warn_dropped_frames(path: &Path, stage: &str, snap: &Snapshot, scene: &Scene) {
+    let fr = &snap.sys.frames;
+    let every = scene.output.frame_every;
+    if matches!(stage, "sinter" | "abrade") && !fr.is_empty() && every != 0 && every != fr.base_every {
+        eprintln!(
+            "warning: {stage}: output.frame_every = {every} differs from the {} frames' {} in {}: the trajectory restarts at the new cadence and those frames (steps {} to {}) are not carried on; keep output.frame_every = {} to carry them",
+            fr.len(),
+            fr.base_every,
+            path.display(),
+            fr.step[0],
+            fr.step[fr.len() - 1],
+            fr.base_every
+        );
+    }
 }
 
 /// Refuses to overwrite an existing output without `--force`, an output equal to the input,
