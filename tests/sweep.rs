@@ -75,9 +75,13 @@ fn tiny_sweep_aggregates_an_ensemble_table() {
 #[test]
 fn slurm_profile_plans_the_sweep() {
     let dir = tempfile::tempdir().unwrap();
-    let plan = run(&dir.path().join("s"), &["-n", "--profile", "pipelines/profiles/slurm"]);
+    let plan = run(&dir.path().join("s"), &["-n", "-p", "--profile", "pipelines/profiles/slurm"]);
     for job in ["generate", "sinter", "compact", "abrade", "analyze", "aggregate"] {
         assert!(plan.contains(&format!("rule {job}:")), "{job} not planned:\n{plan}");
     }
     assert!(plan.contains("slurm_partition"), "{plan}");
+    // the jobs keep ssdem's refusal of a time step beyond the stability limit (Snakemake
+    // removes a job's outputs itself)
+    assert!(plan.contains(" abrade ") && plan.contains("--resume"), "the shell commands are printed:\n{plan}");
+    assert!(!plan.contains("--force"), "{plan}");
 }
