@@ -87,6 +87,16 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
     );
     let rest = one_value(d, &c, "rest.h5", "ssdem/joints/rest_length", 0, -5.0f64);
     refuse(&rest, "dataset /ssdem/joints/rest_length: row 0: expected a finite length > 0");
+    let broken_step = one_value(d, &c, "broken_step.h5", "ssdem/joints/broken_step", 0, 1_000_000_000_000i64);
+    refuse(
+        &broken_step,
+        "dataset /ssdem/joints/broken_step: row 0: expected −1 for an intact joint and a step in [0, ",
+    );
+    let start = damaged(d, &c, "abrade_start.h5", |f| {
+        let g = f.group("ssdem/state").unwrap();
+        g.attr("abrade_start_step").unwrap().write_scalar(&1_000_000_000_000i64).unwrap();
+    });
+    refuse(&start, "attribute abrade_start_step: expected −1 (not abraded) or a step in [0, ");
     let mass = damaged(d, &c, "wall_mass.h5", |f| {
         let g = f.group("ssdem/walls").unwrap();
         g.attr("upper_mass").unwrap().write_scalar(&-1.0f64).unwrap();

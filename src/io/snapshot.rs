@@ -322,9 +322,11 @@ fn read_milestones(r: &Reader, n: usize) -> Result<Milestones> {
     Ok(Milestones { list })
 }
 
-/// Checks a joint table read from `fp`: kinds and broken flags are known codes, anchors
-/// finite, rest lengths finite and > 0; the error names the dataset and the row.
-fn check_joints(fp: &str, j: &Joints) -> Result<()> {
+/// Checks a joint table read from `fp` at the state's `step`: kinds and broken flags are known
+/// codes, an intact joint has broken_step −1 and a broken one a step in [0, step] (as the
+/// checker script), anchors finite, rest lengths finite and > 0; the error names the dataset
+/// and the row.
+fn check_joints(fp: &str, j: &Joints, step: i64) -> Result<()> {
     let g = "/ssdem/joints";
     if let Some(k) = j.kind.iter().position(|&x| x != joints::SILICA && x != joints::ABRASIVE) {
         bail!(
@@ -336,6 +338,20 @@ fn check_joints(fp: &str, j: &Joints) -> Result<()> {
     }
     if let Some(k) = j.broken.iter().position(|&x| x > 1) {
         bail!("{fp}: dataset {g}/broken: row {k}: expected 0 or 1, found {}", j.broken[k]);
+    }
+    let when_broken = |k: usize| {
+        if j.broken[k] == 0 {
+            j.broken_step[k] == -1
+        } else {
+            (0..=step).contains(&j.broken_step[k])
+        }
+    };
+    if let Some(k) = (0..j.broken.len()).find(|&k| !when_broken(k)) {
+        bail!(
+            "{fp}: dataset {g}/broken_step: row {k}: expected −1 for an intact joint and a step in [0, {step}] for a broken one, found {} (broken {})",
+            j.broken_step[k],
+            j.broken[k]
+        );
     }
     for (name, rows) in [("anchor_i", &j.anchor_i), ("anchor_j", &j.anchor_j)] {
         if let Some(k) = rows.iter().position(|r| r.iter().any(|x| !x.is_finite())) {
@@ -440,7 +456,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         anchor_j: r.rows("/ssdem/joints/anchor_j", nb)?,
         rest_length: r.vec("/ssdem/joints/rest_length", nb)?,
     };
-    check_joints(fp, &joints)?;
+    check_joints(fp, &joints, step)?;
     let walls = Walls {
         upper_z: r.attr("/ssdem/walls", "upper_z")?,
         upper_vz: r.attr("/ssdem/walls", "upper_vz")?,
@@ -548,6 +564,12 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         r.attr::<i64>("/ssdem/state", "abrade_start_step")?,
         r.attr::<f64>("/ssdem/state", "abrade_start_time")?,
     );
+    if abrade_start.0 < -1 || abrade_start.0 > step {
+        bail!(
+            "{fp}: /ssdem/state: attribute abrade_start_step: expected −1 (not abraded) or a step in [0, {step}], found {}",
+            abrade_start.0
+        );
+    }
     // snapshots written before the attribute: N_d0 is the series row of the abrade start
     let abrade_start_detached = if r.has_attr("/ssdem/state", "abrade_start_detached") {
         let n = r.attr::<i64>("/ssdem/state", "abrade_start_detached")?;
