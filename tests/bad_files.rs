@@ -219,3 +219,42 @@ fn the_summary_json_is_an_output_like_the_snapshot() {
     ssdem(&["analyze", &c, "-o", &out, "--json", &json, "--force"]);
     assert!(std::fs::read_to_string(&json).unwrap().contains("n_broken"));
 }
+
+/// `--mcap` never takes the place of the stage's input, output or checkpoint, however the
+/// path is spelled, and with `--force` too; the files stay as they were.
+#[test]
+fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let input = at(d, "in.h5");
+    std::fs::copy(&c, &input).unwrap();
+    let before = ssdem::io::atomic::sha256_file(Path::new(&input)).unwrap();
+    let out = at(d, "out.h5");
+    let abrade = |mcap: &str| {
+        let args = ["abrade", &input, "-o", &out, "--mcap", mcap, "--steps", "300", "--force", "--quiet"];
+        ssdem_fails(&args)
+    };
+    for (mcap, what) in [
+        (out.clone(), "the output -o"),
+        (format!("{}/./out.h5", d.display()), "the output -o"),
+        (input.clone(), "the input"),
+        (format!("{}/./in.h5", d.display()), "the input"),
+        (at(d, "out.ckpt.h5"), "the output's checkpoint"),
+    ] {
+        let e = abrade(&mcap);
+        assert!(e.contains(&format!("--mcap names {what}")) && e.contains(&mcap), "{mcap}: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(!Path::new(&out).exists(), "{mcap}: no output");
+        assert_eq!(
+            ssdem::io::atomic::sha256_file(Path::new(&input)).unwrap(),
+            before,
+            "{mcap}: input kept"
+        );
+    }
+    let left: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp") || n.ends_with(".lock"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

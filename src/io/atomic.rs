@@ -3,34 +3,70 @@
 
 use crate::error::{Context, Result};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The temporary name used while `path` is being written.
+/// Temporary names handed out by this process so far (see [`temp_path`]).
+static TEMPORARIES: AtomicU64 = AtomicU64::new(0);
+
+/// A fresh temporary name for writing `path`: `.NAME.tmpPID-K` beside it, with K counted
+/// per process, so that two writers (a snapshot and an MCAP stream, say) never share one,
+/// even when they write the same final path.
 pub fn temp_path(path: &Path) -> PathBuf {
     let name = path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
+    let k = TEMPORARIES.fetch_add(1, Ordering::Relaxed);
+    path.with_file_name(format!(".{name}.tmp{}-{k}", std::process::id()))
 }
 
 /// Calls `write` on a temporary path, then moves the result to `path` durably. On error the
 /// temporary file is removed and `path` is untouched.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let tmp = temp_path(path);
-    let result = write(&tmp).and_then(|_| {
-        std::fs::File::open(&tmp)
-            .and_then(|f| f.sync_all())
-            .with_context(|| format!("{}: cannot flush to disk", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot move into place", path.display()))?;
-        if let Some(dir) = path.parent() {
-            let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
-            if let Ok(d) = std::fs::File::open(dir) {
-                let _ = d.sync_all();
-            }
-        }
-        Ok(())
-    });
+    let result = write(&tmp).and_then(|_| commit(&tmp, path));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// Moves the finished temporary file `tmp` (from [`temp_path`]) to `path` durably: fsync,
+/// rename, fsync the directory. On error `tmp` is left for the caller to remove.
+pub fn commit(tmp: &Path, path: &Path) -> Result<()> {
+    std::fs::File::open(tmp)
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("{}: cannot flush to disk", tmp.display()))?;
+    std::fs::rename(tmp, path).with_context(|| format!("{}: cannot move into place", path.display()))?;
+    if let Some(dir) = path.parent() {
+        let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+    }
+    Ok(())
+}
+
+/// Where `path` lies, for comparing two paths: its canonical form when it exists, else the
+/// canonical form of its directory joined with its file name (a file not written yet).
+/// None when neither can be resolved.
+pub fn resolved(path: &Path) -> Option<PathBuf> {
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return Some(p);
+    }
+    let name = path.file_name()?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    Some(std::fs::canonicalize(dir).ok()?.join(name))
+}
+
+/// Whether `a` and `b` name the same file, written or not (`x.h5`, `./x.h5`, `d/../x.h5`,
+/// a link to it); paths that cannot be resolved are compared as written.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    a == b
+        || match (resolved(a), resolved(b)) {
+            (Some(x), Some(y)) => x == y,
+            _ => false,
+        }
 }
 
 /// SHA-256 of a file, as lower-case hex.
@@ -93,5 +129,44 @@ impl OutputLock {
 impl Drop for OutputLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_writers_of_one_path_get_two_temporary_names() {
+        let p = Path::new("dir/out.h5");
+        let (a, b) = (temp_path(p), temp_path(p));
+        assert_ne!(a, b);
+        for t in [&a, &b] {
+            assert_eq!(t.parent(), p.parent(), "beside the output, for the rename");
+            assert!(
+                t.file_name().unwrap().to_string_lossy().starts_with(".out.h5.tmp"),
+                "{}",
+                t.display()
+            );
+        }
+    }
+
+    #[test]
+    fn same_file_resolves_paths_written_or_not() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::create_dir(d.join("sub")).unwrap();
+        std::fs::write(d.join("in.h5"), "x").unwrap();
+        assert!(same_file(&d.join("in.h5"), &d.join("sub/../in.h5")));
+        // a file not written yet: its directory resolved, its name kept
+        assert!(same_file(&d.join("new.h5"), &d.join("sub/../new.h5")));
+        assert!(same_file(&d.join("new.h5"), &d.join("./new.h5")));
+        assert!(!same_file(&d.join("new.h5"), &d.join("in.h5")));
+        assert!(!same_file(&d.join("new.h5"), &d.join("sub/new.h5")));
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(d.join("in.h5"), d.join("link.h5")).unwrap();
+            assert!(same_file(&d.join("link.h5"), &d.join("in.h5")));
+        }
     }
 }

@@ -338,15 +338,19 @@ impl McapSink {
         let path = self.path.clone();
         let tmp = self.tmp.clone();
         let mut w = self.w.take().expect("open until finish");
-        w.finish().map_err(|e| anyhow!("{}: cannot finish MCAP: {e}", path.display()))?;
-        w.into_inner()
-            .into_inner()
-            .map_err(|e| anyhow!("{}: cannot write MCAP: {e}", path.display()))?;
-        // the sink wrote to the temporary name `write_atomically` uses; it syncs and renames
-        super::atomic::write_atomically(&path, |t| {
-            debug_assert_eq!(t, tmp.as_path());
-            Ok(())
-        })
+        let result = w
+            .finish()
+            .map_err(|e| anyhow!("{}: cannot finish MCAP: {e}", path.display()))
+            .and_then(|_| {
+                w.into_inner()
+                    .into_inner()
+                    .map_err(|e| anyhow!("{}: cannot write MCAP: {e}", path.display()))
+            })
+            .and_then(|_| super::atomic::commit(&tmp, &path));
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        result
     }
 }
 

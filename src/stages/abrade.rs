@@ -67,6 +67,7 @@ impl Stop {
 /// [--until-abraded N] [--until-all]`.
 pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
+    let _mcap_lock = super::live::check(input, out, c)?;
     let inp = load(input, "abrade", c)?;
     require_stage(input, &inp.parent_stage, "abrade", &["compact", "abrade"])?;
     let s = inp.snap.scene.clone();

@@ -184,6 +184,7 @@ pub fn insert(sys: &mut System, s: &Scene) -> Result<()> {
 /// `ssdem compact IN.h5 -o OUT.h5`.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
+    let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "compact", c)?;
     require_stage(input, &inp.parent_stage, "compact", &["sinter"])?;
     let s = inp.snap.scene.clone();

@@ -1,12 +1,41 @@
 //! `--mcap PATH` on the stepping stages: the MCAP trajectory written while the stage runs,
 //! one frame at a time as the engine records them (see [`crate::io::mcap`]). The file
 //! appears under its name, complete, when the stage has saved its snapshot; an interrupted
-//! or failed stage leaves no partial file.
+//! or failed stage leaves no partial file. The stream never takes the place of the stage's
+//! input, output, checkpoint or blow-up state ([`check`]).
 
-use super::Common;
+use super::{check_output, checkpoint, diagnostic_path, Common};
 use crate::error::{bail, Result};
+use crate::io::atomic::{same_file, OutputLock};
 use crate::io::mcap::McapSink;
 use crate::model::System;
+use std::path::Path;
+
+/// Refuses an `--mcap` path that names (as written or once resolved, written yet or not)
+/// the stage's input, its output, or the output's checkpoint or blow-up state, and then
+/// applies the output rules to it (see [`check_output`]); returns its lock, to hold until
+/// the stage ends (None without `--mcap`).
+pub fn check(input: &Path, out: &Path, c: &Common) -> Result<Option<OutputLock>> {
+    let Some(path) = &c.mcap else {
+        return Ok(None);
+    };
+    let taken = [
+        (input.to_path_buf(), "the input"),
+        (out.to_path_buf(), "the output -o"),
+        (checkpoint::path_for(out), "the output's checkpoint"),
+        (diagnostic_path(out), "the output's blow-up state"),
+    ];
+    for (p, what) in &taken {
+        if same_file(path, p) {
+            bail!(
+                "{}: --mcap names {what} ({}); expected a file of its own",
+                path.display(),
+                p.display()
+            );
+        }
+    }
+    check_output(path, None, c).map(Some)
+}
 
 /// The MCAP being streamed, if `--mcap` was given.
 pub struct Live(Option<McapSink>);

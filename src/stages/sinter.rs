@@ -110,6 +110,7 @@ fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
 /// `ssdem sinter IN.h5 -o OUT.h5`.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
+    let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "sinter", c)?;
     require_stage(input, &inp.parent_stage, "sinter", &["generate"])?;
     let s = inp.snap.scene.clone();
