@@ -258,3 +258,58 @@ fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// Exports and `analyze --json` never write over their input or the snapshot output, however
+/// the path is spelled and with `--force` too.
+#[test]
+fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let victim = at(d, "victim.h5");
+    std::fs::copy(&c, &victim).unwrap();
+    let sha = |p: &str| ssdem::io::atomic::sha256_file(Path::new(p)).unwrap();
+    let before = sha(&victim);
+    let dotted = format!("{}/./victim.h5", d.display());
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&victim, d.join("link.h5")).unwrap();
+    for args in [
+        vec!["export", "lammps", &victim, "-o", &victim, "--force"],
+        vec!["export", "lammps", &victim, "-o", &dotted, "--force"],
+        vec!["export", "mcap", &victim, "-o", &dotted, "--force"],
+        vec!["export", "mcap", &dotted, "-o", &victim, "--force"],
+        #[cfg(unix)]
+        vec!["export", "mcap", &victim, "-o", &at(d, "link.h5"), "--force"],
+    ] {
+        let e = ssdem_fails(&args);
+        assert!(e.contains("would replace the input"), "{args:?}: {e}");
+        assert_eq!(sha(&victim), before, "{args:?}");
+    }
+    // XDMF goes beside the snapshot: not over a snapshot named *.xdmf
+    let x = at(d, "v.xdmf");
+    std::fs::copy(&c, &x).unwrap();
+    let e = ssdem_fails(&["export", "xdmf", &x, "--force"]);
+    assert!(e.contains("v.xdmf") && e.contains("expected a snapshot named *.h5"), "{e}");
+    assert_eq!(sha(&x), before);
+    // the summary: not over the snapshot output, nor over the input
+    let out = at(d, "out3.h5");
+    let e = ssdem_fails(&["analyze", &victim, "-o", &out, "--json", &at(d, "./out3.h5")]);
+    assert!(e.contains("--json names the snapshot output -o"), "{e}");
+    assert!(!Path::new(&out).exists());
+    let e = ssdem_fails(&["analyze", &victim, "-o", &out, "--json", &dotted, "--force"]);
+    assert!(e.contains("--json names the input"), "{e}");
+    assert!(!Path::new(&out).exists());
+    assert_eq!(sha(&victim), before);
+    // the LAMMPS import: not over its data file
+    let data = at(d, "v.data");
+    ssdem(&["export", "lammps", &victim, "-o", &data, "--quiet"]);
+    let dsha = sha(&data);
+    let e = ssdem_fails(&["import", "lammps", &data, "-o", &format!("{}/./v.data", d.display()), "--force"]);
+    assert!(e.contains("would replace the input"), "{e}");
+    assert_eq!(sha(&data), dsha);
+    let left: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp") || n.ends_with(".lock"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

@@ -189,8 +189,12 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
     let _lock = check_output(out, Some(input), c)?;
     // the summary obeys the output's rules: not over an existing file without --force, nor
     // over the input or the snapshot, into an existing directory, one writer at a time
-    if json_out == Some(out) {
-        bail!("{}: --json names the snapshot output -o; choose another path", out.display());
+    if let Some(j) = json_out {
+        for (p, what) in [(out, "the snapshot output -o"), (input, "the input")] {
+            if io::atomic::same_file(j, p) {
+                bail!("{}: --json names {what} ({}); expected a file of its own", j.display(), p.display());
+            }
+        }
     }
     let _json_lock = json_out.map(|j| check_output(j, Some(input), c)).transpose()?;
     let inp = load(input, "analyze", c)?;

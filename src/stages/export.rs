@@ -2,21 +2,15 @@
 //! ([`crate::io::mcap`]) and XDMF for ParaView ([`crate::io::xdmf`]). Exports never change
 //! the snapshot.
 
-use super::Common;
+use super::{check_output, Common};
 use crate::error::{bail, Result};
 use crate::io;
 use std::path::Path;
 
-fn refuse_existing(out: &Path, c: &Common) -> Result<()> {
-    if out.exists() && !c.force {
-        bail!("{}: exists; pass --force to overwrite it", out.display());
-    }
-    Ok(())
-}
-
-/// `ssdem export mcap IN.h5 -o OUT.mcap`.
+/// `ssdem export mcap IN.h5 -o OUT.mcap`. The output obeys the rules of every output (see
+/// [`check_output`]): never the input, not over an existing file without `--force`.
 pub fn mcap(input: &Path, out: &Path, c: &Common) -> Result<()> {
-    refuse_existing(out, c)?;
+    let _lock = check_output(out, Some(input), c)?;
     let snap = io::read(input)?;
     io::mcap::export(&snap.sys, out)?;
     c.say(format!(
@@ -31,7 +25,14 @@ pub fn mcap(input: &Path, out: &Path, c: &Common) -> Result<()> {
 
 /// `ssdem export xdmf IN.h5`: writes `IN.xdmf` beside the snapshot.
 pub fn xdmf(input: &Path, c: &Common) -> Result<()> {
-    refuse_existing(&io::xdmf::path_for(input), c)?;
+    let out = io::xdmf::path_for(input);
+    if io::atomic::same_file(&out, input) {
+        bail!(
+            "{}: export xdmf writes IN.xdmf beside the snapshot, which here is the snapshot itself; expected a snapshot named *.h5",
+            input.display()
+        );
+    }
+    let _lock = check_output(&out, Some(input), c)?;
     let out = io::xdmf::export(input)?;
     c.say(format!("export: -> {}", out.display()));
     Ok(())

@@ -228,9 +228,7 @@ pub fn lammps(data: &Path, out: &Path, c: &Common) -> Result<()> {
 
 /// `ssdem export lammps IN.h5 -o OUT.data`.
 pub fn export(input: &Path, out: &Path, c: &Common) -> Result<()> {
-    if out.exists() && !c.force {
-        bail!("{}: exists; pass --force to overwrite it", out.display());
-    }
+    let _lock = check_output(out, Some(input), c)?;
     let snap = io::read(input)?;
     let title = format!(
         "ssdem {} {} snapshot {} at step {}",

@@ -118,13 +118,18 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     Ok(Input { snap, parent_stage })
 }
 
-/// Refuses to overwrite an existing output without `--force`, an output equal to the input,
-/// and an output another process is writing; returns the output's lock, held until the stage
+/// Refuses to overwrite an existing output without `--force`, an output that is the input
+/// (compared as resolved paths, see [`crate::io::atomic::same_file`]), and an output another
+/// process is writing; returns the output's lock, held until the stage
 /// ends.
 pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crate::io::atomic::OutputLock> {
     if let Some(i) = input {
-        if i == out || (out.exists() && std::fs::canonicalize(i).ok() == std::fs::canonicalize(out).ok()) {
-            bail!("{}: the output would replace the input; choose another -o", out.display());
+        if crate::io::atomic::same_file(i, out) {
+            bail!(
+                "{}: the output would replace the input {}; choose another -o",
+                out.display(),
+                i.display()
+            );
         }
     }
     crate::io::atomic::OutputLock::check(out)?;
