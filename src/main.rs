@@ -47,6 +47,20 @@ struct CheckpointArgs {
     checkpoint_every: Option<u64>,
 }
 
+/// The common options of FORMAT.md for a command without a scene (inspect, export, bench,
+/// accuracy, stability): every command takes them, and ignores those it has no use for.
+#[derive(Args, Clone, Default)]
+struct BasicArgs {
+    /// Worker threads (default: all cores; no effect where the command does not step)
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// No progress messages (the command's own report is still printed)
+    #[arg(long)]
+    quiet: bool,
+    #[command(flatten)]
+    ck: CheckpointArgs,
+}
+
 /// Options of the stepping stages (sinter, compact, abrade).
 #[derive(Args, Clone, Default)]
 struct StepArgs {
@@ -64,12 +78,8 @@ struct StudyArgs {
     /// Output CSV
     #[arg(short = 'o')]
     out: PathBuf,
-    /// Worker threads (default: all cores)
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
-    /// No progress lines
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    b: BasicArgs,
 }
 
 /// Options of every export.
@@ -78,9 +88,8 @@ struct ExportArgs {
     /// Overwrite an existing output
     #[arg(long)]
     force: bool,
-    /// No messages
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    b: BasicArgs,
 }
 
 /// What `export` writes.
@@ -251,9 +260,8 @@ enum Cmd {
         /// Steps to time (default 5000 for the scene; about 5e7 particle-steps per block)
         #[arg(long)]
         steps: Option<u64>,
-        /// Worker threads (default: all cores)
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
+        #[command(flatten)]
+        b: BasicArgs,
         /// Time the scene with each physics term switched (damping, adhesion, joint shear, rotation, friction, scheme)
         #[arg(long)]
         terms: bool,
@@ -298,6 +306,8 @@ enum Cmd {
     Inspect {
         /// Snapshot
         file: PathBuf,
+        #[command(flatten)]
+        b: BasicArgs,
     },
 }
 
@@ -323,10 +333,22 @@ fn stepping(c: CommonArgs, st: StepArgs) -> Common {
 /// The options of a stage that does not step: the checkpoint options are accepted (they are
 /// common to every stage, FORMAT.md) but have nothing to act on, which it says.
 fn not_stepping(stage: &str, c: CommonArgs) -> Common {
-    if c.ck.resume || c.ck.checkpoint_every.is_some() {
-        eprintln!("warning: {stage}: --resume and --checkpoint-every have no effect (it does not step; it writes its output at once)");
-    }
+    no_checkpoints(stage, &c.ck);
     common(c)
+}
+
+/// Warns that `--resume` and `--checkpoint-every`, given to a command that writes no
+/// checkpoint, have no effect.
+fn no_checkpoints(cmd: &str, ck: &CheckpointArgs) {
+    if ck.resume || ck.checkpoint_every.is_some() {
+        eprintln!("warning: {cmd}: --resume and --checkpoint-every have no effect (it writes no checkpoint)");
+    }
+}
+
+/// The options of a command that takes only the basic common ones (and maybe `--force`).
+fn basic(cmd: &str, b: &BasicArgs, force: bool) -> Common {
+    no_checkpoints(cmd, &b.ck);
+    plain(b.threads, force, b.quiet)
 }
 
 fn common(c: CommonArgs) -> Common {
@@ -414,17 +436,14 @@ fn main() {
             scene,
             scale,
             steps,
-            threads,
+            b,
             terms,
             set,
             order,
             joint_sums,
             tile,
         } => {
-            let c = Common {
-                threads,
-                ..Default::default()
-            };
+            let c = basic("bench", &b, false);
             let o = stages::bench::Options {
                 scene,
                 scale,
@@ -441,13 +460,16 @@ fn main() {
             };
             stages::bench::run(&o, &c)
         }
-        Cmd::Inspect { file } => stages::inspect::run(&file),
-        Cmd::Accuracy { o } => stages::accuracy::run(&o.out, &plain(o.threads, false, o.quiet)),
-        Cmd::Stability { o } => stages::stability::run(&o.out, &plain(o.threads, false, o.quiet)),
+        Cmd::Inspect { file, b } => {
+            let _ = basic("inspect", &b, false);
+            stages::inspect::run(&file)
+        }
+        Cmd::Accuracy { o } => stages::accuracy::run(&o.out, &basic("accuracy", &o.b, false)),
+        Cmd::Stability { o } => stages::stability::run(&o.out, &basic("stability", &o.b, false)),
         Cmd::Export { what } => match what {
-            ExportCmd::Mcap { input, out, o } => stages::export::mcap(&input, &out, &plain(0, o.force, o.quiet)),
-            ExportCmd::Xdmf { input, o } => stages::export::xdmf(&input, &plain(0, o.force, o.quiet)),
-            ExportCmd::Lammps { input, out, o } => stages::import::export(&input, &out, &plain(0, o.force, o.quiet)),
+            ExportCmd::Mcap { input, out, o } => stages::export::mcap(&input, &out, &basic("export", &o.b, o.force)),
+            ExportCmd::Xdmf { input, o } => stages::export::xdmf(&input, &basic("export", &o.b, o.force)),
+            ExportCmd::Lammps { input, out, o } => stages::import::export(&input, &out, &basic("export", &o.b, o.force)),
         },
         Cmd::Import {
             what: ImportCmd::Lammps { data, out, c },
@@ -456,5 +478,53 @@ fn main() {
     if let Err(e) = result {
         eprintln!("ssdem: error: {e:#}");
         std::process::exit(1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    /// The commands that run (nested ones by their path, `export mcap`).
+    fn leaves(c: &clap::Command, path: &str, out: &mut Vec<(String, clap::Command)>) {
+        for sub in c.get_subcommands() {
+            let p = format!("{path} {}", sub.get_name()).trim().to_string();
+            if sub.has_subcommands() {
+                leaves(sub, &p, out);
+            } else {
+                out.push((p, sub.clone()));
+            }
+        }
+    }
+
+    /// FORMAT.md: `--threads N`, `--quiet`, `--resume` and `--checkpoint-every STEPS` are
+    /// common options, so every command takes them.
+    #[test]
+    fn every_command_takes_the_common_options() {
+        Cli::command().debug_assert();
+        let mut all = Vec::new();
+        leaves(&Cli::command(), "", &mut all);
+        assert!(all.len() >= 14, "{}", all.len());
+        for (name, cmd) in &all {
+            let longs: Vec<&str> = cmd.get_arguments().filter_map(|a| a.get_long()).collect();
+            for o in ["threads", "quiet", "resume", "checkpoint-every"] {
+                assert!(longs.contains(&o), "ssdem {name} does not take --{o}");
+            }
+        }
+        for args in [
+            "ssdem inspect x.h5 --quiet --threads 1",
+            "ssdem inspect x.h5 --resume --checkpoint-every 10",
+            "ssdem export mcap x.h5 -o x.mcap --threads 1 --quiet",
+            "ssdem export xdmf x.h5 --threads 1 --quiet --resume",
+            "ssdem export lammps x.h5 -o x.data --threads 1 --checkpoint-every 5",
+            "ssdem bench --quiet --threads 1 --resume",
+            "ssdem accuracy -o a.csv --threads 1 --quiet --checkpoint-every 5",
+            "ssdem analyze a.h5 -o b.h5 --threads 1 --quiet --resume --checkpoint-every 5",
+        ] {
+            if let Err(e) = Cli::try_parse_from(args.split(' ')) {
+                panic!("{args}: {e}");
+            }
+        }
     }
 }
