@@ -367,3 +367,42 @@ impl Drop for McapSink {
 pub fn export(sys: &System, out: &Path) -> Result<()> {
     McapSink::create(out)?.finish(sys)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::SeriesRow;
+
+    /// `/series` carries the friction coefficient as a magnitude, and its schema says so.
+    #[test]
+    fn the_series_schema_says_what_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.mcap");
+        let mut sys = System {
+            lx: 4.0,
+            ly: 4.0,
+            ..Default::default()
+        };
+        sys.series.push(SeriesRow {
+            force_x: 0.5,
+            force_z: -2.0,
+            ..Default::default()
+        });
+        export(&sys, &path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let msg = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .find(|m| m.channel.topic == "/series")
+            .expect("a /series message");
+        let row: Value = serde_json::from_slice(&msg.data).unwrap();
+        assert_eq!(row["friction"], json!(0.25), "{row}");
+        let schema: Value = serde_json::from_slice(&msg.channel.schema.as_ref().unwrap().data).unwrap();
+        let friction = &schema["properties"]["friction"];
+        assert_eq!(friction["minimum"], json!(0), "{friction}");
+        let said = [friction["description"].as_str().unwrap(), schema["$comment"].as_str().unwrap()];
+        for text in said {
+            assert!(text.contains("|force_x / force_z|"), "{text}");
+        }
+    }
+}
