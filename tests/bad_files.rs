@@ -313,3 +313,30 @@ fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// `analyze` only reads the state: a `--set` or `--config` of a key an earlier stage used up
+/// (the box, the seed of the grains) is refused, as it would write a snapshot whose document
+/// does not describe its spheres; other keys (`analyze.*`) apply.
+#[test]
+fn analyze_refuses_keys_fixed_by_earlier_stages() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let out = at(d, "anx.h5");
+    let e = ssdem_fails(&["analyze", &c, "-o", &out, "--set", "domain.lx=20"]);
+    assert!(
+        e.contains("c.h5") && e.contains("domain.lx = 20") && e.contains("expected 12") && e.contains("generate used"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert!(!Path::new(&out).exists());
+    let cfg = at(d, "ly.json");
+    std::fs::write(&cfg, r#"{"domain": {"ly": 20}, "seed": 4}"#).unwrap();
+    let e = ssdem_fails(&["analyze", &c, "-o", &out, "--config", &cfg]);
+    assert!(e.contains("domain.ly = 20") && e.contains("seed = 4: expected 3"), "{e}");
+    assert!(!Path::new(&out).exists());
+    // the value it has, and the analysis's own keys, are fine; the output reads back
+    ssdem(&["analyze", &c, "-o", &out, "--set", "domain.lx=12", "--set", "analyze.bin=1.5"]);
+    let snap = ssdem::io::read(Path::new(&out)).unwrap();
+    assert_eq!((snap.scene.domain.lx, snap.scene.analyze.bin), (12.0, 1.5));
+}

@@ -82,7 +82,9 @@ pub struct Input {
 }
 
 /// Reads `path`, resolves the scene from its document plus the configs and sets, and
-/// prepares the provenance of the output of `stage`.
+/// prepares the provenance of the output of `stage`. A used-up key (see [`used_up`]) that
+/// the configs or sets change is kept with a warning, or refused where
+/// [`used_up::refused_in`] says so (`analyze`).
 pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let mut snap = io::read(path)?;
     let parent_stage = snap.provenance.stage.clone();
@@ -90,6 +92,23 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let old = snap.scene.to_value();
     let mut scene = scene::resolve(Some(old.clone()), &configs, &c.set)?;
     let mut new = scene.to_value();
+    let refused = used_up::keep_used_up(&old, &mut new.clone(), &used_up::refused_in(stage, &parent_stage));
+    if !refused.is_empty() {
+        let what: Vec<String> = refused
+            .iter()
+            .map(|(key, was, asked)| {
+                format!(
+                    "{key} = {asked}: expected {was}, the value {} used to make this sample",
+                    used_up::used_by(key).unwrap_or("an earlier stage")
+                )
+            })
+            .collect();
+        bail!(
+            "{}: {stage} cannot change keys fixed by earlier stages (given by --set or --config): {}; leave them out",
+            path.display(),
+            what.join("; ")
+        );
+    }
     let kept = used_up::keep_used_up(&old, &mut new, &used_up::used_up_before(stage));
     if !kept.is_empty() {
         for (key, was, asked) in &kept {

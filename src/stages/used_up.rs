@@ -7,24 +7,50 @@
 
 use serde_json::Value;
 
+/// Keys used up by `generate` (a dotted path, or a section ending in `.`).
+const GENERATE: &[&str] = &[
+    "domain.",
+    "silica.thickness",
+    "silica.radius_std",
+    "silica.radius_clip",
+    "silica.loose_packing",
+    "silica.order",
+];
+/// Keys used up by `sinter`.
+const SINTER: &[&str] = &["sinter.", "joint.bond_gap", "silica.packing"];
+/// Keys used up by `compact`.
+const COMPACT: &[&str] = &["seed", "abrasive.", "tool.", "upper.", "compact.", "silica.top_layer"];
+
 /// The keys (a dotted path, or a section ending in `.`) used up before `stage` runs.
 pub fn used_up_before(stage: &str) -> Vec<&'static str> {
-    const GENERATE: &[&str] = &[
-        "domain.",
-        "silica.thickness",
-        "silica.radius_std",
-        "silica.radius_clip",
-        "silica.loose_packing",
-        "silica.order",
-    ];
-    const SINTER: &[&str] = &["sinter.", "joint.bond_gap", "silica.packing"];
-    const COMPACT: &[&str] = &["seed", "abrasive.", "tool.", "upper.", "compact.", "silica.top_layer"];
     match stage {
         "sinter" => GENERATE.to_vec(),
         "compact" => [GENERATE, SINTER].concat(),
         "abrade" => [GENERATE, SINTER, COMPACT].concat(),
         _ => Vec::new(),
     }
+}
+
+/// The keys that `stage`, run on an output of `parent`, refuses to change (an error rather
+/// than [`keep_used_up`]'s warning): `analyze` only reads the state, so a used-up key given
+/// to it can only be a mistake, and its output must still be a snapshot ssdem reads (the
+/// box, for one, must stay the box of the spheres). Those of every stage up to `parent`
+/// (all of them for a `compact`, `abrade` or `analyze` output, or an unknown stage).
+pub fn refused_in(stage: &str, parent: &str) -> Vec<&'static str> {
+    match (stage, parent) {
+        ("analyze", "generate") => GENERATE.to_vec(),
+        ("analyze", "sinter") => [GENERATE, SINTER].concat(),
+        ("analyze", _) => [GENERATE, SINTER, COMPACT].concat(),
+        _ => Vec::new(),
+    }
+}
+
+/// The stage that uses the dotted `key` up ("generate", "sinter" or "compact"), if any.
+pub fn used_by(key: &str) -> Option<&'static str> {
+    [("generate", GENERATE), ("sinter", SINTER), ("compact", COMPACT)]
+        .into_iter()
+        .find(|(_, keys)| covered(key, keys))
+        .map(|(stage, _)| stage)
 }
 
 /// Whether the dotted `key` lies under one of `keys`.
@@ -86,5 +112,23 @@ mod tests {
             json!({"seed": 1, "domain": {"lx": 48.0}, "abrade": {"velocity": 0.02}, "compact": {"max_steps": 5}})
         );
         assert!(keep_used_up(&old, &mut new, &used_up_before("analyze")).is_empty());
+    }
+
+    #[test]
+    fn analyze_refuses_what_its_input_used_up() {
+        let sinter = refused_in("analyze", "sinter");
+        assert!(covered("domain.lx", &sinter) && covered("silica.packing", &sinter));
+        assert!(!covered("seed", &sinter), "the grains are not placed yet");
+        let abrade = refused_in("analyze", "abrade");
+        for key in ["domain.lx", "domain.ly", "silica.thickness", "seed", "abrasive.grains"] {
+            assert!(covered(key, &abrade), "{key}");
+        }
+        for key in ["analyze.bin", "abrade.velocity", "output.frame_every"] {
+            assert!(!covered(key, &abrade), "{key}");
+        }
+        assert!(refused_in("abrade", "compact").is_empty(), "the stepping stages warn instead");
+        assert_eq!(used_by("domain.lx"), Some("generate"));
+        assert_eq!(used_by("seed"), Some("compact"));
+        assert_eq!(used_by("analyze.bin"), None);
     }
 }
