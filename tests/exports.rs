@@ -202,3 +202,41 @@ fn a_hand_written_lammps_file_imports_and_bad_ones_are_refused() {
     let e = ssdem_fails(&["import", "lammps", &bad.display().to_string(), "-o", &at(d, "bad.h5")]);
     assert!(e.contains("atom type 5") && e.contains("expected 1 (silica)"), "{e}");
 }
+
+/// The box (and the grains) of an imported sample come from its data file: a `--set` or
+/// `--config` that says otherwise is refused, so that the snapshot reads back.
+#[test]
+fn an_import_takes_its_box_from_the_file_and_refuses_another() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let data = at(d, "c.data");
+    ssdem(&["export", "lammps", &c.display().to_string(), "-o", &data, "--quiet"]);
+    let out = at(d, "i.h5");
+    let e = ssdem_fails(&["import", "lammps", &data, "-o", &out, "--set", "domain.lx=20"]);
+    assert!(
+        e.contains("c.data") && e.contains("domain.lx = 20: expected 12.0, the box of the file"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "{e}");
+    let e = ssdem_fails(&["import", "lammps", &data, "-o", &out, "--set", "abrasive.grains=3"]);
+    assert!(e.contains("abrasive.grains = 3: expected 1"), "{e}");
+    let cfg = at(d, "ly.json");
+    std::fs::write(&cfg, r#"{"domain": {"ly": 20}}"#).unwrap();
+    let e = ssdem_fails(&["import", "lammps", &data, "-o", &out, "--config", &cfg]);
+    assert!(e.contains("domain.ly = 20: expected 12.0"), "{e}");
+    assert!(!Path::new(&out).exists());
+    // the same values are no contradiction
+    ssdem(&[
+        "import",
+        "lammps",
+        &data,
+        "-o",
+        &out,
+        "--set",
+        "domain.lx=12",
+        "--set",
+        "abrasive.grains=1",
+    ]);
+    let s = ssdem::io::read(Path::new(&out)).unwrap();
+    assert_eq!((s.scene.domain.lx, s.scene.domain.ly, s.sys.lx), (12.0, 12.0, 12.0));
+}

@@ -14,8 +14,9 @@
 //! The snapshot is a `sinter` output (a bonded first body, ready to `compact`) when it holds
 //! silica alone, and a `compact` output (ready to `abrade` or `bench`) when it has a tool and
 //! a layer: the upper wall then sits at the top of the layer, with the layer's mass unless
-//! `upper.mass` is set. The scene is the defaults plus `--config`/`--set`, with `domain.lx`
-//! and `domain.ly` taken from the box.
+//! `upper.mass` is set. The scene is the defaults with `domain.lx` and `domain.ly` taken
+//! from the box (and `abrasive.grains` from the grains, if any), plus `--config`/`--set`,
+//! which may not contradict them.
 
 use super::{check_output, Common};
 use crate::error::{anyhow, bail, Result};
@@ -176,24 +177,60 @@ pub fn data_from(sys: &System, title: &str) -> LammpsData {
     }
 }
 
+/// The document that the configs and sets make of `base`, unchecked; None where one of them
+/// fails ([`crate::scene::resolve`] then says why).
+fn asked(base: &serde_json::Value, configs: &[&Path], sets: &[String]) -> Option<serde_json::Value> {
+    let mut doc = base.clone();
+    for p in configs {
+        crate::scene::merge::merge_patch(&mut doc, &crate::scene::merge::read_doc(p).ok()?);
+    }
+    for s in sets {
+        crate::scene::merge::apply_set(&mut doc, s).ok()?;
+    }
+    Some(doc)
+}
+
 /// `ssdem import lammps DATA -o OUT.h5 [--config FILE] [--set KEY=VALUE]`.
 pub fn lammps(data: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(data), c)?;
     let d = lammps::read(data)?;
     let fp = data.display();
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
-    // the box and the grains come from the file; the user's settings follow
-    let mut sets = vec![
-        format!("domain.lx={:?}", d.hi[0] - d.lo[0]),
-        format!("domain.ly={:?}", d.hi[1] - d.lo[1]),
-    ];
+    // the box and the grains come from the file: the scene starts from them, and a config or
+    // --set that says otherwise is refused (the snapshot's box must be its spheres' box)
+    let (lx, ly) = (d.hi[0] - d.lo[0], d.hi[1] - d.lo[1]);
     let grains: std::collections::BTreeSet<u64> = d.atoms.iter().filter(|a| a.kind == TYPE_ABRASIVE).map(|a| a.molecule).collect();
+    let mut base = crate::scene::Scene::default().to_value();
+    base["domain"]["lx"] = serde_json::json!(lx);
+    base["domain"]["ly"] = serde_json::json!(ly);
     if !grains.is_empty() {
-        sets.push(format!("abrasive.grains={}", grains.len()));
+        base["abrasive"]["grains"] = serde_json::json!(grains.len());
     }
-    sets.extend(c.set.iter().cloned());
     let (mut sys, stage) = system_from(&d, None).map_err(|e| anyhow!("{fp}: {e}"))?;
-    let scene = crate::scene::resolve(None, &configs, &sets)
+    // checked before the scene is validated, whose complaint would not name the cause
+    if let Some(doc) = asked(&base, &configs, &c.set) {
+        let mut conflicts = Vec::new();
+        for (key, want, from) in [("lx", lx, "xhi − xlo"), ("ly", ly, "yhi − ylo")] {
+            let got = &doc["domain"][key];
+            if got.as_f64() != Some(want) {
+                conflicts.push(format!("domain.{key} = {got}: expected {want:?}, the box of the file ({from})"));
+            }
+        }
+        let got = &doc["abrasive"]["grains"];
+        if !grains.is_empty() && got.as_u64() != Some(grains.len() as u64) {
+            conflicts.push(format!(
+                "abrasive.grains = {got}: expected {}, the grains of the file (molecule-IDs of type-4 atoms)",
+                grains.len()
+            ));
+        }
+        if !conflicts.is_empty() {
+            bail!(
+                "{fp}: --set or --config contradicts the data file: {}; import takes these from the file, leave them out",
+                conflicts.join("; ")
+            );
+        }
+    }
+    let scene = crate::scene::resolve(Some(base), &configs, &c.set)
         .map_err(|e| anyhow!("{fp}: the scene for this sample ({e}); adjust it with --set or --config"))?;
     if let (Some(m), true) = (scene.upper.mass, sys.walls.has_upper()) {
         sys.walls.upper_mass = m;
