@@ -229,3 +229,124 @@ fn the_summary_json_is_an_output_like_the_snapshot() {
     ssdem(&["analyze", &c, "-o", &out, "--json", &json, "--force"]);
     assert!(std::fs::read_to_string(&json).unwrap().contains("n_broken"));
 }
+
+/// `--mcap` never takes the place of the stage's input, output or checkpoint, however the
+/// path is spelled, and with `--force` too; the files stay as they were.
+#[test]
+fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let input = at(d, "in.h5");
+    std::fs::copy(&c, &input).unwrap();
+    let before = ssdem::io::atomic::sha256_file(Path::new(&input)).unwrap();
+    let out = at(d, "out.h5");
+    let abrade = |mcap: &str| {
+        let args = ["abrade", &input, "-o", &out, "--mcap", mcap, "--steps", "300", "--force", "--quiet"];
+        ssdem_fails(&args)
+    };
+    for (mcap, what) in [
+        (out.clone(), "the output -o"),
+        (format!("{}/./out.h5", d.display()), "the output -o"),
+        (input.clone(), "the input"),
+        (format!("{}/./in.h5", d.display()), "the input"),
+        (at(d, "out.ckpt.h5"), "the output's checkpoint"),
+    ] {
+        let e = abrade(&mcap);
+        assert!(e.contains(&format!("--mcap names {what}")) && e.contains(&mcap), "{mcap}: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(!Path::new(&out).exists(), "{mcap}: no output");
+        assert_eq!(
+            ssdem::io::atomic::sha256_file(Path::new(&input)).unwrap(),
+            before,
+            "{mcap}: input kept"
+        );
+    }
+    let left: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp") || n.ends_with(".lock"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+/// Exports and `analyze --json` never write over their input or the snapshot output, however
+/// the path is spelled and with `--force` too.
+#[test]
+fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let victim = at(d, "victim.h5");
+    std::fs::copy(&c, &victim).unwrap();
+    let sha = |p: &str| ssdem::io::atomic::sha256_file(Path::new(p)).unwrap();
+    let before = sha(&victim);
+    let dotted = format!("{}/./victim.h5", d.display());
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&victim, d.join("link.h5")).unwrap();
+    for args in [
+        vec!["export", "lammps", &victim, "-o", &victim, "--force"],
+        vec!["export", "lammps", &victim, "-o", &dotted, "--force"],
+        vec!["export", "mcap", &victim, "-o", &dotted, "--force"],
+        vec!["export", "mcap", &dotted, "-o", &victim, "--force"],
+        #[cfg(unix)]
+        vec!["export", "mcap", &victim, "-o", &at(d, "link.h5"), "--force"],
+    ] {
+        let e = ssdem_fails(&args);
+        assert!(e.contains("would replace the input"), "{args:?}: {e}");
+        assert_eq!(sha(&victim), before, "{args:?}");
+    }
+    // XDMF goes beside the snapshot: not over a snapshot named *.xdmf
+    let x = at(d, "v.xdmf");
+    std::fs::copy(&c, &x).unwrap();
+    let e = ssdem_fails(&["export", "xdmf", &x, "--force"]);
+    assert!(e.contains("v.xdmf") && e.contains("expected a snapshot named *.h5"), "{e}");
+    assert_eq!(sha(&x), before);
+    // the summary: not over the snapshot output, nor over the input
+    let out = at(d, "out3.h5");
+    let e = ssdem_fails(&["analyze", &victim, "-o", &out, "--json", &at(d, "./out3.h5")]);
+    assert!(e.contains("--json names the snapshot output -o"), "{e}");
+    assert!(!Path::new(&out).exists());
+    let e = ssdem_fails(&["analyze", &victim, "-o", &out, "--json", &dotted, "--force"]);
+    assert!(e.contains("--json names the input"), "{e}");
+    assert!(!Path::new(&out).exists());
+    assert_eq!(sha(&victim), before);
+    // the LAMMPS import: not over its data file
+    let data = at(d, "v.data");
+    ssdem(&["export", "lammps", &victim, "-o", &data, "--quiet"]);
+    let dsha = sha(&data);
+    let e = ssdem_fails(&["import", "lammps", &data, "-o", &format!("{}/./v.data", d.display()), "--force"]);
+    assert!(e.contains("would replace the input"), "{e}");
+    assert_eq!(sha(&data), dsha);
+    let left: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp") || n.ends_with(".lock"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+/// `analyze` only reads the state: a `--set` or `--config` of a key an earlier stage used up
+/// (the box, the seed of the grains) is refused, as it would write a snapshot whose document
+/// does not describe its spheres; other keys (`analyze.*`) apply.
+#[test]
+fn analyze_refuses_keys_fixed_by_earlier_stages() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let out = at(d, "anx.h5");
+    let e = ssdem_fails(&["analyze", &c, "-o", &out, "--set", "domain.lx=20"]);
+    assert!(
+        e.contains("c.h5") && e.contains("domain.lx = 20") && e.contains("expected 12") && e.contains("generate used"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert!(!Path::new(&out).exists());
+    let cfg = at(d, "ly.json");
+    std::fs::write(&cfg, r#"{"domain": {"ly": 20}, "seed": 4}"#).unwrap();
+    let e = ssdem_fails(&["analyze", &c, "-o", &out, "--config", &cfg]);
+    assert!(e.contains("domain.ly = 20") && e.contains("seed = 4: expected 3"), "{e}");
+    assert!(!Path::new(&out).exists());
+    // the value it has, and the analysis's own keys, are fine; the output reads back
+    ssdem(&["analyze", &c, "-o", &out, "--set", "domain.lx=12", "--set", "analyze.bin=1.5"]);
+    let snap = ssdem::io::read(Path::new(&out)).unwrap();
+    assert_eq!((snap.scene.domain.lx, snap.scene.analyze.bin), (12.0, 1.5));
+}
