@@ -82,6 +82,9 @@ fn slurm_profile_plans_the_sweep() {
     assert!(plan.contains("slurm_partition"), "{plan}");
     // the jobs keep ssdem's refusal of a time step beyond the stability limit (Snakemake
     // removes a job's outputs itself)
-    assert!(plan.contains(" abrade ") && plan.contains("--resume"), "the shell commands are printed:\n{plan}");
+    assert!(
+        plan.contains(" abrade ") && plan.contains("--resume"),
+        "the shell commands are printed:\n{plan}"
+    );
     assert!(!plan.contains("--force"), "{plan}");
 }
