@@ -350,3 +350,25 @@ fn analyze_refuses_keys_fixed_by_earlier_stages() {
     let snap = ssdem::io::read(Path::new(&out)).unwrap();
     assert_eq!((snap.scene.domain.lx, snap.scene.analyze.bin), (12.0, 1.5));
 }
+
+/// `ssdem inspect X.h5 | head -1`: a reader that closes the pipe early ends the report
+/// quietly, without a panic.
+#[test]
+fn inspect_ends_quietly_when_its_reader_stops() {
+    use std::process::{Command, Stdio};
+    let (_dir, c) = tiny_chain();
+    let mut child = {
+        let _no_writer = files();
+        Command::new(env!("CARGO_BIN_EXE_ssdem"))
+            .args(["inspect", &c.display().to_string()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    // the read end is closed before the report is written
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("panicked"), "{err}");
+}

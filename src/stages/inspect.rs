@@ -1,7 +1,7 @@
 //! `inspect`: a readable summary of a snapshot (stage, lineage, counts, time, the last series
 //! row, the scene's main keys).
 
-use crate::error::Result;
+use crate::error::{Context, Result};
 use crate::io;
 use crate::io::Provenance;
 use std::path::{Path, PathBuf};
@@ -88,24 +88,33 @@ pub fn run(path: &Path) -> Result<()> {
     let pv = &snap.provenance;
     let p = &sys.particles;
     let count = |f: &dyn Fn(usize) -> bool| (0..p.len()).filter(|&i| f(i)).count();
-    println!("{}", path.display());
-    println!(
+    // the report is written at once at the end, so that a reader that stops early
+    // (`ssdem inspect X.h5 | head`) ends it quietly
+    let mut o = String::new();
+    macro_rules! say {
+        ($($t:tt)*) => {{
+            use std::fmt::Write as _;
+            let _ = writeln!(o, $($t)*);
+        }};
+    }
+    say!("{}", path.display());
+    say!(
         "  stage        {} (ssdem {}){}",
         pv.stage,
         pv.version,
         if pv.branched { ", branched" } else { "" }
     );
-    println!("  parent       {}", if pv.parent.is_empty() { "-" } else { &pv.parent });
+    say!("  parent       {}", if pv.parent.is_empty() { "-" } else { &pv.parent });
     if !pv.parent_sha256.is_empty() {
-        println!("  parent sha   {}", pv.parent_sha256);
+        say!("  parent sha   {}", pv.parent_sha256);
     }
     for line in lineage(path, pv) {
-        println!("  lineage      {line}");
+        say!("  lineage      {line}");
     }
-    println!("  command      {}", pv.command);
-    println!("  step, time   {}, {:.3}", sys.step, sys.time);
-    println!("  box          {} × {} (periodic x, y)", sys.lx, sys.ly);
-    println!(
+    say!("  command      {}", pv.command);
+    say!("  step, time   {}, {:.3}", sys.step, sys.time);
+    say!("  box          {} × {} (periodic x, y)", sys.lx, sys.ly);
+    say!(
         "  spheres      {} silica ({} layer, {} removed), {} abrasive, {} tool",
         sys.n_silica(),
         count(&|i| p.status[i] == 1),
@@ -113,16 +122,20 @@ pub fn run(path: &Path) -> Result<()> {
         count(&|i| p.species[i] == 1),
         count(&|i| p.species[i] == 2)
     );
-    println!(
+    say!(
         "  joints       {} ({} broken), {:.2} joints per silica particle; {} break events",
         sys.joints.len(),
         sys.joints.n_broken(),
         sys.joints_per_particle(),
         sys.events.len()
     );
-    println!(
+    say!(
         "  walls        upper z {:.4} vz {:.3e} mass {:.1}; tool x {:.3} vx {:.3e}",
-        sys.walls.upper_z, sys.walls.upper_vz, sys.walls.upper_mass, sys.walls.tool_x, sys.walls.tool_vx
+        sys.walls.upper_z,
+        sys.walls.upper_vz,
+        sys.walls.upper_mass,
+        sys.walls.tool_x,
+        sys.walls.tool_vx
     );
     if sys.abrade_start.0 >= 0 {
         let nd0 = if sys.abrade_start_detached >= 0 {
@@ -136,7 +149,7 @@ pub fn run(path: &Path) -> Result<()> {
             .iter()
             .map(|m| format!("{} (step {})", m.mark.label(), m.step))
             .collect();
-        println!(
+        say!(
             "  abrasion     from step {} (t {:.3}), abrasion time {:.1}; N_d0 = {nd0} detached at its start; milestones: {}",
             sys.abrade_start.0,
             sys.abrade_start.1,
@@ -146,12 +159,12 @@ pub fn run(path: &Path) -> Result<()> {
     }
     let fr = &sys.frames;
     if fr.is_empty() {
-        println!(
+        say!(
             "  frames       the final state only (output.frame_every {})",
             snap.scene.output.frame_every
         );
     } else {
-        println!(
+        say!(
             "  frames       {} recorded, steps {}..{} every {} (asked {}), and the final state",
             fr.len(),
             fr.step[0],
@@ -161,7 +174,7 @@ pub fn run(path: &Path) -> Result<()> {
         );
     }
     if let Some(r) = sys.series.last() {
-        println!(
+        say!(
             "  last series  step {} t {:.1}: detached {}, broken {}, upper z {:.4}, tool force ({:.3e}, {:.3e}), kinetic {:.3e} ({} rows)",
             r.step,
             r.time,
@@ -175,7 +188,7 @@ pub fn run(path: &Path) -> Result<()> {
         );
     }
     let s = &snap.scene;
-    println!(
+    say!(
         "  scene        seed {}; P̄ {:e} V̄ {:e} F̄_y {:e} α {} γ̄ {} dt {}; abrasive {} × {} spheres of d = {}; recirculate {}",
         s.seed,
         s.abrade.pressure,
@@ -190,10 +203,10 @@ pub fn run(path: &Path) -> Result<()> {
         s.abrade.recirculate
     );
     for line in terms(s) {
-        println!("  physics      {line}");
+        say!("  physics      {line}");
     }
     let u = &s.units;
-    println!(
+    say!(
         "  SI           P = {:.3e} Pa, V = {:.3} m/s, σ_y ≈ {:.3e} Pa (E = {:e} Pa, ρ = {} kg/m³){}",
         u.pressure_to_si(s.abrade.pressure),
         u.velocity_to_si(s.abrade.velocity),
@@ -203,11 +216,15 @@ pub fn run(path: &Path) -> Result<()> {
         u.time_unit_s().map(|t| format!(", T = {t:.3e} s")).unwrap_or_default()
     );
     if let Some(a) = &snap.analysis {
-        println!(
+        say!(
             "  analysis     {} bins; summary: {}",
             a.h.len(),
             a.summary.lines().take(12).collect::<Vec<_>>().join(" ")
         );
     }
-    Ok(())
+    use std::io::Write as _;
+    match std::io::stdout().lock().write_all(o.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("cannot write the report to stdout"),
+    }
 }
