@@ -261,11 +261,7 @@ fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
             "{mcap}: input kept"
         );
     }
-    let left: Vec<String> = std::fs::read_dir(d)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-        .filter(|n| n.contains(".tmp") || n.ends_with(".lock"))
-        .collect();
+    let left = temporaries_and_locks(d);
     assert!(left.is_empty(), "{left:?}");
 }
 
@@ -316,11 +312,7 @@ fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
     let e = ssdem_fails(&["import", "lammps", &data, "-o", &format!("{}/./v.data", d.display()), "--force"]);
     assert!(e.contains("would replace the input"), "{e}");
     assert_eq!(sha(&data), dsha);
-    let left: Vec<String> = std::fs::read_dir(d)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-        .filter(|n| n.contains(".tmp") || n.ends_with(".lock"))
-        .collect();
+    let left = temporaries_and_locks(d);
     assert!(left.is_empty(), "{left:?}");
 }
 

@@ -26,6 +26,16 @@ pub fn run(cmd: &mut Command) -> Output {
     child.and_then(|c| c.wait_with_output()).expect("the command runs")
 }
 
+/// The names of the temporary files (`.NAME.tmp…`) and output locks (`NAME.lock`) left in
+/// `dir`: none once every writer has finished.
+pub fn temporaries_and_locks(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp") || n.ends_with(".lock"))
+        .collect()
+}
+
 /// Runs ssdem with `args`; panics with its stderr when it fails.
 pub fn ssdem(args: &[&str]) -> String {
     let out = run(Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args));
