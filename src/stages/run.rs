@@ -584,9 +584,11 @@ fn run_command(sample: &Sample, stage: &Stage, key: String, json_path: Option<&P
             let at = analyze::At::from_args(spec.at_detached, spec.at_abraded, spec.at_time);
             analyze::run(&inp()?, out, json_path, at, &c)?
         }
+        // check_stages refused it before any stage ran
         other => bail!(
-            "{}: stage {k}: unknown stage {other:?} (expected generate, sinter, compact, abrade or analyze)",
-            pipeline.display()
+            "{}: stage {k}: unknown stage {other:?} (expected one of {})",
+            pipeline.display(),
+            STAGES.join(", ")
         ),
     }
     Ok(())
