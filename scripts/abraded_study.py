@@ -14,6 +14,10 @@ read from there) and prints, for each K:
   - each thickness against the reference (70 thick by default): the relative difference of
     the means, its 90 % interval (Welch, delta method, as domain_study.py) and whether the
     whole interval lies inside ±10 %;
+  - with --looks N (the same comparison looked at N times as samples were added), the
+    intervals are widened for the N looks (Bonferroni: each one-sided test at 5 %/N, a
+    two-sided level of 1 - 0.10/N), so that a verdict reached at the N-th look keeps its
+    5 % error rate however the earlier looks came out;
   - for the samples also analysed at N_d = 338 (at_detached_338.json, or domain_study.py's
     archive), the same difference at one N_d, so that the effect of the offset shows.
 
@@ -27,7 +31,7 @@ With --pool 70,110 it also compares each other thickness with the samples of tho
 thicknesses taken together, a larger reference group, where they agree with each other.
 
 Run: .venv/bin/python scripts/abraded_study.py [--work DIR] [--archive DIR] [-k 168,229]
-     [--reference 70] [--pool 70,110] [--figure PNG]
+     [--reference 70] [--pool 70,110] [--looks N] [--figure PNG]
 """
 
 import argparse
@@ -219,11 +223,25 @@ def mean_se(v):
     return f"{v.mean():.3g} ± {v.std(ddof=1) / math.sqrt(len(v)):.2g}"
 
 
-def difference(va, vb):
-    """'rel (lo … hi)' and the verdict of a against b, or None with fewer than two a side."""
+def level_of(looks):
+    """The two-sided interval level for a verdict at the `looks`-th look (Bonferroni):
+    0.90 at the first look, 1 - 0.10/looks after."""
+    if looks < 1:
+        raise ValueError(f"--looks: expected a count of at least 1, got {looks}")
+    return 1.0 - 0.10 / looks
+
+
+def level_label(level):
+    """'90 %' or '96.7 %': an interval level as the tables print it."""
+    return f"{level * 100:.3g} %"
+
+
+def difference(va, vb, level=0.90):
+    """(rel, lo, hi): the relative difference of a against b and its two-sided `level`
+    interval, or None with fewer than two a side."""
     if min(np.isfinite(va).sum(), np.isfinite(vb).sum()) < 2:
         return None
-    rel, lo, hi, _, _ = ds.compare(va, vb)
+    rel, lo, hi, _, _ = ds.compare(va, vb, level)
     return rel, lo, hi
 
 
@@ -237,11 +255,11 @@ def within_10(lo, hi):
     return "yes" if lo > -0.10 and hi < 0.10 else "no"
 
 
-def pooled_table(k, data, pool_t, diffs=None):
+def pooled_table(k, data, pool_t, diffs=None, level=0.90):
     """Prints, at K = k, each thickness not in `pool_t` against the samples of the
     thicknesses in `pool_t` taken together as one group (per-area metrics are compared per
     area, so the group's boxes must have the same side for the depths to be comparable):
-    the relative difference of the means, its 90 % interval (as `difference`) and whether it
+    the relative difference of the means, its `level` interval (as `difference`) and whether it
     lies inside ±10 %. A group is only a fair reference where its thicknesses agree, which
     the tables against the reference show. With `diffs`, the figure's metrics are appended
     to it as (thickness, metric label, "pooled", rel, lo, hi, group label)."""
@@ -256,11 +274,11 @@ def pooled_table(k, data, pool_t, diffs=None):
         n_ref = sum(len(d[4]) for d in group)
         print(f"\n{t:g} thick against {label} thick together ({n_ref} samples"
               f"{'' if len(sides) == 1 else ', boxes of different sides'}):\n")
-        print(f"| metric | at {k} abraded | 90 % interval | within 10 % |")
+        print(f"| metric | at {k} abraded | {level_label(level)} interval | within 10 % |")
         print("|---|---|---|---|")
         for key, mlabel, per_area in ds.METRICS:
             vb = [v for _, gside, _, _, g in group for v in values(g.values(), key, per_area, gside)]
-            d = difference(values(got.values(), key, per_area, side), vb)
+            d = difference(values(got.values(), key, per_area, side), vb, level)
             if d is None:
                 print(f"| {mlabel} | (fewer than two samples a side) | | |")
                 continue
@@ -281,10 +299,17 @@ def main():
                     help="thicknesses whose samples also serve together as one reference group "
                          "(e.g. 70,110, once they agree at equal abrasion): each other thickness "
                          "is compared with the group too")
+    ap.add_argument("--looks", type=int, default=1,
+                    help="how many times this comparison has been looked at, this look included: "
+                         "the tables' intervals become 1 - 0.10/N (Bonferroni), the figure keeps 90 %%")
     ap.add_argument("--figure", default=None, help="draws the curves and the differences into this PNG")
     ap.add_argument("--pipelines", default=",".join(v[0] for v in ds.BONDED),
                     help="the thickness pipelines (names in domain_study.py's BONDED, or NAME:SIDE:THICKNESS)")
     a = ap.parse_args()
+    try:
+        level = level_of(a.looks)
+    except ValueError as e:
+        ap.error(str(e))
     archive = a.archive or None
     known = {v[0]: (v[1], v[2], v[3]) for v in ds.BONDED}
     sets = []
@@ -311,6 +336,8 @@ def main():
         pool_t = [float(x) for x in a.pool.split(",") if x]
         if len(pool_t) > 1:
             pooled_table(k, data, pool_t, diffs if k == ks[0] else None)
+            if level != 0.90:
+                pooled_table(k, data, pool_t, None, level)
         ref = [d for d in data if d[3] == a.reference]
         if not ref:
             continue

@@ -455,10 +455,11 @@ def relative_of(ra, rb, key, per_area, size_a, size_b):
     return relative(va, vb)
 
 
-def compare(a, b):
-    """Relative difference (mean a - mean b) / mean b and its 90 % CI (Welch, delta method)."""
+def compare(a, b, level=0.90):
+    """Relative difference (mean a - mean b) / mean b and its two-sided `level` interval
+    (90 % unless told; Welch, delta method)."""
     rel, se, df = relative(a, b)
-    t = stats.t.ppf(0.95, df)
+    t = stats.t.ppf(0.5 + level / 2, df)
     return rel, rel - t * se, rel + t * se, int(np.isfinite(a).sum()), int(np.isfinite(b).sum())
 
 

@@ -317,6 +317,29 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
         out.contains("110 thick against 70 thick") && out.contains("| broken joints per R² | -2.9% |"),
         "{out}"
     );
+    // --looks 3: the pooled verdict again at 1 - 0.10/3 (96.7 %), the same centre, a wider
+    // interval on both sides; a count below one is refused
+    let interval = |row: &str| -> (f64, f64) {
+        let cells: Vec<&str> = row.trim_matches('|').split('|').map(str::trim).collect();
+        let (lo, hi) = cells[2].split_once(" … ").unwrap_or_else(|| panic!("{row}"));
+        let pct = |s: &str| s.trim_end_matches('%').parse::<f64>().unwrap_or_else(|_| panic!("{row}"));
+        (pct(lo), pct(hi))
+    };
+    let looks: Vec<&str> = pooled.iter().copied().chain(["--looks", "3"]).collect();
+    let out = script("abraded_study.py", &looks);
+    let wide = out.split("| 96.7 % interval |").nth(1).unwrap_or_else(|| panic!("{out}"));
+    let wide_row = wide.lines().find(|l| l.starts_with("| broken joints per R²")).unwrap();
+    assert!(wide_row.starts_with("| broken joints per R² | +6.5% |"), "{wide_row}");
+    let ((lo90, hi90), (lo97, hi97)) = (interval(row), interval(wide_row));
+    assert!(lo97 < lo90 && hi97 > hi90, "{row}\n{wide_row}");
+    let zero: Vec<&str> = pooled.iter().copied().chain(["--looks", "0"]).collect();
+    let refused = std::process::Command::new(python())
+        .arg(format!("{}/scripts/abraded_study.py", env!("CARGO_MANIFEST_DIR")))
+        .args(&zero)
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--looks: expected a count of at least 1, got 0"));
     // the figure's curves: kept as ARCHIVE/NAME/curves/seedS.csv (from each sample's
     // abrade.h5 when there is one), read back from there
     for (name, d0) in [("domain48t70u1", 109), ("domain48t30u1", 52)] {
