@@ -230,8 +230,9 @@ fn the_summary_json_is_an_output_like_the_snapshot() {
     assert!(std::fs::read_to_string(&json).unwrap().contains("n_broken"));
 }
 
-/// `--mcap` never takes the place of the stage's input, output or checkpoint, however the
-/// path is spelled, and with `--force` too; the files stay as they were.
+/// `--mcap` never takes the place of the stage's input, output, checkpoint or the output's
+/// lock, however the path is spelled, and with `--force` too, nor has a lock that would be
+/// one of them; the files stay as they were.
 #[test]
 fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
     let (dir, c) = tiny_chain();
@@ -250,6 +251,7 @@ fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
         (input.clone(), "the input"),
         (format!("{}/./in.h5", d.display()), "the input"),
         (at(d, "out.ckpt.h5"), "the output's checkpoint"),
+        (at(d, "out.h5.lock"), "the output's lock"),
     ] {
         let e = abrade(&mcap);
         assert!(e.contains(&format!("--mcap names {what}")) && e.contains(&mcap), "{mcap}: {e}");
@@ -261,6 +263,27 @@ fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
             "{mcap}: input kept"
         );
     }
+    // the stream's own lock (PATH.lock) would be the output, or the input
+    let (lock_named_out, lock_named_in) = (at(d, "out.lock"), at(d, "in.lock"));
+    let (mcap_out, mcap_in) = (at(d, "out"), at(d, "in"));
+    std::fs::copy(&c, &lock_named_in).unwrap();
+    for (args, mcap, what) in [
+        (
+            ["abrade", &input, "-o", &lock_named_out, "--mcap", &mcap_out],
+            &mcap_out,
+            "the output -o",
+        ),
+        (["abrade", &lock_named_in, "-o", &out, "--mcap", &mcap_in], &mcap_in, "the input"),
+    ] {
+        let args: Vec<&str> = args.iter().copied().chain(["--steps", "300", "--force", "--quiet"]).collect();
+        let e = ssdem_fails(&args);
+        assert!(e.contains(&format!("--mcap's lock {mcap}.lock would be {what}")), "{mcap}: {e}");
+        assert!(
+            !Path::new(&lock_named_out).exists() && !Path::new(&out).exists(),
+            "{mcap}: no output"
+        );
+    }
+    std::fs::remove_file(&lock_named_in).unwrap();
     let left = temporaries_and_locks(d);
     assert!(left.is_empty(), "{left:?}");
 }

@@ -86,7 +86,8 @@ pub struct OutputLock {
 }
 
 impl OutputLock {
-    fn lock_path(out: &Path) -> PathBuf {
+    /// The lock file of `out`: `OUT.lock` beside it.
+    pub fn lock_path(out: &Path) -> PathBuf {
         let name = out.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
         out.with_file_name(format!("{name}.lock"))
     }

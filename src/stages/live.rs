@@ -12,9 +12,10 @@ use crate::model::System;
 use std::path::Path;
 
 /// Refuses an `--mcap` path that names (as written or once resolved, written yet or not)
-/// the stage's input, its output, or the output's checkpoint or blow-up state, and then
-/// applies the output rules to it (see [`check_output`]); returns its lock, to hold until
-/// the stage ends (None without `--mcap`).
+/// the stage's input, its output, or the output's checkpoint, blow-up state or lock, or
+/// whose own lock (`PATH.lock`) would be one of them; then applies the output rules to it
+/// (see [`check_output`]) and returns its lock, to hold until the stage ends (None without
+/// `--mcap`).
 pub fn check(input: &Path, out: &Path, c: &Common) -> Result<Option<OutputLock>> {
     let Some(path) = &c.mcap else {
         return Ok(None);
@@ -24,13 +25,22 @@ pub fn check(input: &Path, out: &Path, c: &Common) -> Result<Option<OutputLock>>
         (out.to_path_buf(), "the output -o"),
         (checkpoint::path_for(out), "the output's checkpoint"),
         (diagnostic_path(out), "the output's blow-up state"),
+        (OutputLock::lock_path(out), "the output's lock"),
     ];
+    let own_lock = OutputLock::lock_path(path);
     for (p, what) in &taken {
         if same_file(path, p) {
             bail!(
                 "{}: --mcap names {what} ({}); expected a file of its own",
                 path.display(),
                 p.display()
+            );
+        }
+        if same_file(&own_lock, p) {
+            bail!(
+                "{}: --mcap's lock {} would be {what}; expected a file of its own",
+                path.display(),
+                own_lock.display()
             );
         }
     }
