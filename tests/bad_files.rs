@@ -341,7 +341,8 @@ fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
 
 /// `analyze` only reads the state: a `--set` or `--config` of a key an earlier stage used up
 /// (the box, the seed of the grains) is refused, as it would write a snapshot whose document
-/// does not describe its spheres; other keys (`analyze.*`) apply.
+/// does not describe its spheres, and so is one of a physics key (the velocity, the time
+/// step); its own keys (`analyze.*`) apply.
 #[test]
 fn analyze_refuses_keys_fixed_by_earlier_stages() {
     let (dir, c) = tiny_chain();
@@ -359,6 +360,25 @@ fn analyze_refuses_keys_fixed_by_earlier_stages() {
     std::fs::write(&cfg, r#"{"domain": {"ly": 20}, "seed": 4}"#).unwrap();
     let e = ssdem_fails(&["analyze", &c, "-o", &out, "--config", &cfg]);
     assert!(e.contains("domain.ly = 20") && e.contains("seed = 4: expected 3"), "{e}");
+    assert!(!Path::new(&out).exists());
+    // a physics key no stage has used up yet would make the document (and the summary's
+    // "velocity") describe a run that never happened
+    let e = ssdem_fails(&[
+        "analyze",
+        &c,
+        "-o",
+        &out,
+        "--set",
+        "abrade.velocity=0.02",
+        "--set",
+        "integration.dt=0.05",
+    ]);
+    assert!(
+        e.contains("abrade.velocity = 0.02: expected 0.01, the input's value")
+            && e.contains("integration.dt = 0.05: expected 0.1")
+            && e.contains("changes only its own keys (analyze.*)"),
+        "{e}"
+    );
     assert!(!Path::new(&out).exists());
     // the value it has, and the analysis's own keys, are fine; the output reads back
     ssdem(&["analyze", &c, "-o", &out, "--set", "domain.lx=12", "--set", "analyze.bin=1.5"]);

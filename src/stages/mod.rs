@@ -83,8 +83,8 @@ pub struct Input {
 
 /// Reads `path`, resolves the scene from its document plus the configs and sets, and
 /// prepares the provenance of the output of `stage`. A used-up key (see [`used_up`]) that
-/// the configs or sets change is kept with a warning, or refused where
-/// [`used_up::refused_in`] says so (`analyze`).
+/// the configs or sets change is kept with a warning; `analyze` refuses every key but its own
+/// ([`used_up::refused_in`]).
 pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let mut snap = io::read(path)?;
     let parent_stage = snap.provenance.stage.clone();
@@ -92,19 +92,17 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let old = snap.scene.to_value();
     let mut scene = scene::resolve(Some(old.clone()), &configs, &c.set)?;
     let mut new = scene.to_value();
-    let refused = used_up::keep_used_up(&old, &mut new.clone(), &used_up::refused_in(stage, &parent_stage));
+    let refused = used_up::keep_used_up(&old, &mut new.clone(), &used_up::refused_in(stage, &old));
     if !refused.is_empty() {
         let what: Vec<String> = refused
             .iter()
-            .map(|(key, was, asked)| {
-                format!(
-                    "{key} = {asked}: expected {was}, the value {} used to make this sample",
-                    used_up::used_by(key).unwrap_or("an earlier stage")
-                )
+            .map(|(key, was, asked)| match used_up::used_by(key) {
+                Some(by) => format!("{key} = {asked}: expected {was}, the value {by} used to make this sample"),
+                None => format!("{key} = {asked}: expected {was}, the input's value"),
             })
             .collect();
         bail!(
-            "{}: {stage} cannot change keys fixed by earlier stages (given by --set or --config): {}; leave them out",
+            "{}: {stage} only reads the state and changes only its own keys ({stage}.*), not those given by --set or --config: {}; leave them out",
             path.display(),
             what.join("; ")
         );

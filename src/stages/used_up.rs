@@ -32,15 +32,19 @@ pub fn used_up_before(stage: &str) -> Vec<&'static str> {
 }
 
 /// The keys that `stage`, run on an output of `parent`, refuses to change (an error rather
-/// than [`keep_used_up`]'s warning): `analyze` only reads the state, so a used-up key given
-/// to it can only be a mistake, and its output must still be a snapshot ssdem reads (the
-/// box, for one, must stay the box of the spheres). Those of every stage up to `parent`
-/// (all of them for a `compact`, `abrade` or `analyze` output, or an unknown stage).
-pub fn refused_in(stage: &str, parent: &str) -> Vec<&'static str> {
-    match (stage, parent) {
-        ("analyze", "generate") => GENERATE.to_vec(),
-        ("analyze", "sinter") => [GENERATE, SINTER].concat(),
-        ("analyze", _) => [GENERATE, SINTER, COMPACT].concat(),
+/// than [`keep_used_up`]'s warning), given the input's scene document `scene`. `analyze`
+/// only reads the state, so it refuses every key but its own (`analyze.*`): a used-up key
+/// given to it can only be a mistake, a physics key (`abrade.velocity`, `integration.dt`)
+/// would make its output's document describe a run that never happened (and its summary
+/// report that velocity), and its output must still be a snapshot ssdem reads (the box, for
+/// one, must stay the box of the spheres). The stepping stages refuse nothing.
+pub fn refused_in(stage: &str, scene: &Value) -> Vec<String> {
+    match (stage, scene) {
+        ("analyze", Value::Object(sections)) => sections
+            .iter()
+            .filter(|(k, _)| k.as_str() != "analyze")
+            .map(|(k, v)| if v.is_object() { format!("{k}.") } else { k.clone() })
+            .collect(),
         _ => Vec::new(),
     }
 }
@@ -54,19 +58,26 @@ pub fn used_by(key: &str) -> Option<&'static str> {
 }
 
 /// Whether the dotted `key` lies under one of `keys`.
-fn covered(key: &str, keys: &[&str]) -> bool {
-    keys.iter().any(|k| if k.ends_with('.') { key.starts_with(k) } else { key == *k })
+fn covered<S: AsRef<str>>(key: &str, keys: &[S]) -> bool {
+    keys.iter().any(|k| {
+        let k = k.as_ref();
+        if k.ends_with('.') {
+            key.starts_with(k)
+        } else {
+            key == k
+        }
+    })
 }
 
 /// Restores in `new` every leaf under `keys` that differs from `old` and returns, for each,
 /// the key, the value kept and the value asked.
-pub fn keep_used_up(old: &Value, new: &mut Value, keys: &[&str]) -> Vec<(String, Value, Value)> {
+pub fn keep_used_up<S: AsRef<str>>(old: &Value, new: &mut Value, keys: &[S]) -> Vec<(String, Value, Value)> {
     let mut kept = Vec::new();
     walk(old, new, "", keys, &mut kept);
     kept
 }
 
-fn walk(old: &Value, new: &mut Value, path: &str, keys: &[&str], kept: &mut Vec<(String, Value, Value)>) {
+fn walk<S: AsRef<str>>(old: &Value, new: &mut Value, path: &str, keys: &[S], kept: &mut Vec<(String, Value, Value)>) {
     match (old, new) {
         (Value::Object(o), Value::Object(n)) => {
             for (k, nv) in n.iter_mut() {
@@ -115,20 +126,20 @@ mod tests {
     }
 
     #[test]
-    fn analyze_refuses_what_its_input_used_up() {
-        let sinter = refused_in("analyze", "sinter");
-        assert!(covered("domain.lx", &sinter) && covered("silica.packing", &sinter));
-        assert!(!covered("seed", &sinter), "the grains are not placed yet");
-        let abrade = refused_in("analyze", "abrade");
-        for key in ["domain.lx", "domain.ly", "silica.thickness", "seed", "abrasive.grains"] {
-            assert!(covered(key, &abrade), "{key}");
+    fn analyze_refuses_every_key_but_its_own() {
+        let scene = json!({"seed": 3, "domain": {"lx": 12.0}, "abrade": {"velocity": 0.01}, "analyze": {"bin": 1.0}});
+        let refused = refused_in("analyze", &scene);
+        for key in ["domain.lx", "seed", "abrade.velocity", "integration.dt"] {
+            assert_eq!(covered(key, &refused), key != "integration.dt", "{key}");
         }
-        for key in ["analyze.bin", "abrade.velocity", "output.frame_every"] {
-            assert!(!covered(key, &abrade), "{key}");
-        }
-        assert!(refused_in("abrade", "compact").is_empty(), "the stepping stages warn instead");
+        assert!(!covered("analyze.bin", &refused));
+        let mut asked = json!({"seed": 3, "domain": {"lx": 12.0}, "abrade": {"velocity": 0.02}, "analyze": {"bin": 2.0}});
+        let got = keep_used_up(&scene, &mut asked, &refused);
+        assert_eq!(got, vec![("abrade.velocity".to_string(), json!(0.01), json!(0.02))]);
+        assert!(refused_in("abrade", &scene).is_empty(), "the stepping stages warn instead");
         assert_eq!(used_by("domain.lx"), Some("generate"));
         assert_eq!(used_by("seed"), Some("compact"));
         assert_eq!(used_by("analyze.bin"), None);
+        assert_eq!(used_by("abrade.velocity"), None);
     }
 }
