@@ -693,7 +693,7 @@ mod tests {
     #[test]
     fn the_kick_and_drift_by_rows_give_the_sphere_by_sphere_bits() {
         if !crate::lanes_available() {
-            eprintln!("no AVX2 here: the rows are never used");
+            crate::say!("no AVX2 here: the rows are never used");
             return;
         }
         let walls = moving_walls();

@@ -341,7 +341,7 @@ fn not_stepping(stage: &str, c: CommonArgs) -> Common {
 /// checkpoint, have no effect.
 fn no_checkpoints(cmd: &str, ck: &CheckpointArgs) {
     if ck.resume || ck.checkpoint_every.is_some() {
-        eprintln!("warning: {cmd}: --resume and --checkpoint-every have no effect (it writes no checkpoint)");
+        ssdem::say!("warning: {cmd}: --resume and --checkpoint-every have no effect (it writes no checkpoint)");
     }
 }
 
@@ -476,7 +476,7 @@ fn main() {
         } => stages::import::lammps(&data, &out, &common(c)),
     };
     if let Err(e) = result {
-        eprintln!("ssdem: error: {e:#}");
+        ssdem::say!("ssdem: error: {e:#}");
         std::process::exit(1);
     }
 }

@@ -1,5 +1,26 @@
 //! Progress bars (indicatif) for the stepping stages: steps, steps/s and ETA; silent with
-//! `--quiet`.
+//! `--quiet`. Also the line macros every report goes through ([`say!`](crate::say),
+//! [`tell!`](crate::tell)): a reader that stops early (`ssdem abrade … 2>&1 | head`) closes
+//! the pipe, and a report must then never cost the run its output.
+
+/// `eprintln!` that never panics: a failed write to stderr (a closed pipe) is ignored, so
+/// that a stage always gets to save what it computed.
+#[macro_export]
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
+/// `println!` that never panics: a failed write to stdout (a closed pipe) is ignored.
+#[macro_export]
+macro_rules! tell {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::Instant;

@@ -386,6 +386,37 @@ fn analyze_refuses_keys_fixed_by_earlier_stages() {
     assert_eq!((snap.scene.domain.lx, snap.scene.analyze.bin), (12.0, 1.5));
 }
 
+/// `ssdem abrade … 2>&1 | head -1`, `ssdem run … | head`: a reader that closes the pipe
+/// before the stage ends costs nothing. The stage saves its output and exits 0, and its
+/// report lines are dropped instead of panicking (which lost the finished run).
+#[test]
+fn a_closed_report_pipe_never_costs_the_output() {
+    use std::process::{Command, Stdio};
+    let (dir, c) = tiny_chain();
+    let out = dir.path().join("ab.h5");
+    let mut child = {
+        let _no_writer = files();
+        Command::new(env!("CARGO_BIN_EXE_ssdem"))
+            .args([
+                "abrade",
+                &c.display().to_string(),
+                "-o",
+                &out.display().to_string(),
+                "--steps",
+                "300",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    drop(child.stderr.take());
+    drop(child.stdout.take());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    assert_eq!(ssdem::io::read(&out).unwrap().sys.step, ssdem::io::read(&c).unwrap().sys.step + 300);
+}
+
 /// `ssdem inspect X.h5 | head -1`: a reader that closes the pipe early ends the report
 /// quietly, without a panic.
 #[test]

@@ -323,7 +323,7 @@ mod tests {
     #[test]
     fn lanes_equal_the_scalar_path_bit_for_bit() {
         if !std::arch::is_x86_feature_detected!("avx2") {
-            eprintln!("no AVX2 here: the lanes are never used");
+            crate::say!("no AVX2 here: the lanes are never used");
             return;
         }
         for (seed, l) in [(1, laws(0.3, 0.0, true)), (2, laws(0.0, 1e-4, true)), (3, laws(0.3, 0.0, false))] {

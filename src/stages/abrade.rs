@@ -150,7 +150,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             Vec::new()
         };
         for m in &passed {
-            eprintln!(
+            crate::say!(
                 "warning: abrade: {} holds no milestone {}, which its abrasion had passed already (N_d {}, abrasion time {:.1}); it is not recorded, and analyze --at-* will use the nearest frame",
                 input.display(),
                 m.label(),
@@ -195,14 +195,18 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         let unmet = Stop { steps: None, ..stop };
         let t_now = e.sys.time - t_start + half_dt;
         if capped && asked && !unmet.reached(done(&e), t_now, e.n_detached, e.sys.abraded(e.n_detached)) {
-            eprintln!(
+            crate::say!(
                 "warning: abrade: stopped at the step cap abrade.steps = {} before {}; continue from {} or raise abrade.steps",
                 s.abrade.steps,
                 stop.targets(),
                 out.display()
             );
         }
-        eprintln!(
+        // saved first: the report is the last thing a stage does, after its output exists
+        save(out, &e, &s, prov)?;
+        live.finish(&e.sys)?;
+        ck.remove();
+        crate::say!(
             "abrade: {steps} steps to abrasion time {:.1} (tool travel {:.2}); detached {} (+{}; {} by the abrasion), broken joints {} (+{}); {} -> {}",
             e.sys.abrasion_time(),
             (e.sys.time - t0) * s.abrade.velocity,
@@ -214,9 +218,6 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             super::rate(particle_steps, wall),
             out.display()
         );
-        save(out, &e, &s, prov)?;
-        live.finish(&e.sys)?;
-        ck.remove();
         Ok(())
     })
 }

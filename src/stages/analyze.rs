@@ -90,7 +90,7 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
     } else {
         (sys.step, sys.time, sys.particles.pos.clone(), sys.particles.status.clone())
     };
-    eprintln!(
+    crate::say!(
         "analyze: warning: {fp} holds no milestone {} (recorded: {recorded:?}); the series first shows it at step {first}, and the nearest frame at or after it is step {step} ({} steps later). Add it to output.milestones_* before abrading for the exact state.",
         mark.label(),
         step - first
@@ -227,7 +227,7 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
             std::fs::write(tmp, format!("{text}\n")).with_context(|| format!("{}: cannot write", j.display()))
         })?;
     }
-    eprintln!(
+    crate::say!(
         "analyze: {}abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; crack depth p90 {:.1} below the mean surface {:.2}; decay length {:.2} (R² {:.2}; maximum likelihood {:.2} ± {:.2}) -> {}",
         if at == At::Final { String::new() } else { format!("{} (step {}): ", summary["at"]["point"].as_str().unwrap_or(""), summary["step"]) },
         summary["abrasion_time"].as_f64().unwrap_or(f64::NAN),

@@ -314,15 +314,18 @@ fn sums_label(r: &Rate) -> String {
 }
 
 fn print_rate(label: &str, r: &Rate, threads: usize) {
-    println!(
+    crate::tell!(
         "bench {label}: {} particles, {} joints, {} steps, {threads} threads, {:.2} s",
-        r.particles, r.joints, r.steps, r.seconds
+        r.particles,
+        r.joints,
+        r.steps,
+        r.seconds
     );
-    println!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
-    println!("peak bytes per particle: {:.0}", r.bytes_per_particle);
-    println!("peak bytes per particle while stepping: {:.0}", r.stepping_bytes_per_particle);
-    println!("joint sums: {}", sums_label(r));
-    println!("state digest: {}", &r.digest[..16]);
+    crate::tell!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
+    crate::tell!("peak bytes per particle: {:.0}", r.bytes_per_particle);
+    crate::tell!("peak bytes per particle while stepping: {:.0}", r.stepping_bytes_per_particle);
+    crate::tell!("joint sums: {}", sums_label(r));
+    crate::tell!("state digest: {}", &r.digest[..16]);
 }
 
 /// Spheres of the blocks that `bench --scale` always runs.
@@ -380,7 +383,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
             if o.terms {
                 for (label, sets) in TERMS {
                     let r = measure(b.clone(), steps, &laws_of(sets)?, o.joint_sums);
-                    println!(
+                    crate::tell!(
                         "terms {:<48} particle-steps/s: {:.4e}  ({} steps, {threads} threads, {:.2} s)",
                         label,
                         r.particle_steps_per_s(),
@@ -398,7 +401,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
                 let b = if o.morton { morton_numbered(&b) } else { b };
                 let s = o.steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
                 let r = measure(b, s, &base, o.joint_sums);
-                println!(
+                crate::tell!(
                     "scale {:>8} particles ({} joints), {} steps, {} threads: particle-steps/s: {:.4e}  peak bytes per particle: {:.0} (while stepping: {:.0})  joint sums {}  digest {}",
                     r.particles,
                     r.joints,
@@ -425,9 +428,9 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
                     block(SCALE_LARGEST);
                 }
                 _ if per_sphere <= 0.0 => {
-                    println!("scale {SCALE_LARGEST:>8} particles skipped: the 1e6 block's peak memory could not be read")
+                    crate::tell!("scale {SCALE_LARGEST:>8} particles skipped: the 1e6 block's peak memory could not be read")
                 }
-                avail => println!(
+                avail => crate::tell!(
                     "scale {SCALE_LARGEST:>8} particles skipped: needs about {:.1} GB ({per_sphere:.0} B per sphere at 1e6, {SCALE_HEADROOM}× to spare), {} available",
                     need / 1e9,
                     avail.map_or("unknown".into(), |a| format!("{:.1} GB", a / 1e9))

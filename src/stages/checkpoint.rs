@@ -155,7 +155,7 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
         Some(snap) if snap.provenance.resume_key != key && !c.pipeline_key.is_empty() => {
             let aside = path.with_extension("h5.stale");
             std::fs::rename(&path, &aside).with_context(|| format!("{}: cannot move aside", path.display()))?;
-            eprintln!(
+            crate::say!(
                 "warning: {}: the checkpoint of another command (the pipeline or an earlier stage changed); moved to {}, starting from the input",
                 path.display(),
                 aside.display()

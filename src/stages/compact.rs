@@ -267,7 +267,11 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         e.record_series();
         let n = e.sys.particles.len();
         let status = if at_rest { "at rest" } else { "NOT at rest (compact.max_steps reached)" };
-        eprintln!(
+        // saved first: the report is the last thing a stage does, after its output exists
+        save(out, &e, &s, prov)?;
+        live.finish(&e.sys)?;
+        ck.remove();
+        crate::say!(
             "compact: {steps} steps, {status}: ke/N < {:.0e}, |v_wall| < {:.0e}, |F_wall − P̄·A| < {:.0}% of P̄·A = {:.3e}, at 3 checks {} steps apart; upper wall at z = {:.3}; {} joints broke; {} -> {}",
             s.compact.rest_kinetic,
             s.compact.rest_speed,
@@ -279,9 +283,6 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             super::rate(steps as f64 * n as f64, wall),
             out.display()
         );
-        save(out, &e, &s, prov)?;
-        live.finish(&e.sys)?;
-        ck.remove();
         Ok(())
     })
 }

@@ -168,7 +168,7 @@ pub fn run(out: &Path, c: &Common) -> Result<()> {
             analysis: None,
         },
     )?;
-    eprintln!(
+    crate::say!(
         "generate: {n} silica spheres in {} × {} × {:.1} (loose packing {}), seed {} -> {}",
         scene.domain.lx,
         scene.domain.ly,

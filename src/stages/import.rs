@@ -254,7 +254,7 @@ pub fn lammps(data: &Path, out: &Path, c: &Common) -> Result<()> {
             analysis: None,
         },
     )?;
-    eprintln!(
+    crate::say!(
         "import: {n} spheres, {nj} joints from {fp} ({} atom style {}); a {stage} snapshot -> {}",
         d.title,
         d.style.name(),

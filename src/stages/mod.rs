@@ -68,7 +68,7 @@ impl Common {
     /// Prints a line unless quiet.
     pub fn say(&self, msg: impl AsRef<str>) {
         if !self.quiet {
-            eprintln!("{}", msg.as_ref());
+            crate::say!("{}", msg.as_ref());
         }
     }
 }
@@ -110,7 +110,7 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let kept = used_up::keep_used_up(&old, &mut new, &used_up::used_up_before(stage));
     if !kept.is_empty() {
         for (key, was, asked) in &kept {
-            eprintln!(
+            crate::say!(
                 "warning: {stage}: {key} = {asked} has no effect: an earlier stage used {key} = {was} to make {}; the output keeps {was}",
                 path.display()
             );
@@ -144,7 +144,7 @@ fn warn_dropped_frames(path: &Path, stage: &str, snap: &Snapshot, scene: &Scene)
     let fr = &snap.sys.frames;
     let every = scene.output.frame_every;
     if matches!(stage, "sinter" | "abrade") && !fr.is_empty() && every != 0 && every != fr.base_every {
-        eprintln!(
+        crate::say!(
             "warning: {stage}: output.frame_every = {every} differs from the {} frames' {} in {}: the trajectory restarts at the new cadence and those frames (steps {} to {}) are not carried on; keep output.frame_every = {} to carry them",
             fr.len(),
             fr.base_every,

@@ -86,13 +86,14 @@ pub fn check(stage: &str, s: &Scene, sys: &System, c: &Common) -> Result<Regime>
     let r = evaluate(stage, s, sys);
     c.say(&r.report);
     for w in &r.warnings {
-        eprintln!("warning: {w}");
+        crate::say!("warning: {w}");
     }
     if r.dt > r.limit && r.limit.is_finite() {
         if c.unstable {
-            eprintln!(
+            crate::say!(
                 "warning: {stage}: dt = {} exceeds the stability limit {:.3}; running anyway (--force)",
-                r.dt, r.limit
+                r.dt,
+                r.limit
             );
         } else {
             bail!(

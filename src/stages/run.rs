@@ -222,7 +222,7 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
             quiet: true,
             ..base.clone()
         };
-        eprintln!("run: {} samples, {jobs} at a time, sharing {cores} thread(s)", runs.len());
+        crate::say!("run: {} samples, {jobs} at a time, sharing {cores} thread(s)", runs.len());
         let next = AtomicUsize::new(0);
         let busy = AtomicUsize::new(jobs);
         let share = Share { cores, busy: &busy };
@@ -280,7 +280,7 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
             bail!("the snapshot checker {} failed on the outputs in {}", pl.check, root.display());
         }
     }
-    eprintln!("run: done in {:.1} s", started.elapsed().as_secs_f64());
+    crate::say!("run: done in {:.1} s", started.elapsed().as_secs_f64());
     Ok(())
 }
 
@@ -394,7 +394,7 @@ fn run_stages(
         }
         let input = spec.input.as_ref().map(|i| dir.join(i));
         if let Some(i) = input.as_ref().filter(|i| failed.contains(i)) {
-            eprintln!("run: {} skipped: its input {} failed", out.display(), i.display());
+            crate::say!("run: {} skipped: its input {} failed", out.display(), i.display());
             failed.push(out);
             continue;
         }
@@ -412,7 +412,7 @@ fn run_stages(
                 }
             }
             Err(e) => {
-                eprintln!("run: {} failed: {e:#}", out.display());
+                crate::say!("run: {} failed: {e:#}", out.display());
                 errors.push(format!("{}: {e:#}", out.display()));
                 failed.push(out);
             }
@@ -428,29 +428,29 @@ fn run_stages(
     }
     if let Some(v) = last_json.and_then(|j| {
         let v: Value = serde_json::from_str(&std::fs::read_to_string(&j).ok()?).ok()?;
-        println!("summary ({}):", j.display());
+        crate::tell!("summary ({}):", j.display());
         Some(v)
     }) {
-        println!(
+        crate::tell!(
             "  joints per particle   {:.3}",
             v["joints_per_particle"].as_f64().unwrap_or(f64::NAN)
         );
-        println!("  detached particles    {}", v["n_detached"]);
-        println!("  broken joints         {}", v["n_broken"]);
-        println!("  cracks (sub-surface)  {}", v["n_cracks"]);
-        println!("  bulk density          {:.4}", v["bulk_density"].as_f64().unwrap_or(f64::NAN));
-        println!(
+        crate::tell!("  detached particles    {}", v["n_detached"]);
+        crate::tell!("  broken joints         {}", v["n_broken"]);
+        crate::tell!("  cracks (sub-surface)  {}", v["n_cracks"]);
+        crate::tell!("  bulk density          {:.4}", v["bulk_density"].as_f64().unwrap_or(f64::NAN));
+        crate::tell!(
             "  roughness thickness   {:.2}",
             v["roughness_thickness"].as_f64().unwrap_or(f64::NAN)
         );
-        println!("  SSD thickness         {:.2}", v["ssd_thickness"].as_f64().unwrap_or(f64::NAN));
-        println!("  mean surface h_s      {:.2}", v["mean_surface"].as_f64().unwrap_or(f64::NAN));
-        println!(
+        crate::tell!("  SSD thickness         {:.2}", v["ssd_thickness"].as_f64().unwrap_or(f64::NAN));
+        crate::tell!("  mean surface h_s      {:.2}", v["mean_surface"].as_f64().unwrap_or(f64::NAN));
+        crate::tell!(
             "  crack depth p90       {:.2} below h_s",
             v["crack_depth_p90"].as_f64().unwrap_or(f64::NAN)
         );
-        println!("  decay length          {}", v["decay_length"]);
-        println!("  decay length (ML)     {} ± {}", v["decay_length_ml"], v["decay_length_ml_se"]);
+        crate::tell!("  decay length          {}", v["decay_length"]);
+        crate::tell!("  decay length (ML)     {} ± {}", v["decay_length_ml"], v["decay_length_ml_se"]);
     }
     Ok(outputs)
 }
@@ -492,7 +492,7 @@ fn run_stage(sample: &Sample, stage: &Stage) -> Result<Option<PathBuf>> {
         std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create the directory", parent.display()))?;
     }
     if up_to_date(out, &key, json_path.as_deref()) {
-        eprintln!("run: {} is up to date ({})", out.display(), spec.stage);
+        crate::say!("run: {} is up to date ({})", out.display(), spec.stage);
         return Ok(json_path);
     }
     let record = failure_path(out);

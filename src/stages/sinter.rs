@@ -245,15 +245,16 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         e.topology_changed();
         e.record_series();
         let jpp = e.sys.joints_per_particle();
-        eprintln!(
+        // saved first: the report is the last thing a stage does, after its output exists
+        save(out, &e, &s, prov)?;
+        live.finish(&e.sys)?;
+        ck.remove();
+        crate::say!(
             "sinter: {steps} steps ({reason}); bulk packing {packing:.4}, slab {:.2} thick; bonded at wall pressure {bonded_at:.2e}; {made} joints, {jpp:.2} joints per particle; {} -> {}",
             pl.hi - pl.lo,
             super::rate((steps as f64) * n as f64, wall),
             out.display()
         );
-        save(out, &e, &s, prov)?;
-        live.finish(&e.sys)?;
-        ck.remove();
         Ok(())
     })
 }
