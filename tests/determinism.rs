@@ -32,17 +32,18 @@ fn threads_and_continuations_give_the_same_bits() {
         .concat(),
     );
     assert_same_state(&d.join("a1.h5"), &d.join("a4.h5"));
-    // 500 + 700 as a continuation, the second part on 2 threads
+    // 437 + 763 as a continuation, the second part on 2 threads (437 lies off the series'
+    // grid: the first part's closing row is not carried on)
     ssdem(
         &[
-            &["abrade", &c, "-o", &at(d, "h1.h5"), "--steps", "500", "--threads", "1", "--quiet"][..],
+            &["abrade", &c, "-o", &at(d, "h1.h5"), "--steps", "437", "--threads", "1", "--quiet"][..],
             &rec,
         ]
         .concat(),
     );
     let h1 = at(d, "h1.h5");
     let h2 = at(d, "h2.h5");
-    ssdem(&[&["abrade", &h1, "-o", &h2, "--steps", "700", "--threads", "2", "--quiet"][..], &rec].concat());
+    ssdem(&[&["abrade", &h1, "-o", &h2, "--steps", "763", "--threads", "2", "--quiet"][..], &rec].concat());
     assert_same_state(&d.join("a1.h5"), &d.join("h2.h5"));
     let f = ssdem::io::read(&d.join("a1.h5")).unwrap().sys.frames;
     assert!(

@@ -69,6 +69,23 @@ impl Default for System {
 }
 
 impl System {
+    /// Drops the row that closed the run this state continues. A stage ends with a series
+    /// row at its last step (`Engine::record_series`); one off the `every`-step grid and at no
+    /// milestone is a row that an uninterrupted run never writes, so a continuation that kept
+    /// it would not equal that run. Returns whether a row was dropped.
+    pub fn drop_closing_row(&mut self, every: u64) -> bool {
+        let closing = self.series.last().is_some_and(|r| {
+            r.step == self.step
+                && every > 0
+                && !(r.step as u64).is_multiple_of(every)
+                && !self.milestones.list.iter().any(|m| m.step == r.step)
+        });
+        if closing {
+            self.series.pop();
+        }
+        closing
+    }
+
     /// Time since abrasion started (0 before).
     pub fn abrasion_time(&self) -> f64 {
         if self.abrade_start.0 < 0 {
@@ -125,5 +142,45 @@ impl System {
         } else {
             (lo, hi)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_closing_row_off_the_grid_and_at_no_milestone_is_dropped() {
+        let row = |step| SeriesRow {
+            step,
+            ..Default::default()
+        };
+        let mut sys = System {
+            step: 137,
+            ..Default::default()
+        };
+        sys.series = vec![row(50), row(100), row(137)];
+        assert!(sys.drop_closing_row(50));
+        assert_eq!(sys.series.last().map(|r| r.step), Some(100));
+        assert!(!sys.drop_closing_row(50), "the row at 100 is on the grid, and not the state's step");
+        // a row at a milestone is one an uninterrupted run writes too
+        sys.series.push(row(137));
+        sys.milestones.list.push(milestones::Milestone {
+            mark: milestones::Mark::Detached(5),
+            step: 137,
+            time: 0.0,
+            n_detached: 5,
+            n_broken: 0,
+            upper_z: 0.0,
+            tool_x: 0.0,
+            position: Vec::new(),
+            status: Vec::new(),
+        });
+        assert!(!sys.drop_closing_row(50));
+        // on the grid
+        sys.step = 150;
+        sys.series.push(row(150));
+        assert!(!sys.drop_closing_row(50));
+        assert_eq!(sys.series.len(), 4);
     }
 }

@@ -98,8 +98,12 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(snap, drive);
-        let mut live = super::live::Live::start(c, &e.sys)?;
         let continuing = e.sys.abrade_start.0 >= 0 && e.sys.step > e.sys.abrade_start.0;
+        // N + M steps as a continuation equal N + M as one run, series included
+        if continuing {
+            e.sys.drop_closing_row(e.series_every);
+        }
+        let mut live = super::live::Live::start(c, &e.sys)?;
         if e.sys.abrade_start.0 < 0 {
             e.sys.abrade_start = (e.sys.step, e.sys.time);
             e.sys.abrade_start_detached = e.n_detached as i64;

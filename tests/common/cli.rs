@@ -71,7 +71,8 @@ fn bits3(v: &[[f64; 3]]) -> Vec<u64> {
     v.iter().flat_map(|r| r.iter().map(|x| x.to_bits())).collect()
 }
 
-/// Asserts that two snapshots hold the same state, joints and events, bit for bit.
+/// Asserts that two snapshots hold the same state, joints, events, series, frames and
+/// milestones, bit for bit.
 pub fn assert_same_state(a: &Path, b: &Path) {
     let x = ssdem::io::read(a).expect("read a");
     let y = ssdem::io::read(b).expect("read b");
@@ -103,6 +104,12 @@ pub fn assert_same_state(a: &Path, b: &Path) {
         "trajectory frames"
     );
     assert!(bits3(&f.position) == bits3(&g.position), "trajectory frame positions");
+    let row = |r: &ssdem::model::SeriesRow| {
+        let f = [r.time, r.upper_z, r.force_x, r.force_z, r.kinetic].map(f64::to_bits);
+        (r.step, r.detached, r.broken, f)
+    };
+    let (sx, sy): (Vec<_>, Vec<_>) = (x.sys.series.iter().map(row).collect(), y.sys.series.iter().map(row).collect());
+    assert!(sx == sy, "series differ ({} rows against {})", sx.len(), sy.len());
     let (m, n) = (&x.sys.milestones.list, &y.sys.milestones.list);
     assert_eq!(m.len(), n.len(), "milestones");
     for (u, v) in m.iter().zip(n) {
