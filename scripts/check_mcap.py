@@ -3,12 +3,17 @@
 file for its channel, point clouds decode to whole points, log times never go backwards on a
 channel, and the expected topics are present.
 
-    python scripts/check_mcap.py FILE.mcap [--frames N] [--breaks N]
+    python scripts/check_mcap.py FILE.mcap [--frames N] [--breaks N] [--same-as OTHER.mcap]
+
+With --same-as, the two files must also hold the same messages on every topic: the same log
+times and the same bytes, in the same order (a stream written while a stage ran against the
+export of its output, or against the stream of a resumed run).
 
 Needs the `mcap` and `jsonschema` packages (scripts/requirements.txt).
 """
 import argparse
 import base64
+import hashlib
 import json
 import sys
 from collections import Counter
@@ -25,6 +30,7 @@ def main():
     ap.add_argument("mcap")
     ap.add_argument("--frames", type=int, help="expected number of frames (point clouds)")
     ap.add_argument("--breaks", type=int, help="expected number of joint-break markers")
+    ap.add_argument("--same-as", help="another MCAP that must hold the same messages, topic by topic")
     a = ap.parse_args()
     bad = []
     counts = Counter()
@@ -73,11 +79,27 @@ def main():
         bad.append(f"{counts['/silica']} frames, expected {a.frames}")
     if a.breaks is not None and markers != a.breaks:
         bad.append(f"{markers} joint-break markers, expected {a.breaks}")
+    if a.same_as:
+        mine, theirs = messages(a.mcap), messages(a.same_as)
+        for t in sorted(set(mine) | set(theirs)):
+            x, y = mine.get(t, []), theirs.get(t, [])
+            if x != y:
+                k = next((i for i, (u, v) in enumerate(zip(x, y)) if u != v), min(len(x), len(y)))
+                bad.append(f"{t}: {len(x)} messages against {len(y)} in {a.same_as}, first differing at message {k}")
     for b in bad[:20]:
         print("BAD:", b, file=sys.stderr)
     print(f"{a.mcap}: " + ", ".join(f"{t} {counts[t]}" for t in TOPICS) + f"; {markers} break markers; "
           + ("all messages valid" if not bad else f"{len(bad)} problems"))
     return 1 if bad else 0
+
+
+def messages(path):
+    """Topic -> [(log time, SHA-256 of the message bytes)], in file order."""
+    out = {}
+    with open(path, "rb") as f:
+        for _, channel, msg in make_reader(f).iter_messages():
+            out.setdefault(channel.topic, []).append((msg.log_time, hashlib.sha256(msg.data).hexdigest()))
+    return out
 
 
 if __name__ == "__main__":

@@ -47,8 +47,13 @@ fn frames_mcap_xdmf_and_mdanalysis_agree_with_the_snapshot() {
     ssdem(&["export", "mcap", &a, "-o", &m, "--quiet"]);
     let out = script("check_mcap.py", &[&m, "--frames", &frames.to_string(), "--breaks", &breaks]);
     assert!(out.contains("all messages valid"), "{out}");
-    // the stream began with the input's frames (compaction, at its own cadence), then these
-    let out = script("check_mcap.py", &[&live, "--breaks", &breaks]);
+    // the stream holds what the export holds, message for message: the input's frames, at
+    // compaction's own cadence, are not carried on, in the stream as in the snapshot
+    assert_ne!(ssdem::io::read(&c).unwrap().sys.frames.base_every, 250, "the cadence changes");
+    let out = script(
+        "check_mcap.py",
+        &[&live, "--frames", &frames.to_string(), "--breaks", &breaks, "--same-as", &m],
+    );
     assert!(out.contains("all messages valid"), "{out}");
     assert!(!Path::new(&format!("{live}.lock")).exists());
     // an existing output is refused
@@ -66,6 +71,19 @@ fn frames_mcap_xdmf_and_mdanalysis_agree_with_the_snapshot() {
     let info = ssdem(&["inspect", &a]);
     assert!(info.contains(&format!("{} recorded", frames - 1)), "{info}");
     assert!(info.contains("generate <- ") && info.contains("checksum matches"), "{info}");
+}
+
+/// The stream written while sintering holds the export's messages: each frame shows the
+/// state after the step's squeeze of the slab, as the snapshot keeps it.
+#[test]
+fn a_stream_written_while_sintering_equals_its_export() {
+    let (dir, _c) = tiny_chain();
+    let d = dir.path();
+    let (live, exported) = (at(d, "s.mcap"), at(d, "se.mcap"));
+    ssdem(&["sinter", &at(d, "g.h5"), "-o", &at(d, "s2.h5"), "--mcap", &live, "--quiet"]);
+    ssdem(&["export", "mcap", &at(d, "s2.h5"), "-o", &exported, "--quiet"]);
+    let out = script("check_mcap.py", &[&live, "--same-as", &exported]);
+    assert!(out.contains("all messages valid"), "{out}");
 }
 
 #[test]

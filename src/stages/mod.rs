@@ -117,7 +117,7 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
         }
         scene = scene::merge::from_value(new, &format!("{}: resolved scene", path.display()))?;
     }
-    warn_dropped_frames(path, stage, &snap, &scene);
+    restart_frames(path, stage, &mut snap, &scene);
     // a changed recording cadence (`output`) is no branch: the physics is the same
     let mut same_physics = scene.clone();
     same_physics.output = snap.scene.output.clone();
@@ -136,11 +136,12 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     Ok(Input { snap, parent_stage })
 }
 
-/// Warns when a continuing stage records frames at another cadence than the input's: the
-/// trajectory restarts at the new cadence (every frame lies on multiples of one interval), so
-/// the input's frames are not carried into the output. Compact adds the grains, a new particle
-/// set, whose trajectory restarts anyway.
-fn warn_dropped_frames(path: &Path, stage: &str, snap: &Snapshot, scene: &Scene) {
+/// When a continuing stage records frames at another cadence than the input's, warns and
+/// drops the input's frames: the trajectory restarts at the new cadence (every frame lies on
+/// multiples of one interval), so they are not carried into the output, nor into a live
+/// `--mcap` stream, which thus equals the output's export and the stream of a resumed run.
+/// Compact adds the grains, a new particle set, whose trajectory restarts anyway.
+fn restart_frames(path: &Path, stage: &str, snap: &mut Snapshot, scene: &Scene) {
     let fr = &snap.sys.frames;
     let every = scene.output.frame_every;
     if matches!(stage, "sinter" | "abrade") && !fr.is_empty() && every != 0 && every != fr.base_every {
@@ -153,6 +154,12 @@ fn warn_dropped_frames(path: &Path, stage: &str, snap: &Snapshot, scene: &Scene)
             fr.step[fr.len() - 1],
             fr.base_every
         );
+        snap.sys.frames = crate::model::Frames {
+            base_every: every,
+            interval: every,
+            n: fr.n,
+            ..Default::default()
+        };
     }
 }
 

@@ -166,7 +166,6 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let mut packing = 0.0;
         while done(&e) < s.sinter.max_steps {
             e.step();
-            live.after_step(&e.sys)?;
             let steps = done(&e);
             if phase == Phase::Unload {
                 squeeze(&mut e, -0.1 * s.sinter.wall_speed * s.integration.dt);
@@ -179,6 +178,9 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                     squeeze(&mut e, s.sinter.wall_speed * s.integration.dt);
                 }
             }
+            // streamed after the squeeze, which refreshes the step's frame: the stream shows
+            // what the snapshot keeps
+            live.after_step(&e.sys)?;
             if steps.is_multiple_of(super::HEALTH_EVERY) {
                 super::check_blow_up("sinter", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
             }
