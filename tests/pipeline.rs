@@ -286,3 +286,23 @@ fn a_sintering_stopped_while_squeezing_ends_with_its_state_as_last_frame() {
     assert_eq!(f.step.last(), Some(&s.sys.step));
     assert_eq!(f.positions(f.len() - 1), &s.sys.particles.pos[..]);
 }
+
+/// A pipeline without `"scene"` runs on the defaults with its stages' sets: its generate stage
+/// once wrote `null` as the sample's scene.json and then refused it.
+#[test]
+fn a_pipeline_without_a_scene_runs_on_the_defaults_and_its_sets() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let work = d.join("w");
+    let pipeline = d.join("p.json");
+    let doc = serde_json::json!({
+        "workdir": work.display().to_string(), "check": "",
+        "stages": [{"stage": "generate", "out": "g.h5",
+                    "set": {"domain.lx": 12.0, "domain.ly": 12.0, "silica.thickness": 6.0, "abrasive.grains": 1}}]
+    });
+    std::fs::write(&pipeline, doc.to_string()).unwrap();
+    ssdem(&["run", &pipeline.display().to_string(), "--quiet"]);
+    let g = ssdem::io::read(&work.join("g.h5")).unwrap();
+    assert_eq!((g.scene.domain.lx, g.scene.silica.thickness), (12.0, 6.0));
+    assert_eq!(std::fs::read_to_string(work.join("scene.json")).unwrap().trim(), "{}");
+}

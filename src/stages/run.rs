@@ -169,6 +169,7 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
         );
     }
     check_stages(pipeline, &pl)?;
+    check_seeds(pipeline, &pl)?;
     if !pl.check.is_empty() && !Path::new(&pl.check).is_file() {
         bail!(
             "{}: key \"check\": {} not found from the current directory (paths in a pipeline are relative to it, as \"workdir\" is); run ssdem from the folder they are relative to (the repository root for pipelines/), or set \"check\": \"\"",
@@ -178,18 +179,20 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     }
     let started = std::time::Instant::now();
     // (work directory, scene) of each sample
+    // no "scene": the defaults, with the stages' sets
+    let scene = if pl.scene.is_null() {
+        serde_json::json!({})
+    } else {
+        pl.scene.clone()
+    };
     let runs: Vec<(PathBuf, Value)> = if pl.seeds.is_empty() {
-        vec![(root.clone(), pl.scene.clone())]
+        vec![(root.clone(), scene)]
     } else {
         pl.seeds
             .iter()
             .filter(|k| opts.seeds.is_empty() || opts.seeds.contains(k))
             .map(|&k| {
-                let mut scene = if pl.scene.is_null() {
-                    serde_json::json!({})
-                } else {
-                    pl.scene.clone()
-                };
+                let mut scene = scene.clone();
                 scene["seed"] = k.into();
                 (root.join(format!("seed{k}")), scene)
             })
@@ -281,6 +284,20 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
         }
     }
     crate::say!("run: done in {:.1} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// Refuses a seed listed twice: its samples would share one work directory, and the second
+/// would only find the first's outputs up to date.
+fn check_seeds(pipeline: &Path, pl: &Pipeline) -> Result<()> {
+    for (i, k) in pl.seeds.iter().enumerate() {
+        if pl.seeds[..i].contains(k) {
+            bail!(
+                "{}: key \"seeds\": seed {k} is listed twice; expected each seed once",
+                pipeline.display()
+            );
+        }
+    }
     Ok(())
 }
 
@@ -604,6 +621,16 @@ mod tests {
 
     fn error(doc: serde_json::Value) -> String {
         check_stages(Path::new("p.json"), &pipeline(doc)).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_seed_listed_twice_is_refused() {
+        let stages = serde_json::json!([{"stage": "generate", "out": "g.h5"}]);
+        let twice = pipeline(serde_json::json!({"seeds": [1, 2, 1], "stages": stages}));
+        let e = check_seeds(Path::new("p.json"), &twice).unwrap_err().to_string();
+        assert!(e.contains("p.json: key \"seeds\": seed 1 is listed twice"), "{e}");
+        let once = pipeline(serde_json::json!({"seeds": [1, 2, 3], "stages": stages}));
+        assert!(check_seeds(Path::new("p.json"), &once).is_ok());
     }
 
     #[test]
