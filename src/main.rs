@@ -184,7 +184,7 @@ enum Cmd {
         #[arg(long)]
         steps: Option<u64>,
         /// Stop at this abrasion time
-        #[arg(long)]
+        #[arg(long, value_parser = finite_time)]
         until_time: Option<f64>,
         /// Stop when this many particles are detached (N_d)
         #[arg(long)]
@@ -212,14 +212,14 @@ enum Cmd {
         #[arg(long)]
         json: Option<PathBuf>,
         /// Analyze the state where the abrasion first had this many detached particles
-        #[arg(long, conflicts_with_all = ["at_time", "at_abraded"])]
+        #[arg(long, conflicts_with_all = ["at_time", "at_abraded"], value_parser = positive_count)]
         at_detached: Option<usize>,
         /// Analyze the state where the abrasion itself had first detached this many
         /// (N_d − N_d0)
-        #[arg(long, conflicts_with = "at_time")]
+        #[arg(long, conflicts_with = "at_time", value_parser = positive_count)]
         at_abraded: Option<usize>,
         /// Analyze the state where the abrasion time first reached this value
-        #[arg(long)]
+        #[arg(long, value_parser = finite_time)]
         at_time: Option<f64>,
         #[command(flatten)]
         c: CommonArgs,
@@ -367,6 +367,24 @@ fn common(c: CommonArgs) -> Common {
     }
 }
 
+/// An abrasion time given on the command line: finite and at least 0 (`NaN` never stops).
+fn finite_time(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
+        Ok(t) => Err(format!("expected a finite abrasion time of at least 0, got {t}")),
+        Err(e) => Err(format!("expected a number: {e}")),
+    }
+}
+
+/// A count of detached spheres that marks a state: at least 1, as `output.milestones_*`.
+fn positive_count(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("expected a count of at least 1 (as output.milestones_detached and _abraded)".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("expected a whole number: {e}")),
+    }
+}
+
 fn main() {
     // A write beyond a file-size limit must fail with an error, not kill the process.
     let _ = signal_hook::flag::register(
@@ -476,7 +494,10 @@ fn main() {
         } => stages::import::lammps(&data, &out, &common(c)),
     };
     if let Err(e) = result {
-        ssdem::say!("ssdem: error: {e:#}");
+        // one line, whatever a library's message holds (HDF5's carry newlines)
+        let text = format!("{e:#}");
+        let line: Vec<&str> = text.split('\n').map(str::trim).filter(|l| !l.is_empty()).collect();
+        ssdem::say!("ssdem: error: {}", line.join(" "));
         std::process::exit(1);
     }
 }

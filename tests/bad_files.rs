@@ -438,3 +438,34 @@ fn inspect_ends_quietly_when_its_reader_stops() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success() && !err.contains("panicked"), "{err}");
 }
+
+/// A stop or an analysis point that can never hold is refused before any file is read:
+/// `--until-time NaN` ran to the step cap, `--at-detached 0` took a frame far later.
+#[test]
+fn stops_and_analysis_points_that_never_hold_are_refused() {
+    for (args, expected) in [
+        (
+            ["abrade", "in.h5", "-o", "o.h5", "--until-time", "NaN"],
+            "expected a finite abrasion time of at least 0, got NaN",
+        ),
+        (
+            ["abrade", "in.h5", "-o", "o.h5", "--until-time=-1", "--quiet"],
+            "expected a finite abrasion time of at least 0, got -1",
+        ),
+        (
+            ["analyze", "in.h5", "-o", "o.h5", "--at-time", "inf"],
+            "expected a finite abrasion time of at least 0, got inf",
+        ),
+        (
+            ["analyze", "in.h5", "-o", "o.h5", "--at-detached", "0"],
+            "expected a count of at least 1",
+        ),
+        (
+            ["analyze", "in.h5", "-o", "o.h5", "--at-abraded", "0"],
+            "expected a count of at least 1",
+        ),
+    ] {
+        let e = ssdem_fails(&args);
+        assert!(e.contains(expected), "{args:?}: {e}");
+    }
+}

@@ -132,6 +132,9 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_checkpoint() {
     assert!(!res.status.success(), "writes beyond the limit must fail");
     assert!(err.contains("cannot write") && err.contains("f.ckpt.h5"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
+    // one line, though HDF5's own message holds a newline
+    assert_eq!(err.lines().filter(|l| l.starts_with("ssdem: error:")).count(), 1, "{err}");
+    assert_eq!(err.lines().last().map(|l| l.starts_with("ssdem: error:")), Some(true), "{err}");
     assert_eq!(std::fs::read(&ckpt).unwrap(), before, "the previous checkpoint is intact");
     let tmp: Vec<_> = std::fs::read_dir(d)
         .unwrap()
