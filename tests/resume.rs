@@ -76,6 +76,11 @@ fn sigkill_at_random_moments_then_resume_gives_the_same_bits() {
         }
     }
     assert!(d.join("k.ckpt.h5").exists(), "a checkpoint survived the kills");
+    // what a kill in the middle of a write leaves (999999999: no such process) goes once
+    // the run resumes
+    for left in [".k.h5.tmp999999999-0", ".k.ckpt.h5.tmp999999999-4"] {
+        std::fs::write(d.join(left), b"partial").unwrap();
+    }
     let status = abrade_cmd(&c, &out).status().unwrap();
     assert!(status.success());
     assert!(
@@ -83,6 +88,8 @@ fn sigkill_at_random_moments_then_resume_gives_the_same_bits() {
         "the checkpoint is removed once the output is written"
     );
     assert_same_state(&d.join("ref.h5"), &d.join("k.h5"));
+    let left = temporaries_and_locks(d);
+    assert!(left.is_empty(), "{left:?}");
 }
 
 #[test]

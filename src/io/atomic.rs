@@ -17,6 +17,39 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp{}-{k}", std::process::id()))
 }
 
+/// Removes the temporaries of `path` (`.NAME.tmpPID-K`, see [`temp_path`]) that processes
+/// no longer running left behind: a run killed while it wrote a snapshot, a checkpoint or an
+/// MCAP stream. Those of live processes, this one included, stay. The caller holds the
+/// path's lock or is its only writer (a checkpoint's owner). Returns how many it removed.
+pub fn remove_stale_temporaries(path: &Path) -> usize {
+    let Some(name) = path.file_name().map(|s| s.to_string_lossy().to_string()) else {
+        return 0;
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let prefix = format!(".{name}.tmp");
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let file = entry.file_name().to_string_lossy().to_string();
+        let Some((pid, k)) = file.strip_prefix(&prefix).and_then(|rest| rest.split_once('-')) else {
+            continue;
+        };
+        let (Ok(pid), Ok(_)) = (pid.parse::<u32>(), k.parse::<u64>()) else {
+            continue;
+        };
+        let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
+        if !alive && std::fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Calls `write` on a temporary path, then moves the result to `path` durably. On error the
 /// temporary file is removed and `path` is untouched.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
@@ -113,6 +146,8 @@ impl OutputLock {
             match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
                 Ok(mut f) => {
                     write!(f, "{}", std::process::id()).with_context(|| format!("{}: cannot write the lock", path.display()))?;
+                    // this process now writes `out`: what dead writers of it left goes
+                    remove_stale_temporaries(out);
                     return Ok(OutputLock { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
@@ -136,6 +171,34 @@ impl Drop for OutputLock {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_temporaries_of_dead_writers_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let own = std::process::id();
+        // 999999999 lies beyond any pid_max: no such process runs
+        let names = [
+            ".out.h5.tmp999999999-0".to_string(),
+            ".out.h5.tmp999999999-7".to_string(),
+            format!(".out.h5.tmp{own}-3"),
+            ".other.h5.tmp999999999-0".to_string(),
+            ".out.h5.tmpx-0".to_string(),
+            "out.h5".to_string(),
+        ];
+        for n in &names {
+            std::fs::write(d.join(n), b"x").unwrap();
+        }
+        assert_eq!(remove_stale_temporaries(&d.join("out.h5")), 2);
+        let mut left: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        left.sort();
+        let mut want = names[2..].to_vec();
+        want.sort();
+        assert_eq!(left, want);
+    }
 
     #[test]
     fn two_writers_of_one_path_get_two_temporary_names() {

@@ -78,6 +78,8 @@ impl Checkpointer {
             ),
             Err(_) => None,
         };
+        // the output's lock is held: the checkpoint's temporaries that dead runs left go too
+        crate::io::atomic::remove_stale_temporaries(&path_for(out));
         Ok(Checkpointer {
             interrupt_at,
             path: path_for(out),
