@@ -102,6 +102,30 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
         g.attr("upper_mass").unwrap().write_scalar(&-1.0f64).unwrap();
     });
     refuse(&mass, "attribute upper_mass: expected a finite mass ≥ 0, found -1");
+    // a time that is not a time, a sphere outside the periodic box, a pair bonded twice
+    let time = damaged(d, &c, "time.h5", |f| {
+        let g = f.group("ssdem/state").unwrap();
+        g.attr("time").unwrap().write_scalar(&f64::NAN).unwrap();
+    });
+    refuse(&time, "/ssdem/state: attribute time: expected a finite time ≥ 0, found NaN");
+    let outside = damaged(d, &c, "outside.h5", |f| {
+        let ds = f.dataset("ssdem/state/position").unwrap();
+        let mut v = ds.read_2d::<f64>().unwrap();
+        v[[5, 0]] = 1e12;
+        ds.write(&v).unwrap();
+    });
+    refuse(
+        &outside,
+        "dataset /ssdem/state/position: particle 5: expected x in [0, 12] and y in [0, 12] (wrapped into the box)",
+    );
+    let twice = damaged(d, &c, "twice.h5", |f| {
+        let ds = f.dataset("ssdem/joints/pairs").unwrap();
+        let mut v = ds.read_2d::<u64>().unwrap();
+        let first = v.row(0).to_owned();
+        v.row_mut(3).assign(&first);
+        ds.write(&v).unwrap();
+    });
+    refuse(&twice, "dataset /ssdem/joints/pairs: rows 0 and 3 both join particles");
     // a box that is not the scene's (every wrap divides by it)
     let edges = damaged(d, &c, "edges.h5", |f| {
         let ds = f.dataset("particles/all/box/edges/value").unwrap();

@@ -382,6 +382,12 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     }
     let step: i64 = r.attr("/ssdem/state", "step")?;
     let time: f64 = r.attr("/ssdem/state", "time")?;
+    if step < 0 {
+        bail!("{fp}: /ssdem/state: attribute step: expected a step ≥ 0, found {step}");
+    }
+    if !(time.is_finite() && time >= 0.0) {
+        bail!("{fp}: /ssdem/state: attribute time: expected a finite time ≥ 0, found {time}");
+    }
     let pos = r.rows::<f64, 3>("/ssdem/state/position", None)?;
     let n = Some(pos.len());
     let species: Vec<i32> = r.vec("/particles/all/species", n)?;
@@ -447,6 +453,18 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     if let Some(k) = pairs.iter().position(|p| p[0] >= np || p[1] >= np || p[0] >= p[1]) {
         bail!("{fp}: dataset /ssdem/joints/pairs: row {k} is not a pair i < j of particle indices below {np}");
     }
+    // one joint per pair: a second would bond the two spheres twice
+    let mut sorted: Vec<(u64, u64, usize)> = pairs.iter().enumerate().map(|(k, p)| (p[0], p[1], k)).collect();
+    sorted.sort_unstable();
+    if let Some(w) = sorted.windows(2).find(|w| (w[0].0, w[0].1) == (w[1].0, w[1].1)) {
+        let (a, b) = (w[0].2.min(w[1].2), w[0].2.max(w[1].2));
+        bail!(
+            "{fp}: dataset /ssdem/joints/pairs: rows {a} and {b} both join particles {} and {}; expected one joint per pair",
+            w[0].0,
+            w[0].1
+        );
+    }
+    drop(sorted);
     let joints = Joints {
         pairs: pairs.iter().map(|p| [p[0] as u32, p[1] as u32]).collect(),
         kind: r.vec("/ssdem/joints/kind", nb)?,
@@ -496,6 +514,24 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         shear_force: r.vec(&format!("{eg}/shear_force"), ne)?,
         step: estep,
     };
+    let (nj, np_) = (joints.len() as u64, particles.len() as u64);
+    if let Some(k) = (0..events.len()).find(|&k| {
+        events.joint[k] >= nj
+            || events.i[k] >= np_
+            || events.j[k] >= np_
+            || events.step[k] < 0
+            || events.step[k] > step
+            || !events.time[k].is_finite()
+    }) {
+        bail!(
+            "{fp}: group {eg}: row {k}: expected a joint below {nj}, particles below {np_} and a step in [0, {step}] at a finite time, found joint {}, particles {} and {}, step {}, time {}",
+            events.joint[k],
+            events.i[k],
+            events.j[k],
+            events.step[k],
+            events.time[k]
+        );
+    }
     let sstep: Vec<i64> = r.vec("/ssdem/series/step", None)?;
     let ns = Some(sstep.len());
     let stime: Vec<f64> = r.vec("/ssdem/series/time", ns)?;
@@ -536,6 +572,19 @@ pub fn read(path: &Path) -> Result<Snapshot> {
             last[1]
         );
     }
+    // x and y lie in the periodic box (FORMAT.md): the cell lists bin by them
+    if let Some(k) = particles
+        .pos
+        .iter()
+        .position(|p| !(p[0] >= 0.0 && p[0] <= last[0] && p[1] >= 0.0 && p[1] <= last[1]))
+    {
+        bail!(
+            "{fp}: dataset /ssdem/state/position: particle {k}: expected x in [0, {}] and y in [0, {}] (wrapped into the box), found {:?}",
+            last[0],
+            last[1],
+            particles.pos[k]
+        );
+    }
     let pv = "/ssdem/provenance";
     let provenance = Provenance {
         stage: r.attr_str(pv, "stage")?,
@@ -564,6 +613,12 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         r.attr::<i64>("/ssdem/state", "abrade_start_step")?,
         r.attr::<f64>("/ssdem/state", "abrade_start_time")?,
     );
+    if abrade_start.0 >= 0 && !(abrade_start.1.is_finite() && abrade_start.1 >= 0.0 && abrade_start.1 <= time) {
+        bail!(
+            "{fp}: /ssdem/state: attribute abrade_start_time: expected a time in [0, {time}] (the state's), found {}",
+            abrade_start.1
+        );
+    }
     if abrade_start.0 < -1 || abrade_start.0 > step {
         bail!(
             "{fp}: /ssdem/state: attribute abrade_start_step: expected −1 (not abraded) or a step in [0, {step}], found {}",
