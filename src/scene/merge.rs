@@ -111,11 +111,22 @@ fn convert_si(doc: &mut Value, origin: &str) -> Result<()> {
 /// config file, then each `--set`, converting the SI inputs of each layer after it;
 /// validates.
 pub fn resolve(base: Option<Value>, configs: &[&Path], sets: &[String]) -> Result<Scene> {
+    let origin = if base.is_some() { "the input's scene" } else { "the defaults" };
+    resolve_named(base, origin, configs, sets)
+}
+
+/// [`resolve`], naming the base document `base_origin` ("in.h5's /ssdem/config") where a
+/// value it holds is refused. A non-physical value is named with where it came from: the
+/// config file or the `--set` that gave it last, else the base.
+pub fn resolve_named(base: Option<Value>, base_origin: &str, configs: &[&Path], sets: &[String]) -> Result<Scene> {
     let mut doc = base.unwrap_or_else(|| Scene::default().to_value());
-    convert_si(&mut doc, "the input's scene")?;
+    convert_si(&mut doc, base_origin)?;
+    // (dotted key, where it was given), in the order given
+    let mut given: Vec<(String, String)> = Vec::new();
     for path in configs {
         let patch = read_doc(path)?;
         let origin = path.display().to_string();
+        leaves(&patch, "", &mut |key| given.push((key, origin.clone())));
         // Check the patch's keys on their own, so that the error names the config file.
         let mut probe = Scene::default().to_value();
         merge_patch(&mut probe, &patch);
@@ -129,10 +140,42 @@ pub fn resolve(base: Option<Value>, configs: &[&Path], sets: &[String]) -> Resul
         let origin = format!("--set {s}");
         from_value(doc.clone(), &origin)?;
         convert_si(&mut doc, &origin)?;
+        let key = s.split_once('=').map_or(s.as_str(), |(k, _)| k).trim();
+        given.push((key.to_string(), origin));
     }
     let scene = from_value(doc, "scene")?;
-    super::validate(&scene)?;
+    let problems = super::validate::problems(&scene);
+    if !problems.is_empty() {
+        let named: Vec<String> = problems
+            .iter()
+            .map(|(keys, text)| {
+                let from: Vec<String> = keys
+                    .split('/')
+                    .map(|k| {
+                        let last = given.iter().rev().find(|(g, _)| k == g || k.starts_with(&format!("{g}.")));
+                        format!("{k} from {}", last.map_or(base_origin, |(_, o)| o.as_str()))
+                    })
+                    .collect();
+                format!("{text} ({})", from.join(", "))
+            })
+            .collect();
+        bail!("invalid scene: {}", named.join("; "));
+    }
     Ok(scene)
+}
+
+/// Calls `f` with the dotted key of every leaf of `doc` (a section's keys, not the section).
+fn leaves(doc: &Value, prefix: &str, f: &mut impl FnMut(String)) {
+    match doc {
+        Value::Object(o) => {
+            for (k, v) in o {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                leaves(v, &key, f);
+            }
+        }
+        _ if !prefix.is_empty() => f(prefix.to_string()),
+        _ => {}
+    }
 }
 
 #[cfg(test)]
@@ -150,6 +193,48 @@ mod tests {
         assert!(!s.abrade.recirculate);
         assert_eq!(s.domain.lx, 20.0);
         assert_eq!(s.domain.ly, 64.0);
+    }
+
+    #[test]
+    fn a_non_physical_value_is_named_with_where_it_came_from() {
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("badpack.json");
+        std::fs::write(&bad, r#"{"silica": {"packing": 0.9}}"#).unwrap();
+        let e = resolve(None, &[bad.as_path()], &[]).unwrap_err().to_string();
+        assert!(
+            e.contains("silica.packing = 0.9: expected") && e.contains("(silica.packing from ") && e.contains("badpack.json)"),
+            "{e}"
+        );
+        // a later --set wins, and is named
+        let e = resolve(None, &[bad.as_path()], &["silica.packing=0.8".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("(silica.packing from --set silica.packing=0.8)"), "{e}");
+        // a value of the base document is named with the base
+        let mut doc = Scene::default().to_value();
+        doc["integration"]["dt"] = serde_json::json!(-1.0);
+        let e = resolve_named(Some(doc), "in.h5's /ssdem/config", &[], &[]).unwrap_err().to_string();
+        assert!(
+            e.contains("integration.dt = -1") && e.contains("(integration.dt from in.h5's /ssdem/config)"),
+            "{e}"
+        );
+        // a whole section given by --set names the keys under it
+        let e = resolve(None, &[], &[r#"silica={"packing":0.9}"#.into()]).unwrap_err().to_string();
+        assert!(e.contains(r#"(silica.packing from --set silica={"packing":0.9})"#), "{e}");
+        // a body too large to build, and a loose packing that would make the box endless
+        let e = resolve(None, &[], &["domain.lx=1e5".into(), "domain.ly=1e5".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("expected a body of at most 1e8 spheres")
+                && e.contains("domain.lx from --set domain.lx=1e5, domain.ly from --set domain.ly=1e5, silica.thickness from the defaults"),
+            "{e}"
+        );
+        let e = resolve(None, &[], &["silica.loose_packing=1e-300".into()]).unwrap_err().to_string();
+        assert!(
+            e.contains("silica.loose_packing = 0.000") || e.contains("silica.loose_packing = 1e-300"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -56,12 +56,27 @@ pub fn check_si(u: &super::units::Units) -> Result<()> {
     Ok(())
 }
 
-/// Refuses non-physical scenes, listing every problem found.
+/// Refuses non-physical scenes, listing every problem found ([`problems`]).
 pub fn validate(s: &Scene) -> Result<()> {
-    let mut errs: Vec<String> = Vec::new();
+    let errs: Vec<String> = problems(s).into_iter().map(|(_, text)| text).collect();
+    if errs.is_empty() {
+        Ok(())
+    } else {
+        bail!("invalid scene: {}", errs.join("; "))
+    }
+}
+
+/// The largest body `generate` builds: about 1 kB per sphere while stepping, so 1e8 spheres
+/// already ask for some 100 GB.
+pub const MAX_SPHERES: f64 = 1e8;
+
+/// Every non-physical value of a scene: (the key, or keys joined by `/`, and
+/// "KEY = VALUE: expected WHAT").
+pub fn problems(s: &Scene) -> Vec<(String, String)> {
+    let mut errs: Vec<(String, String)> = Vec::new();
     let mut need = |ok: bool, key: &str, expected: &str, got: String| {
         if !ok {
-            errs.push(format!("{key} = {got}: expected {expected}"));
+            errs.push((key.to_string(), format!("{key} = {got}: expected {expected}")));
         }
     };
     let pos = |x: f64| x.is_finite() && x > 0.0;
@@ -104,9 +119,10 @@ pub fn validate(s: &Scene) -> Result<()> {
         s.silica.packing.to_string(),
     );
     need(
-        s.silica.loose_packing > 0.0 && s.silica.loose_packing <= 0.4 && s.silica.loose_packing < s.silica.packing,
+        // below 0.01 the loose box would be a hundred times the body's height
+        s.silica.loose_packing >= 0.01 && s.silica.loose_packing <= 0.4 && s.silica.loose_packing < s.silica.packing,
         "silica.loose_packing",
-        "a solid fraction in (0, 0.4] below silica.packing",
+        "a solid fraction in [0.01, 0.4] below silica.packing",
         s.silica.loose_packing.to_string(),
     );
     need(
@@ -363,11 +379,16 @@ pub fn validate(s: &Scene) -> Result<()> {
         ),
         s.abrasive.grains.to_string(),
     );
-    if errs.is_empty() {
-        Ok(())
-    } else {
-        bail!("invalid scene: {}", errs.join("; "))
-    }
+    // the body generate would build (radius about 1), before it asks for the memory
+    let spheres = s.silica.packing * s.domain.lx * s.domain.ly * s.silica.thickness / (4.0 / 3.0 * std::f64::consts::PI);
+    need(
+        // (a NaN comes from a length refused above)
+        spheres.is_nan() || spheres <= MAX_SPHERES,
+        "domain.lx/domain.ly/silica.thickness",
+        &format!("a body of at most {MAX_SPHERES:.0e} spheres (about 1 kB each while stepping); this one would hold about {spheres:.1e}"),
+        format!("{} × {} × {}", s.domain.lx, s.domain.ly, s.silica.thickness),
+    );
+    errs
 }
 
 /// The paper's regime conditions (eq. 15–17) as human-readable warnings (empty when met).

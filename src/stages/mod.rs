@@ -90,7 +90,7 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let parent_stage = snap.provenance.stage.clone();
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
     let old = snap.scene.to_value();
-    let mut scene = scene::resolve(Some(old.clone()), &configs, &c.set)?;
+    let mut scene = scene::merge::resolve_named(Some(old.clone()), &format!("{}'s /ssdem/config", path.display()), &configs, &c.set)?;
     let mut new = scene.to_value();
     let refused = used_up::keep_used_up(&old, &mut new.clone(), &used_up::refused_in(stage, &old));
     if !refused.is_empty() {
