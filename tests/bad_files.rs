@@ -26,6 +26,16 @@ fn one_value<T: hdf5::H5Type + Copy>(dir: &Path, src: &Path, name: &str, dataset
     })
 }
 
+/// A copy of `src` named `name` in which cell `at` (row, column) of the 2-D `dataset` is `x`.
+fn one_cell(dir: &Path, src: &Path, name: &str, dataset: &str, at: [usize; 2], x: f64) -> String {
+    damaged(dir, src, name, |f| {
+        let ds = f.dataset(dataset).unwrap();
+        let mut v = ds.read_2d::<f64>().unwrap();
+        v[at] = x;
+        ds.write(&v).unwrap();
+    })
+}
+
 #[test]
 fn damaged_snapshots_are_refused_with_the_dataset_named() {
     let (dir, c) = tiny_chain();
@@ -57,20 +67,10 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
     });
     refuse(&w, "dataset /ssdem/state/torque: expected shape");
     // NaN in the state
-    let n = damaged(d, &c, "nan.h5", |f| {
-        let ds = f.dataset("ssdem/state/velocity").unwrap();
-        let mut v = ds.read_2d::<f64>().unwrap();
-        v[[3, 1]] = f64::NAN;
-        ds.write(&v).unwrap();
-    });
+    let n = one_cell(d, &c, "nan.h5", "ssdem/state/velocity", [3, 1], f64::NAN);
     refuse(&n, "non-finite value at particle 3");
     // codes and values out of range, each named with its dataset and row
-    let orientation = damaged(d, &c, "orientation.h5", |f| {
-        let ds = f.dataset("ssdem/state/orientation").unwrap();
-        let mut q = ds.read_2d::<f64>().unwrap();
-        q[[2, 0]] = 2.0;
-        ds.write(&q).unwrap();
-    });
+    let orientation = one_cell(d, &c, "orientation.h5", "ssdem/state/orientation", [2, 0], 2.0);
     refuse(
         &orientation,
         "dataset /ssdem/state/orientation: particle 2: expected a finite unit quaternion",
@@ -108,12 +108,7 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
         g.attr("time").unwrap().write_scalar(&f64::NAN).unwrap();
     });
     refuse(&time, "/ssdem/state: attribute time: expected a finite time ≥ 0, found NaN");
-    let outside = damaged(d, &c, "outside.h5", |f| {
-        let ds = f.dataset("ssdem/state/position").unwrap();
-        let mut v = ds.read_2d::<f64>().unwrap();
-        v[[5, 0]] = 1e12;
-        ds.write(&v).unwrap();
-    });
+    let outside = one_cell(d, &c, "outside.h5", "ssdem/state/position", [5, 0], 1e12);
     refuse(
         &outside,
         "dataset /ssdem/state/position: particle 5: expected x in [0, 12] and y in [0, 12] (wrapped into the box)",
