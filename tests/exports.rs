@@ -219,6 +219,26 @@ fn a_hand_written_lammps_file_imports_and_bad_ones_are_refused() {
     std::fs::write(&bad, good.replace("1 atom types", "5 atom types").replace("1 0 1 2.0", "1 0 5 2.0")).unwrap();
     let e = ssdem_fails(&["import", "lammps", &bad.display().to_string(), "-o", &at(d, "bad.h5")]);
     assert!(e.contains("atom type 5") && e.contains("expected 1 (silica)"), "{e}");
+    // a coordinate far outside the box, a z below the floor, a sphere wider than the box
+    for (bad_atom, want) in [
+        (
+            "1 0 1 2.0 0.2387324146378430 1e300 6 3",
+            "atom 1: x = 1e300: expected a coordinate in [-12, 24]",
+        ),
+        (
+            "1 0 1 2.0 0.2387324146378430 5 6 -1e9",
+            "atom 1: z = -1000000000.0: expected a coordinate in [0, 6] (the box, z open)",
+        ),
+        (
+            "1 0 1 1e300 0.2387324146378430 5 6 3",
+            "atom 1: diameter = 1e300: expected at most a third of the box's shorter side (12)",
+        ),
+    ] {
+        std::fs::write(&bad, good.replace("1 0 1 2.0 0.2387324146378430 5 6 3", bad_atom)).unwrap();
+        let e = ssdem_fails(&["import", "lammps", &bad.display().to_string(), "-o", &at(d, "bad.h5")]);
+        assert!(e.contains("bad.data") && e.contains(want), "{want}: {e}");
+        assert!(!d.join("bad.h5").exists());
+    }
 }
 
 /// The box (and the grains) of an imported sample come from its data file: a `--set` or

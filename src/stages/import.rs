@@ -64,6 +64,30 @@ pub fn system_from(d: &LammpsData, upper_mass: Option<f64>) -> Result<(System, &
                 a.id
             ),
         };
+        // LAMMPS remaps a periodic coordinate outside the box; one further than a box
+        // length is a damaged file (1e300 would wrap to a meaningless place), and z is open
+        let shortest = lx.min(ly);
+        for (c, name, (lo, hi)) in [
+            (0, "x", (d.lo[0] - lx, d.hi[0] + lx)),
+            (1, "y", (d.lo[1] - ly, d.hi[1] + ly)),
+            (2, "z", (d.lo[2], d.hi[2])),
+        ] {
+            if !(a.pos[c] >= lo && a.pos[c] <= hi) {
+                bail!(
+                    "atom {}: {name} = {:?}: expected a coordinate in [{lo}, {hi}] (the box{})",
+                    a.id,
+                    a.pos[c],
+                    if c == 2 { ", z open" } else { " and one length either side" }
+                );
+            }
+        }
+        if a.diameter * 3.0 > shortest {
+            bail!(
+                "atom {}: diameter = {:?}: expected at most a third of the box's shorter side ({shortest}), as a scene's domain.lx and domain.ly need",
+                a.id,
+                a.diameter
+            );
+        }
         // image flags only count box crossings: the position itself is the periodic one
         let mut x = [a.pos[0] - d.lo[0], a.pos[1] - d.lo[1], a.pos[2]];
         wrap(&mut x[0], lx);
