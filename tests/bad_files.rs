@@ -163,9 +163,11 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
 fn stage_order_violations_are_refused() {
     let (dir, c) = tiny_chain();
     let d = dir.path();
-    let e = ssdem_fails(&["compact", &c.display().to_string(), "-o", &at(d, "cc.h5"), "--quiet"]);
+    // (a compact output is continued: tests/determinism.rs)
+    assert!(c.exists());
+    let e = ssdem_fails(&["compact", &at(d, "g.h5"), "-o", &at(d, "cc.h5"), "--quiet"]);
     assert!(
-        e.contains("compact needs the output of sinter") && e.contains("compact output"),
+        e.contains("compact needs the output of sinter or compact") && e.contains("generate output"),
         "{e}"
     );
     let e = ssdem_fails(&["sinter", &at(d, "s.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);

@@ -141,3 +141,31 @@ fn the_kernels_keep_their_bits_across_versions() {
         );
     }
 }
+
+/// A compaction stopped by `compact.max_steps` before it came to rest goes on from its output
+/// (nothing inserted again, the quiet checks it had in a row carried on) and ends where one
+/// run ends, to the bit: here stopped one check before rest, with two quiet checks in a row.
+#[test]
+fn a_compaction_continued_from_its_output_ends_as_one_run() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let (s, full) = (ssdem::io::read(&d.join("s.h5")).unwrap(), ssdem::io::read(&c).unwrap());
+    let total = (full.sys.step - s.sys.step) as u64;
+    let every = full.scene.compact.check_every;
+    assert!(
+        total.is_multiple_of(every) && total > every,
+        "compaction came to rest at a check: {total}"
+    );
+    let first = at(d, "c_first.h5");
+    let max = format!("compact.max_steps={}", total - every);
+    let msg = ssdem(&["compact", &at(d, "s.h5"), "-o", &first, "--set", &max, "--quiet"]);
+    assert!(msg.contains("NOT at rest"), "{msg}");
+    assert_eq!(ssdem::io::read(std::path::Path::new(&first)).unwrap().sys.compact_calm, 2);
+    let again = at(d, "c_again.h5");
+    let msg = ssdem(&["compact", &first, "-o", &again, "--quiet"]);
+    assert!(msg.contains(&format!("compact: {every} steps, at rest")), "{msg}");
+    assert_same_state(&c, std::path::Path::new(&again));
+    // its grains stay as they were: a changed seed has no effect, and says so
+    let msg = ssdem(&["compact", &first, "-o", &at(d, "c_seed.h5"), "--set", "seed=99", "--quiet"]);
+    assert!(msg.contains("warning: compact: seed = 99 has no effect"), "{msg}");
+}

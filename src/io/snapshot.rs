@@ -145,6 +145,7 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     attr(&st, "abrade_start_step", sys.abrade_start.0)?;
     attr(&st, "abrade_start_time", sys.abrade_start.1)?;
     attr(&st, "abrade_start_detached", sys.abrade_start_detached)?;
+    attr(&st, "compact_calm", sys.compact_calm as i64)?;
     ds2(&st, "position", &p.pos, Some("R"))?;
     ds2(&st, "velocity", &p.vel, Some("R/T"))?;
     ds2(&st, "orientation", &p.quat, None)?;
@@ -641,11 +642,22 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     } else {
         series.iter().find(|row| row.step == abrade_start.0).map_or(-1, |row| row.detached)
     };
+    // snapshots written before the attribute: no quiet check in a row
+    let compact_calm = if r.has_attr("/ssdem/state", "compact_calm") {
+        let n = r.attr::<i64>("/ssdem/state", "compact_calm")?;
+        if !(0..=3).contains(&n) {
+            bail!("{fp}: /ssdem/state: attribute compact_calm: expected a count of quiet rest checks in 0 to 3, found {n}");
+        }
+        n as u32
+    } else {
+        0
+    };
     let sys = System {
         step,
         time,
         abrade_start,
         abrade_start_detached,
+        compact_calm,
         lx: last[0],
         ly: last[1],
         particles,

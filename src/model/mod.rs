@@ -28,6 +28,10 @@ pub struct System {
     /// N_d0: the detached count when abrasion started (spheres that never bonded in sintering,
     /// or came loose before the tool moved); −1 before. The abrasion has detached N_d − N_d0.
     pub abrade_start_detached: i64,
+    /// Rest checks in a row that the compaction found quiet when it stopped (0 before, and
+    /// after any other stage's step): a continued compaction goes on from this count, so that
+    /// N then M steps stop where N + M in one run would.
+    pub compact_calm: u32,
     /// Box lengths (x, y periodic).
     pub lx: f64,
     /// Box length along y.
@@ -55,6 +59,7 @@ impl Default for System {
             time: 0.0,
             abrade_start: (-1, 0.0),
             abrade_start_detached: -1,
+            compact_calm: 0,
             lx: 0.0,
             ly: 0.0,
             particles: Default::default(),

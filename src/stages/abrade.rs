@@ -207,6 +207,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             );
         }
         // saved first: the report is the last thing a stage does, after its output exists
+        e.sys.compact_calm = 0;
         save(out, &e, &s, prov)?;
         live.finish(&e.sys)?;
         ck.remove();

@@ -16,6 +16,12 @@
 //!   `compact.rest_speed` and |F_layer − P̄·A| < `compact.rest_force`·P̄·A, at three checks
 //!   `compact.check_every` steps apart. The wall's approach speed is capped at
 //!   `compact.approach_speed` so that the first body does not hit the grains.
+//! - Continuation: on a compact output (one stopped by `compact.max_steps` before it came to
+//!   rest, say) `compact` inserts nothing and goes on settling for up to `compact.max_steps`
+//!   more steps, from the quiet checks it had in a row (`/ssdem/state` attribute
+//!   `compact_calm`). Its checks fall every `compact.check_every` steps from its own start, so
+//!   N then M steps give the bits of N + M in one run when N is a multiple of
+//!   `compact.check_every`.
 
 use super::checkpoint::{self, Checkpointer};
 use super::{check_output, engine_for, load, require_stage, save, Common};
@@ -181,18 +187,21 @@ pub fn insert(sys: &mut System, s: &Scene) -> Result<()> {
     Ok(())
 }
 
-/// `ssdem compact IN.h5 -o OUT.h5`.
+/// `ssdem compact IN.h5 -o OUT.h5`: compacts a sinter output, or continues a compact one.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "compact", c)?;
-    require_stage(input, &inp.parent_stage, "compact", &["sinter"])?;
+    require_stage(input, &inp.parent_stage, "compact", &["sinter", "compact"])?;
+    // a compact output goes on settling: its grains are in, its forces are those it stored,
+    // and the quiet checks it had in a row carry on
+    let continuing = inp.parent_stage == "compact";
     let s = inp.snap.scene.clone();
     super::regime::check("compact", &s, &inp.snap.sys, c)?;
     let key = checkpoint::command_key("compact", &inp.snap.provenance.parent_sha256, "", &s);
     let mut start_step = inp.snap.sys.step;
     // loop state: steps are counted from start_step; `calm` checks in a row; breaks before
-    let mut calm = 0u32;
+    let mut calm = if continuing { inp.snap.sys.compact_calm } else { 0 };
     let mut broken0: Option<usize> = None;
     let mut resumed = false;
     if let Some((ck, s0, st)) = checkpoint::try_resume("compact", out, &key, c)? {
@@ -202,7 +211,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         start_step = s0;
         resumed = true;
     }
-    if !resumed {
+    if !resumed && !continuing {
         insert(&mut inp.snap.sys, &s)?;
     }
     let pressure = s.compact_pressure();
@@ -215,8 +224,11 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
+        if continuing {
+            e.sys.drop_closing_row(e.series_every);
+        }
         let mut live = super::live::Live::start(c, &e.sys)?;
-        if !resumed {
+        if !resumed && !continuing {
             e.prime();
         }
         let area = e.sys.lx * e.sys.ly;
@@ -268,6 +280,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let n = e.sys.particles.len();
         let status = if at_rest { "at rest" } else { "NOT at rest (compact.max_steps reached)" };
         // saved first: the report is the last thing a stage does, after its output exists
+        e.sys.compact_calm = calm;
         save(out, &e, &s, prov)?;
         live.finish(&e.sys)?;
         ck.remove();

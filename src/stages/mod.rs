@@ -107,7 +107,7 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
             what.join("; ")
         );
     }
-    let kept = used_up::keep_used_up(&old, &mut new, &used_up::used_up_before(stage));
+    let kept = used_up::keep_used_up(&old, &mut new, &used_up::used_up_before(stage, &parent_stage));
     if !kept.is_empty() {
         for (key, was, asked) in &kept {
             crate::say!(

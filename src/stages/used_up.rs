@@ -21,12 +21,19 @@ const SINTER: &[&str] = &["sinter.", "joint.bond_gap", "silica.packing"];
 /// Keys used up by `compact`.
 const COMPACT: &[&str] = &["seed", "abrasive.", "tool.", "upper.", "compact.", "silica.top_layer"];
 
-/// The keys (a dotted path, or a section ending in `.`) used up before `stage` runs.
-pub fn used_up_before(stage: &str) -> Vec<&'static str> {
-    match stage {
-        "sinter" => GENERATE.to_vec(),
-        "compact" => [GENERATE, SINTER].concat(),
-        "abrade" => [GENERATE, SINTER, COMPACT].concat(),
+/// The keys (a dotted path, or a section ending in `.`) used up before `stage` runs on an
+/// output of `parent`: a compaction continued from a compact output has its grains, its tool
+/// and its wall already, and only its own loop (`compact.*`) may change.
+pub fn used_up_before(stage: &str, parent: &str) -> Vec<&'static str> {
+    match (stage, parent) {
+        ("sinter", _) => GENERATE.to_vec(),
+        ("compact", "compact") => [GENERATE, SINTER, COMPACT]
+            .concat()
+            .into_iter()
+            .filter(|&k| k != "compact.")
+            .collect(),
+        ("compact", _) => [GENERATE, SINTER].concat(),
+        ("abrade", _) => [GENERATE, SINTER, COMPACT].concat(),
         _ => Vec::new(),
     }
 }
@@ -109,20 +116,23 @@ mod tests {
     fn only_used_up_keys_are_kept() {
         let old = json!({"seed": 1, "domain": {"lx": 48.0}, "abrade": {"velocity": 0.01}, "compact": {"max_steps": 5}});
         let mut new = json!({"seed": 2, "domain": {"lx": 100.0}, "abrade": {"velocity": 0.02}, "compact": {"max_steps": 9}});
-        let kept = keep_used_up(&old, &mut new, &used_up_before("compact"));
+        let kept = keep_used_up(&old, &mut new, &used_up_before("compact", "sinter"));
         assert_eq!(kept, vec![("domain.lx".to_string(), json!(48.0), json!(100.0))]);
         assert_eq!(
             new,
             json!({"seed": 2, "domain": {"lx": 48.0}, "abrade": {"velocity": 0.02}, "compact": {"max_steps": 9}})
         );
-        let kept = keep_used_up(&old, &mut new, &used_up_before("abrade"));
+        let kept = keep_used_up(&old, &mut new, &used_up_before("abrade", "compact"));
         let keys: Vec<&str> = kept.iter().map(|k| k.0.as_str()).collect();
         assert_eq!(keys, ["seed", "compact.max_steps"]);
         assert_eq!(
             new,
             json!({"seed": 1, "domain": {"lx": 48.0}, "abrade": {"velocity": 0.02}, "compact": {"max_steps": 5}})
         );
-        assert!(keep_used_up(&old, &mut new, &used_up_before("analyze")).is_empty());
+        assert!(keep_used_up(&old, &mut new, &used_up_before("analyze", "abrade")).is_empty());
+        // a continued compaction: the grains' seed is used up, its own loop is not
+        let again = used_up_before("compact", "compact");
+        assert!(covered("seed", &again) && covered("abrasive.grains", &again) && !covered("compact.max_steps", &again));
     }
 
     #[test]
