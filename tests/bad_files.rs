@@ -80,6 +80,20 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
         &species,
         "dataset /particles/all/species: particle 4: expected a code 0, 1 or 2, found 256",
     );
+    let grain = one_value(d, &c, "grain.h5", "ssdem/state/grain", 4, 7i64);
+    refuse(
+        &grain,
+        "dataset /ssdem/state/grain: particle 4, a sphere of species 0 or 2: expected −1 (no grain), found 7",
+    );
+    let loose = damaged(d, &c, "loose_grain.h5", |f| {
+        let ds = f.dataset("ssdem/state/grain").unwrap();
+        let mut v = ds.read_1d::<i64>().unwrap();
+        let last = v.len() - 1;
+        assert!(v[last] >= 0, "the compaction inserts the grains last");
+        v[last] = -1;
+        ds.write(&v).unwrap();
+    });
+    refuse(&loose, "an abrasive sphere (species 1): expected a grain id ≥ 0, found -1");
     let kind = one_value(d, &c, "kind.h5", "ssdem/joints/kind", 1, 7u8);
     refuse(
         &kind,

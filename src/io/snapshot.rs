@@ -6,7 +6,7 @@
 use super::atomic::{sha256_file, write_atomically};
 use super::h5util::{attr, attr_str, ds1, ds2, vstr, Reader};
 use crate::error::{anyhow, bail, Context, Result};
-use crate::model::{joints, BreakEvents, Frames, Joints, Mark, Milestone, Milestones, Particles, SeriesRow, System, Walls};
+use crate::model::{joints, BreakEvents, Frames, Joints, Mark, Milestone, Milestones, Particles, SeriesRow, Species, System, Walls};
 use crate::scene::Scene;
 use hdf5::Group;
 use std::path::Path;
@@ -439,9 +439,16 @@ pub fn read(path: &Path) -> Result<Snapshot> {
             particles.status[k]
         );
     }
-    if let Some(k) = particles.grain.iter().position(|&g| g < -1) {
+    // an abrasive sphere belongs to a grain; a silica or tool sphere to none
+    if let Some(k) = (0..particles.len())
+        .find(|&k| (particles.species[k] == Species::Abrasive as u8) != (particles.grain[k] >= 0) || particles.grain[k] < -1)
+    {
+        let (what, expected) = match particles.species[k] == Species::Abrasive as u8 {
+            true => ("an abrasive sphere (species 1)", "a grain id ≥ 0"),
+            false => ("a sphere of species 0 or 2", "−1 (no grain)"),
+        };
         bail!(
-            "{fp}: dataset /ssdem/state/grain: particle {k}: expected a grain id ≥ 0, or −1 for no grain, found {}",
+            "{fp}: dataset /ssdem/state/grain: particle {k}, {what}: expected {expected}, found {}",
             particles.grain[k]
         );
     }
