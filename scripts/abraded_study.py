@@ -288,6 +288,47 @@ def pooled_table(k, data, pool_t, diffs=None, level=0.90):
                 diffs.append((t, mlabel, "pooled", rel, lo, hi, label))
 
 
+def power_table(k, data, pool_t, ns, draws=2000, seed=1):
+    """Prints the planning figure of a fresh study at one look: for each n in `ns`, the
+    chance that n new samples of each thickness not in `pool_t`, against n of the pool, put
+    the 90 % interval of each of the verdict's four metrics (FIGURE_METRICS), and of all four
+    at once, inside ±10 %. It draws whole samples with replacement from those measured (a
+    bootstrap, so the metrics keep their correlation within a sample), which assumes the
+    measured means and spreads are the true ones."""
+    group = [d for d in data if d[3] in pool_t]
+    if len(group) < 2:
+        return
+    metrics = [m for m in ds.METRICS if m[0] in FIGURE_METRICS]
+
+    def rows_of(got, side):
+        return np.array([[ds.value(x, key, per_area, side) for key, _, per_area in metrics] for x in got.values()])
+
+    ref = np.vstack([rows_of(g, gside) for _, gside, _, _, g in group])
+    rng = np.random.default_rng(seed)
+    for name, side, nd, t, got in data:
+        if t in pool_t:
+            continue
+        own = rows_of(got, side)
+        print(f"\nChance that a fresh study of n samples a side shows {t:g} thick within 10 % of the pool "
+              f"at {k} abraded (90 % intervals, one look; {draws} bootstrap draws from {len(own)} and "
+              f"{len(ref)} samples):\n")
+        print("| n a side | " + " | ".join(label for _, label, _ in metrics) + " | all four |")
+        print("|---|" + "---|" * (len(metrics) + 1))
+        # a metric the summaries lack (fewer than two values a side) has no verdict: "–"
+        known = [np.isfinite(own[:, m]).sum() >= 2 and np.isfinite(ref[:, m]).sum() >= 2 for m in range(len(metrics))]
+        for n in ns:
+            passed = np.zeros((draws, len(metrics)), dtype=bool)
+            for r in range(draws):
+                a = own[rng.integers(0, len(own), n)]
+                b = ref[rng.integers(0, len(ref), n)]
+                for m in range(len(metrics)):
+                    d = difference(a[:, m], b[:, m]) if known[m] else None
+                    passed[r, m] = d is not None and within_10(d[1], d[2]) == "yes"
+            cells = [f"{p:.0%}" if ok else "–" for p, ok in zip(passed.mean(axis=0), known)]
+            cells.append(f"{passed.all(axis=1).mean():.0%}" if all(known) else "–")
+            print(f"| {n} | " + " | ".join(cells) + " |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--work", default=os.path.join(ROOT, "work"))
@@ -302,6 +343,10 @@ def main():
     ap.add_argument("--looks", type=int, default=1,
                     help="how many times this comparison has been looked at, this look included: "
                          "the tables' intervals become 1 - 0.10/N (Bonferroni), the figure keeps 90 %%")
+    ap.add_argument("--power", default="",
+                    help="sample sizes n (e.g. 23,40,60): the chance that a fresh study of n a side, "
+                         "against the --pool group, shows each metric within 10 %% (a bootstrap "
+                         "from the samples measured)")
     ap.add_argument("--figure", default=None, help="draws the curves and the differences into this PNG")
     ap.add_argument("--pipelines", default=",".join(v[0] for v in ds.BONDED),
                     help="the thickness pipelines (names in domain_study.py's BONDED, or NAME:SIDE:THICKNESS)")
@@ -338,6 +383,8 @@ def main():
             pooled_table(k, data, pool_t, diffs if k == ks[0] else None)
             if level != 0.90:
                 pooled_table(k, data, pool_t, None, level)
+            if a.power and k == ks[0]:
+                power_table(k, data, pool_t, [int(x) for x in a.power.split(",")])
         ref = [d for d in data if d[3] == a.reference]
         if not ref:
             continue

@@ -277,8 +277,9 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
         let wobble = [0.01, -0.01, 0.02, -0.02][seed % 4];
         let s = serde_json::json!({
             "n_broken": broken * 48.0 * 48.0 * (1.0 + wobble),
-            "n_cracks": 0.5 * 48.0 * 48.0,
+            "n_cracks": if name.contains("t30") { 0.56 } else { 0.5 } * 48.0 * 48.0,
             "decay_length_ml": 2.5 * (1.0 - wobble),
+            "crack_depth_p90": 4.0 * (1.0 + wobble),
             "n_detached_at_abrade_start": if name.contains("t30") { 52 } else { 109 },
         });
         let f = d.join("work").join(name).join(format!("seed{seed}")).join(file);
@@ -332,6 +333,15 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
     assert!(wide_row.starts_with("| broken joints per R² | +6.5% |"), "{wide_row}");
     let ((lo90, hi90), (lo97, hi97)) = (interval(row), interval(wide_row));
     assert!(lo97 < lo90 && hi97 > hi90, "{row}\n{wide_row}");
+    // --power: the chance that a fresh study shows each metric within 10 %. At 400 a side the
+    // broken joints (+6.5 %, spread 1.6 %) always pass, the cracks (+12 %) never, so all four
+    // never; the bootstrap draws are seeded, so the table is the same at every run
+    let power: Vec<&str> = pooled.iter().copied().chain(["--power", "4,400"]).collect();
+    let out = script("abraded_study.py", &power);
+    let table = out.split("Chance that a fresh study").nth(1).unwrap_or_else(|| panic!("{out}"));
+    assert!(table.contains("| 4 | "), "{table}");
+    assert!(table.contains("| 400 | 100% | 0% | 100% | 100% | 0% |"), "{table}");
+    assert_eq!(script("abraded_study.py", &power), out);
     let zero: Vec<&str> = pooled.iter().copied().chain(["--looks", "0"]).collect();
     let refused = std::process::Command::new(python())
         .arg(format!("{}/scripts/abraded_study.py", env!("CARGO_MANIFEST_DIR")))
