@@ -1,7 +1,7 @@
 //! Coulomb contact friction (`contact.friction`, off by default): the law's magnitude and
 //! direction, exact angular-momentum conservation of a sliding, spinning pair, energy
 //! dissipation, the analytic deceleration of a sliding contact, and that μ = 0 is the
-//! frictionless law to the bit.
+//! frictionless law.
 
 mod common;
 use common::*;
@@ -120,21 +120,36 @@ fn a_sliding_contact_decelerates_at_mu_n_over_m() {
     assert!((got - want).abs() < 1e-6, "v_y(j) = {got}, μN/M deceleration gives {want}");
 }
 
+/// At μ = 0 the frictional law is the paper's: the same force as `force_on_i` (only the
+/// sign of a zero component may differ) and no torque, for random overlapping pairs in any
+/// direction, at any sliding and spin.
 #[test]
-fn zero_friction_is_the_frictionless_law_to_the_bit() {
+fn zero_friction_is_the_frictionless_law() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut l = frictional(0.0);
+    l.gamma = 0.02;
+    let mut v = |s: f64| Vector3::new(rng.gen_range(-s..s), rng.gen_range(-s..s), rng.gen_range(-s..s));
+    let mut overlapping = 0;
+    for _ in 0..2000 {
+        let d = v(1.1);
+        let (vrel, wi, wj) = (v(0.1), v(0.1), v(0.1));
+        let (ri, rj) = (0.7, 0.9);
+        let plain = contact::force_on_i(&l, &d, ri, rj, &vrel, 1.0, 2.0);
+        let with = contact::frictional_on_i(&l, &d, ri, rj, &vrel, &wi, &wj, 1.0, 2.0);
+        assert_eq!(plain.is_some(), with.is_some(), "d = {d:?}");
+        if let (Some(f), Some(c)) = (plain, with) {
+            overlapping += 1;
+            assert_eq!(f, c.f, "d = {d:?}, v = {vrel:?}");
+            assert_eq!(c.n_cross_ft, Vector3::zeros());
+        }
+    }
+    assert!(overlapping > 200, "{overlapping} overlapping pairs drawn");
+    // and in the engine, frictionless contacts leave the spins untouched
     let mut a = sliding_pair(0.0);
-    let mut sys_b = a.sys.clone();
-    sys_b.step = 0;
-    let mut l = a.laws;
-    l.mu = 0.0;
-    let mut b = engine(sys_b, l, 0.01);
     for _ in 0..2000 {
         a.step();
-        b.step();
     }
-    let bits = |e: &ssdem::engine::Engine| e.sys.particles.vel.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&a), bits(&b));
-    // and spins are untouched by frictionless contacts
     assert_eq!(a.sys.particles.omega[0], [0.0, 0.0, 0.02]);
 }
 
