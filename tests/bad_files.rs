@@ -181,7 +181,7 @@ fn stage_order_violations_are_refused() {
     assert!(c.exists());
     let e = ssdem_fails(&["compact", &at(d, "g.h5"), "-o", &at(d, "cc.h5"), "--quiet"]);
     assert!(
-        e.contains("compact needs the output of sinter or compact") && e.contains("generate output"),
+        e.contains("compact needs the output of sinter or compact") && e.contains("this file is the output of generate"),
         "{e}"
     );
     let e = ssdem_fails(&["sinter", &at(d, "s.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);
@@ -323,8 +323,8 @@ fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
     assert!(left.is_empty(), "{left:?}");
 }
 
-/// Exports and `analyze --json` never write over their input or the snapshot output, however
-/// the path is spelled and with `--force` too.
+/// Exports and `analyze --json` never write over their input or the snapshot output, and no
+/// stage over its `--config` file, however the path is spelled and with `--force` too.
 #[test]
 fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
     let (dir, c) = tiny_chain();
@@ -370,6 +370,21 @@ fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
     let e = ssdem_fails(&["import", "lammps", &data, "-o", &format!("{}/./v.data", d.display()), "--force"]);
     assert!(e.contains("would replace the input"), "{e}");
     assert_eq!(sha(&data), dsha);
+    // nor any stage over its --config scene file
+    let cfg = at(d, "cfg.json");
+    std::fs::write(&cfg, r#"{"abrade": {"velocity": 0.02}}"#).unwrap();
+    let e = ssdem_fails(&[
+        "generate",
+        "--config",
+        &cfg,
+        "-o",
+        &format!("{}/./cfg.json", d.display()),
+        "--force",
+    ]);
+    assert!(e.contains("would replace the --config file"), "{e}");
+    let e = ssdem_fails(&["abrade", &victim, "-o", &cfg, "--config", &cfg, "--force", "--steps", "5"]);
+    assert!(e.contains("would replace the --config file"), "{e}");
+    assert_eq!(std::fs::read_to_string(&cfg).unwrap(), r#"{"abrade": {"velocity": 0.02}}"#);
     let left = temporaries_and_locks(d);
     assert!(left.is_empty(), "{left:?}");
 }

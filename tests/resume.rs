@@ -103,8 +103,34 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     assert!(!ok, "an interrupted run exits non-zero");
     assert!(err.contains("--resume"), "{err}");
     assert!(d.join("i.ckpt.h5").exists() && !d.join("i.h5").exists());
+    let ckpt = at(d, "i.ckpt.h5");
+    let bytes = std::fs::read(&ckpt).unwrap();
+    // the checkpoint is no stage's input: it is an unfinished abrade
+    let e = ssdem_fails(&["analyze", &ckpt, "-o", &at(d, "z.h5"), "--quiet"]);
+    assert!(e.contains("a checkpoint of an unfinished abrade") && e.contains("--resume"), "{e}");
+    assert!(ssdem(&["inspect", &ckpt]).contains("checkpoint   of an unfinished abrade"));
+    // the same command without --resume would write over it: refused, the checkpoint kept
+    let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", STEPS, "--checkpoint-every", "300", "--quiet"]);
+    assert!(
+        e.contains("i.ckpt.h5: a checkpoint of an earlier, unfinished run exists") && e.contains("--force"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&ckpt).unwrap(), bytes);
     assert!(abrade_cmd(&c, &out).status().unwrap().success());
     assert_same_state(&d.join("ref.h5"), &d.join("i.h5"));
+    // --force discards a checkpoint and starts from the input
+    std::fs::write(d.join("f.ckpt.h5"), &bytes).unwrap();
+    let said = ssdem_warns(&["abrade", &c, "-o", &at(d, "f.h5"), "--steps", "300", "--force", "--quiet"]);
+    assert!(said.contains("discarding the checkpoint of an earlier run"), "{said}");
+    assert!(!d.join("f.ckpt.h5").exists() && d.join("f.h5").exists());
+}
+
+/// Runs ssdem, asserts success, returns its stderr.
+fn ssdem_warns(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "{err}");
+    err
 }
 
 #[test]

@@ -142,17 +142,30 @@ impl Checkpointer {
 }
 
 /// With `--resume`, the checkpoint of `out` for the command `key`: its snapshot, the step at
-/// which the command started and the stage's loop state; says what it resumes from.
+/// which the command started and the stage's loop state; says what it resumes from. Without
+/// it, a checkpoint left by an earlier run is refused, or discarded with `--force`.
 ///
 /// A checkpoint of another command is an error on the command line, which names it. Inside
 /// `ssdem run` (which always resumes) it is what an edited pipeline or a redone upstream stage
 /// leaves: it is moved aside to `OUT.ckpt.h5.stale` with a warning, and the stage starts from
 /// its input, so that the run goes on.
 pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Result<Option<(Snapshot, i64, serde_json::Value)>> {
+    let path = path_for(out);
     if !c.resume {
+        // the run would write its own checkpoints over it: the work it holds is not
+        // thrown away without being asked
+        if path.exists() {
+            if !c.force {
+                return Err(anyhow!(
+                    "{}: a checkpoint of an earlier, unfinished run exists; continue it with --resume, or pass --force to discard it and start from the input",
+                    path.display()
+                ));
+            }
+            crate::say!("warning: {}: discarding the checkpoint of an earlier run (--force)", path.display());
+            std::fs::remove_file(&path).with_context(|| format!("{}: cannot remove", path.display()))?;
+        }
         return Ok(None);
     }
-    let path = path_for(out);
     let found = match read(&path)? {
         Some(snap) if snap.provenance.resume_key != key && !c.pipeline_key.is_empty() => {
             let aside = path.with_extension("h5.stale");

@@ -104,6 +104,13 @@ pub fn run(path: &Path) -> Result<()> {
         pv.version,
         if pv.branched { ", branched" } else { "" }
     );
+    if !pv.resume_key.is_empty() {
+        say!(
+            "  checkpoint   of an unfinished {} (begun at step {}): continue it with the same command and --resume; no stage reads it as input",
+            pv.stage,
+            pv.resume_start_step
+        );
+    }
     say!("  parent       {}", if pv.parent.is_empty() { "-" } else { &pv.parent });
     if !pv.parent_sha256.is_empty() {
         say!("  parent sha   {}", pv.parent_sha256);

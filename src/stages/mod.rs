@@ -81,12 +81,28 @@ pub struct Input {
     pub parent_stage: String,
 }
 
+/// A checkpoint (`OUT.ckpt.h5`, its provenance holds `resume_key`) is the state of a stage
+/// still under way, not its output: a sinter checkpoint has no joints yet, an abrade one
+/// stops short of its stop condition. It is continued with `--resume`, never read as input.
+fn refuse_checkpoint(path: &Path, snap: &Snapshot) -> Result<()> {
+    if snap.provenance.resume_key.is_empty() {
+        return Ok(());
+    }
+    bail!(
+        "{}: a checkpoint of an unfinished {} (at step {}), not a stage's output: continue it with the same command and --resume (or `ssdem run` again), then use the output it writes",
+        path.display(),
+        snap.provenance.stage,
+        snap.sys.step
+    )
+}
+
 /// Reads `path`, resolves the scene from its document plus the configs and sets, and
 /// prepares the provenance of the output of `stage`. A used-up key (see [`used_up`]) that
 /// the configs or sets change is kept with a warning; `analyze` refuses every key but its own
 /// ([`used_up::refused_in`]).
 pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let mut snap = io::read(path)?;
+    refuse_checkpoint(path, &snap)?;
     let parent_stage = snap.provenance.stage.clone();
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
     let old = snap.scene.to_value();
@@ -163,8 +179,8 @@ fn restart_frames(path: &Path, stage: &str, snap: &mut Snapshot, scene: &Scene) 
     }
 }
 
-/// Refuses to overwrite an existing output without `--force`, an output that is the input
-/// (compared as resolved paths, see [`crate::io::atomic::same_file`]), and an output another
+/// Refuses to overwrite an existing output without `--force`, an output that is the input or
+/// a `--config` file (compared as resolved paths, see [`crate::io::atomic::same_file`]), and an output another
 /// process is writing; returns the output's lock, held until the stage
 /// ends.
 pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crate::io::atomic::OutputLock> {
@@ -176,6 +192,14 @@ pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crat
                 i.display()
             );
         }
+    }
+    // a scene file given with --config is an input too, --force or not
+    if let Some(cfg) = c.config.iter().find(|cfg| crate::io::atomic::same_file(cfg, out)) {
+        bail!(
+            "{}: the output would replace the --config file {}; choose another -o",
+            out.display(),
+            cfg.display()
+        );
     }
     crate::io::atomic::OutputLock::check(out)?;
     if out.exists() && !c.force {
@@ -226,7 +250,7 @@ pub fn save(out: &Path, e: &Engine, scene: &Scene, provenance: Provenance) -> Re
 pub fn require_stage(path: &Path, got: &str, stage: &str, allowed: &[&str]) -> Result<()> {
     if !allowed.contains(&got) {
         bail!(
-            "{}: {stage} needs the output of {} (this file is a {got} output)",
+            "{}: {stage} needs the output of {} (this file is the output of {got})",
             path.display(),
             allowed.join(" or ")
         );
