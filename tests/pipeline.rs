@@ -56,6 +56,12 @@ fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {
     // a second run does nothing
     let again = ssdem(&["run", pipeline, "--workdir", &work.display().to_string(), "--quiet"]);
     assert_eq!(again.matches("is up to date").count(), 5, "{again}");
+    // a summary another command wrote over is not the analysis': the analysis is redone
+    let own = std::fs::read_to_string(work.join("summary.json")).unwrap();
+    std::fs::write(work.join("summary.json"), "{\"x\": 1}\n").unwrap();
+    let again = ssdem(&["run", pipeline, "--workdir", &work.display().to_string(), "--quiet"]);
+    assert_eq!(again.matches("is up to date").count(), 4, "{again}");
+    assert_eq!(std::fs::read_to_string(work.join("summary.json")).unwrap(), own);
     // the main job's last step (scripts/quick.sh): the three figures and the text summary
     let drawn = script("plot_run.py", &[&work.display().to_string()]);
     for png in ["damage_vs_time.png", "broken_vs_detached.png", "profiles.png"] {

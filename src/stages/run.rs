@@ -135,13 +135,18 @@ fn key(spec: &StageSpec, scene: &Value, parent_sha: &str) -> String {
         .collect()
 }
 
-fn up_to_date(out: &Path, key: &str, extra: Option<&Path>) -> bool {
-    if extra.is_some_and(|p| !p.exists()) {
-        return false;
-    }
+/// Whether `out` was made by the stage with `key`, and the summary JSON `json`, if the stage
+/// writes one, is the one its analysis holds (not one another command wrote there since).
+fn up_to_date(out: &Path, key: &str, json: Option<&Path>) -> bool {
     match io::read(out) {
-        Ok(s) => s.provenance.pipeline_key == key,
-        Err(_) => false,
+        Ok(s) if s.provenance.pipeline_key == key => match json {
+            None => true,
+            Some(j) => {
+                let held = s.analysis.map(|a| format!("{}\n", a.summary));
+                held.is_some() && std::fs::read_to_string(j).ok() == held
+            }
+        },
+        _ => false,
     }
 }
 
@@ -170,6 +175,7 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     }
     check_stages(pipeline, &pl)?;
     check_seeds(pipeline, &pl)?;
+    check_scenes(pipeline, &pl)?;
     if !pl.check.is_empty() && !Path::new(&pl.check).is_file() {
         bail!(
             "{}: key \"check\": {} not found from the current directory (paths in a pipeline are relative to it, as \"workdir\" is); run ssdem from the folder they are relative to (the repository root for pipelines/), or set \"check\": \"\"",
@@ -198,6 +204,23 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
             })
             .collect()
     };
+    // an "in" that no earlier stage makes must be there already, in every sample's directory
+    let mut missing = Vec::new();
+    for (k, s) in pl.stages.iter().enumerate() {
+        let Some(i) = s.input.as_ref().filter(|i| !pl.stages[..k].iter().any(|e| &e.out == *i)) else {
+            continue;
+        };
+        for (dir, _) in runs.iter().filter(|(dir, _)| !dir.join(i).exists()) {
+            missing.push(format!(
+                "stage {k} ({}): \"in\": {} does not exist, and no earlier stage makes {i}",
+                s.stage,
+                dir.join(i).display()
+            ));
+        }
+    }
+    if !missing.is_empty() {
+        bail!("{}: {}", pipeline.display(), missing.join("; "));
+    }
     // SIGINT or SIGTERM: the running stage writes its checkpoint and stops (its own
     // handler), and no further stage or sample starts (this flag)
     let stop = Arc::new(AtomicBool::new(false));
@@ -354,12 +377,61 @@ fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
         if pl.stages[..k].iter().any(|e| e.out == s.out) {
             bad(format!("\"out\": {} is made by an earlier stage too", s.out));
         }
+        if let Some(j) = &s.json {
+            if let Some(e) = pl.stages.iter().position(|e| &e.out == j) {
+                bad(format!("\"json\": {j} is the \"out\" of stage {e}; expected a file of its own"));
+            }
+            if pl.stages[..k].iter().any(|e| e.json.as_ref() == Some(j)) {
+                bad(format!("\"json\": {j} is written by an earlier stage too"));
+            }
+        }
     }
     let scene_given = pl.scene.as_object().is_some_and(|o| !o.is_empty());
     if scene_given && !pl.stages.iter().any(|s| s.stage == "generate") {
         errs.push(
             "key \"scene\": only a generate stage reads the pipeline's scene, and this pipeline has none; give the changes in each stage's \"set\"".into(),
         );
+    }
+    if !errs.is_empty() {
+        bail!("{}: {}", pipeline.display(), errs.join("; "));
+    }
+    Ok(())
+}
+
+/// Resolves, before any stage runs, the pipeline's `"scene"` and each stage's `"set"` on top
+/// of the sets of the stages that made its input, as the stages will: an unknown key, a value
+/// of the wrong type or out of range is reported at once, naming the pipeline and the stage,
+/// and not when the stage is reached after the ones before it have run.
+fn check_scenes(pipeline: &Path, pl: &Pipeline) -> Result<()> {
+    let mut doc = crate::scene::Scene::default().to_value();
+    if pl.scene.is_object() {
+        crate::scene::merge::merge_patch(&mut doc, &pl.scene);
+    }
+    let origin = format!("{}: key \"scene\"", pipeline.display());
+    crate::scene::merge::resolve_named(Some(doc.clone()), &origin, &[], &[])?;
+    let mut errs = Vec::new();
+    for (k, s) in pl.stages.iter().enumerate() {
+        // the sets of this stage and of the stages upstream of it, oldest first
+        let mut chain = vec![k];
+        while let Some(up) = pl.stages[*chain.last().expect("non-empty")]
+            .input
+            .as_ref()
+            .and_then(|i| pl.stages[..*chain.last().expect("non-empty")].iter().rposition(|e| &e.out == i))
+        {
+            chain.push(up);
+        }
+        let sets: Vec<String> = chain
+            .iter()
+            .rev()
+            .flat_map(|&c| pl.stages[c].set.iter().map(|(key, v)| format!("{key}={v}")))
+            .collect();
+        if let Err(e) = crate::scene::merge::resolve_named(Some(doc.clone()), &origin, &[], &sets) {
+            errs.push(format!(
+                "stage {k} ({}): \"set\": {}",
+                s.stage,
+                format!("{e:#}").replace("--set ", "")
+            ));
+        }
     }
     if !errs.is_empty() {
         bail!("{}: {}", pipeline.display(), errs.join("; "));
@@ -403,6 +475,7 @@ fn run_stages(
     // outputs that failed, or could not be made because their input failed
     let mut failed: Vec<PathBuf> = Vec::new();
     let mut errors: Vec<String> = Vec::new();
+    let mut skipped = 0;
     for (k, spec) in pl.stages.iter().enumerate() {
         let out = dir.join(&spec.out);
         if stop.load(Ordering::SeqCst) {
@@ -413,6 +486,7 @@ fn run_stages(
         if let Some(i) = input.as_ref().filter(|i| failed.contains(i)) {
             crate::say!("run: {} skipped: its input {} failed", out.display(), i.display());
             failed.push(out);
+            skipped += 1;
             continue;
         }
         let stage = Stage {
@@ -437,9 +511,13 @@ fn run_stages(
     }
     if !errors.is_empty() {
         bail!(
-            "{} stage(s) failed in {} (the others ran): {}",
+            "{} stage(s) failed in {}{}: {}",
             errors.len(),
             dir.display(),
+            match skipped {
+                0 => String::new(),
+                n => format!(" and {n} were skipped, as their input failed"),
+            },
             errors.join("; ")
         );
     }
@@ -646,6 +724,7 @@ mod tests {
                 }
                 let pl: Pipeline = serde_json::from_value(doc).unwrap();
                 check_stages(&path, &pl).unwrap();
+                check_scenes(&path, &pl).unwrap();
                 assert!(
                     Path::new(env!("CARGO_MANIFEST_DIR")).join(&pl.check).is_file(),
                     "{}",
@@ -679,6 +758,50 @@ mod tests {
         // every problem in one message
         let e = error(serde_json::json!({"stages": [{"stage": "sintr", "out": "a"}, {"stage": "compact", "out": "b"}]}));
         assert!(e.contains("stage 0 (sintr)") && e.contains("stage 1 (compact)"), "{e}");
+        // a summary over a snapshot, earlier or later, or over another summary
+        let an = |json: &str| serde_json::json!({"stage": "analyze", "in": "g.h5", "out": format!("z{json}.h5"), "json": json});
+        let e = error(serde_json::json!({"stages": [gen, an("g.h5")]}));
+        assert!(e.contains("stage 1 (analyze): \"json\": g.h5 is the \"out\" of stage 0"), "{e}");
+        let later = serde_json::json!({"stage": "sinter", "in": "g.h5", "out": "s.json"});
+        let e = error(serde_json::json!({"stages": [gen, an("s.json"), later]}));
+        assert!(e.contains("\"json\": s.json is the \"out\" of stage 2"), "{e}");
+        let e =
+            error(serde_json::json!({"stages": [gen, an("x.json"), {"stage": "analyze", "in": "g.h5", "out": "y.h5", "json": "x.json"}]}));
+        assert!(
+            e.contains("stage 2 (analyze): \"json\": x.json is written by an earlier stage too"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_scene_and_every_set_are_checked_before_any_stage_runs() {
+        let check = |doc: serde_json::Value| check_scenes(Path::new("p.json"), &pipeline(doc));
+        let gen = serde_json::json!({"stage": "generate", "out": "g.h5"});
+        let sinter = serde_json::json!({"stage": "sinter", "in": "g.h5", "out": "s.h5"});
+        let abrade = |set: serde_json::Value| serde_json::json!({"stage": "abrade", "in": "s.h5", "out": "a.h5", "set": set});
+        assert!(check(serde_json::json!({"stages": [gen, sinter, abrade(serde_json::json!({"abrade.velocity": 0.02}))]})).is_ok());
+        let e = check(serde_json::json!({"stages": [gen, sinter, abrade(serde_json::json!({"abrade.velocty": 0.02}))]}))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("p.json: stage 2 (abrade): \"set\": abrade.velocty: unknown key"),
+            "{e}"
+        );
+        let e = check(serde_json::json!({"scene": {"foo": 1}, "stages": [gen]}))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("p.json: key \"scene\"") && e.contains("foo"), "{e}");
+        let e = check(serde_json::json!({"stages": [gen, sinter, abrade(serde_json::json!({"abrade.pressure": -1.0}))]}))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("stage 2 (abrade)") && e.contains("abrade.pressure"), "{e}");
+        // a set upstream counts: the time step made ten times larger by sinter's set is
+        // still that for abrade
+        let big = serde_json::json!({"stage": "sinter", "in": "g.h5", "out": "s.h5", "set": {"integration.dt": -0.1}});
+        let e = check(serde_json::json!({"stages": [gen, big, abrade(serde_json::json!({}))]}))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("stage 1 (sinter)") && e.contains("stage 2 (abrade)"), "{e}");
     }
 
     #[test]
