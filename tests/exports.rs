@@ -148,6 +148,9 @@ fn lammps_data_round_trip() {
     assert_eq!(x.sys.joints.kind, y.sys.joints.kind);
     assert_eq!((x.sys.lx, x.sys.ly), (y.sys.lx, y.sys.ly));
     assert!((x.sys.walls.upper_z - y.sys.walls.upper_z).abs() < 1e-12);
+    // the upper wall weighs the first body, as compact made it (the masses sum within ulps)
+    let (w, v) = (x.sys.walls.upper_mass, y.sys.walls.upper_mass);
+    assert!((w / v - 1.0).abs() < 1e-12, "upper wall mass {w} against {v}");
     // data -> snapshot -> data: the same file (but its title line)
     let again = at(d, "i.data");
     ssdem(&["export", "lammps", &i, "-o", &again, "--quiet"]);

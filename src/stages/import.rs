@@ -13,7 +13,8 @@
 //!
 //! The snapshot is a `sinter` output (a bonded first body, ready to `compact`) when it holds
 //! silica alone, and a `compact` output (ready to `abrade` or `bench`) when it has a tool and
-//! a layer: the upper wall then sits at the top of the layer, with the layer's mass unless
+//! a layer: the upper wall then sits at the top of the layer, with the mass of the first body
+//! (every silica sphere, the layer's included: MODEL.md's choice, as `compact` gives it) unless
 //! `upper.mass` is set. The scene is the defaults with `domain.lx` and `domain.ly` taken
 //! from the box (and `abrasive.grains` from the grains, if any), plus `--config`/`--set`,
 //! which may not contradict them.
@@ -128,7 +129,9 @@ pub fn system_from(d: &LammpsData, upper_mass: Option<f64>) -> Result<(System, &
         (true, true) => {
             let layer = (0..p.len()).filter(|&i| p.status[i] == Status::Layer as u8);
             sys.walls.upper_z = layer.clone().map(|i| p.pos[i][2] + p.radius[i]).fold(f64::NEG_INFINITY, f64::max);
-            sys.walls.upper_mass = upper_mass.unwrap_or_else(|| layer.map(|i| p.mass[i]).sum());
+            // MODEL.md's choice, as compact makes it: the first body's mass, layer included
+            let body = (0..p.len()).filter(|&i| p.species[i] == Species::Silica as u8);
+            sys.walls.upper_mass = upper_mass.unwrap_or_else(|| body.map(|i| p.mass[i]).sum());
             "compact"
         }
         (false, false) => "sinter",
