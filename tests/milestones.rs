@@ -257,7 +257,7 @@ fn a_blow_up_in_a_pipeline_is_recorded_and_not_retried() {
 /// Without `--steps`, `abrade.steps` caps a run that stops on `--until-*`: an unreachable
 /// target stops there, with a warning naming the cap and the target.
 #[test]
-fn an_unreachable_target_stops_at_the_step_cap() {
+fn an_unreachable_target_stops_at_the_step_cap_or_at_steps_and_says_so() {
     let (dir, c) = tiny_chain();
     let d = dir.path();
     let c = c.display().to_string();
@@ -281,5 +281,20 @@ fn an_unreachable_target_stops_at_the_step_cap() {
     assert_eq!(start.step - start.abrade_start.0, 40);
     // a target met before the cap: no warning
     let out = ssdem(&["abrade", &a, "-o", &at(d, "b.h5"), "--until-time", "1", "--quiet"]);
-    assert!(!out.contains("step cap"), "{out}");
+    assert!(!out.contains("step cap") && !out.contains("warning"), "{out}");
+    // --steps caps a target too, and says so
+    let out = ssdem(&[
+        "abrade",
+        &a,
+        "-o",
+        &at(d, "w1.h5"),
+        "--until-detached",
+        "1000000",
+        "--steps",
+        "30",
+        "--quiet",
+    ]);
+    assert!(out.contains("warning: abrade: stopped at --steps 30 before N_d = 1000000"), "{out}");
+    let out = ssdem(&["abrade", &a, "-o", &at(d, "w2.h5"), "--steps", "30", "--quiet"]);
+    assert!(!out.contains("warning"), "--steps alone is the target: {out}");
 }

@@ -97,7 +97,7 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     let (dir, c) = tiny_chain();
     let d = dir.path();
     let c = c.display().to_string();
-    ssdem(&["abrade", &c, "-o", &at(d, "ref.h5"), "--steps", STEPS, "--quiet"]);
+    let said = ssdem(&["abrade", &c, "-o", &at(d, "ref.h5"), "--steps", STEPS, "--quiet"]);
     let out = at(d, "i.h5");
     let (ok, err) = interrupted_run(&c, &out, &d.join("i.ckpt.h5"), "-INT");
     assert!(!ok, "an interrupted run exits non-zero");
@@ -116,8 +116,21 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
         "{e}"
     );
     assert_eq!(std::fs::read(&ckpt).unwrap(), bytes);
-    assert!(abrade_cmd(&c, &out).status().unwrap().success());
+    let resumed = abrade_cmd(&c, &out).output().unwrap();
+    assert!(resumed.status.success());
     assert_same_state(&d.join("ref.h5"), &d.join("i.h5"));
+    // the closing report speaks for the whole command, as the uninterrupted one does (all
+    // but the rate and the output's name)
+    let report = |text: &str| {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("abrade: ") && l.contains(" steps to "))
+            .unwrap_or_else(|| panic!("{text}"));
+        line.split("); ").take(2).collect::<Vec<_>>().join("); ")
+    };
+    let again = String::from_utf8_lossy(&resumed.stderr);
+    assert_eq!(report(&again), report(&said));
+    assert!(report(&said).starts_with(&format!("abrade: {STEPS} steps")), "{said}");
     // --force discards a checkpoint and starts from the input
     std::fs::write(d.join("f.ckpt.h5"), &bytes).unwrap();
     let said = ssdem_warns(&["abrade", &c, "-o", &at(d, "f.h5"), "--steps", "300", "--force", "--quiet"]);

@@ -91,9 +91,12 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let key = checkpoint::command_key("abrade", &inp.snap.provenance.parent_sha256, &format!("{stop:?}"), &s);
     let mut snap = inp.snap;
     let mut start_step = snap.sys.step;
-    if let Some((ck, s0, _)) = checkpoint::try_resume("abrade", out, &key, c)? {
+    // where the command started (N_d, N_bj, time), for its closing report: a checkpoint keeps it
+    let mut began: Option<(usize, usize, f64)> = None;
+    if let Some((ck, s0, state)) = checkpoint::try_resume("abrade", out, &key, c)? {
         snap.sys = ck.sys;
         start_step = s0;
+        began = serde_json::from_value(state["began"].clone()).ok();
     }
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
     c.in_pool(|| {
@@ -127,7 +130,8 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             _ => None,
         };
         let bar = Progress::new("abrade", total, c.quiet);
-        let (d0, b0, t0) = (e.n_detached, e.n_broken, e.sys.time);
+        let (d0, b0, t0) = began.unwrap_or((e.n_detached, e.n_broken, e.sys.time));
+        let loop_state = serde_json::json!({ "began": (d0, b0, t0) });
         let mut steps = 0u64;
         // spheres removed from the domain take no part: the rate counts the active ones
         let mut particle_steps = 0f64;
@@ -182,7 +186,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
                 super::check_blow_up("abrade", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
             }
             if saving {
-                ck.write(&e, &s, &prov)?;
+                ck.write_with(&e, &s, &prov, loop_state.clone())?;
             }
             if interrupted {
                 bar.finish();
@@ -198,10 +202,13 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         e.record_series();
         let unmet = Stop { steps: None, ..stop };
         let t_now = e.sys.time - t_start + half_dt;
-        if capped && asked && !unmet.reached(done(&e), t_now, e.n_detached, e.sys.abraded(e.n_detached)) {
+        if asked && !unmet.reached(done(&e), t_now, e.n_detached, e.sys.abraded(e.n_detached)) {
+            let (cap, raise) = match capped {
+                true => (format!("the step cap abrade.steps = {}", s.abrade.steps), "raise abrade.steps"),
+                false => (format!("--steps {}", stop.steps.unwrap_or(0)), "give more --steps"),
+            };
             crate::say!(
-                "warning: abrade: stopped at the step cap abrade.steps = {} before {}; continue from {} or raise abrade.steps",
-                s.abrade.steps,
+                "warning: abrade: stopped at {cap} before {}; continue from {} or {raise}",
                 stop.targets(),
                 out.display()
             );
@@ -211,8 +218,10 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         save(out, &e, &s, prov)?;
         live.finish(&e.sys)?;
         ck.remove();
+        // the whole command's steps and changes, resumed or not; the rate is this process's
         crate::say!(
-            "abrade: {steps} steps to abrasion time {:.1} (tool travel {:.2}); detached {} (+{}; {} by the abrasion), broken joints {} (+{}); {} -> {}",
+            "abrade: {} steps to abrasion time {:.1} (tool travel {:.2}); detached {} (+{}; {} by the abrasion), broken joints {} (+{}); {} -> {}",
+            done(&e),
             e.sys.abrasion_time(),
             (e.sys.time - t0) * s.abrade.velocity,
             e.n_detached,
