@@ -391,7 +391,7 @@ fn main() {
         signal_hook::consts::SIGXFSZ,
         std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
     );
-    let cli = Cli::parse();
+    let cli = Cli::try_parse().unwrap_or_else(|e| command_line_error(e));
     let result = match cli.cmd {
         Cmd::Generate { out, c } => stages::generate::run(&out, &not_stepping("generate", c)),
         Cmd::Sinter { input, out, c, st } => stages::sinter::run(&input, &out, &stepping(c, st)),
@@ -500,6 +500,27 @@ fn main() {
         ssdem::say!("ssdem: error: {}", line.join(" "));
         std::process::exit(1);
     }
+}
+
+/// A command line clap cannot take: help and version as clap prints them; any other error
+/// as one line (FORMAT.md: a one-line cause on stderr), the cause clap gives and where to
+/// look, with clap's exit status for a malformed command line, 2 (bad input files exit 1).
+fn command_line_error(e: clap::Error) -> ! {
+    use clap::error::ErrorKind;
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        e.exit();
+    }
+    let text = e.render().to_string();
+    let cause = text
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty())
+        .unwrap_or("cannot read the command line");
+    ssdem::say!("ssdem: {cause} (ssdem --help, or ssdem COMMAND --help, lists the arguments)");
+    std::process::exit(e.exit_code());
 }
 
 #[cfg(test)]

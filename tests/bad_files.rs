@@ -517,5 +517,16 @@ fn stops_and_analysis_points_that_never_hold_are_refused() {
     ] {
         let e = ssdem_fails(&args);
         assert!(e.contains(expected), "{args:?}: {e}");
+        // a malformed command line: one line, clap's status 2
+        assert_eq!(e.trim().lines().count(), 1, "{args:?}: {e}");
+        let code = std::process::Command::new(env!("CARGO_BIN_EXE_ssdem"))
+            .args(args)
+            .output()
+            .unwrap()
+            .status
+            .code();
+        assert_eq!(code, Some(2), "{args:?}");
     }
+    let e = ssdem_fails(&["analyze", "in.h5", "-o", "o.h5", "--at-detached", "3", "--at-time", "1"]);
+    assert!(e.starts_with("ssdem: error: the argument") && e.trim().lines().count() == 1, "{e}");
 }
