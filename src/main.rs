@@ -17,7 +17,7 @@ struct Cli {
 
 #[derive(Args, Clone, Default)]
 struct CommonArgs {
-    /// Partial scene document(s) merged into the input's scene (in order)
+    /// Partial scene document(s) merged in order into the input's scene (generate: into the defaults)
     #[arg(long)]
     config: Vec<PathBuf>,
     /// KEY=VALUE (dotted key, JSON value), applied after --config

@@ -62,6 +62,10 @@ pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
         };
         slot = obj.entry(part.to_string()).or_insert(fresh);
     }
+    // a number beyond a double (1e400) would otherwise be taken as the string "1e400"
+    if raw.trim().parse::<f64>().is_ok_and(|x| x.is_infinite()) && !raw.trim().to_ascii_lowercase().contains("inf") {
+        bail!("--set {key}: {raw} is beyond the range of a double; expected a finite number");
+    }
     let value: Value = serde_json::from_str(raw).unwrap_or_else(|_| Value::String(raw.to_string()));
     if slot.is_object() && value.is_object() {
         merge_patch(slot, &value);
@@ -193,6 +197,10 @@ mod tests {
         assert!(!s.abrade.recirculate);
         assert_eq!(s.domain.lx, 20.0);
         assert_eq!(s.domain.ly, 64.0);
+        // a number beyond a double is named as such, not taken for a string
+        let mut doc = Scene::default().to_value();
+        let e = apply_set(&mut doc, "abrade.pressure=1e400").unwrap_err().to_string();
+        assert!(e.contains("1e400 is beyond the range of a double"), "{e}");
     }
 
     #[test]

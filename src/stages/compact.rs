@@ -238,6 +238,8 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let broken0 = broken0.unwrap_or(e.n_broken);
         let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
         let mut at_rest = false;
+        // the last rest check's (ke/N, |v_wall|, imbalance), for a report that did not rest
+        let mut last: Option<(f64, f64, f64)> = None;
         while done(&e) < s.compact.max_steps {
             e.step();
             live.after_step(&e.sys)?;
@@ -255,6 +257,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
                 let imbalance = if load > 0.0 { (e.layer_force_z - load).abs() / load } else { 0.0 };
                 let quiet = ke < s.compact.rest_kinetic && vz < s.compact.rest_speed && imbalance < s.compact.rest_force;
                 calm = if quiet { calm + 1 } else { 0 };
+                last = Some((ke, vz, imbalance));
                 bar.update(steps, format!("ke/N {ke:.1e}  |v_wall| {vz:.1e}  imbalance {imbalance:.2}"));
                 if calm >= 3 {
                     at_rest = true;
@@ -278,7 +281,14 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let steps = done(&e);
         e.record_series();
         let n = e.sys.particles.len();
-        let status = if at_rest { "at rest" } else { "NOT at rest (compact.max_steps reached)" };
+        let status = match (at_rest, last) {
+            (true, _) => "at rest".to_string(),
+            (false, Some((ke, vz, im))) => format!(
+                "NOT at rest (compact.max_steps reached; the last check had ke/N = {ke:.1e}, |v_wall| = {vz:.1e}, |F_wall − P̄·A| = {:.0}% of P̄·A, against the rest test's thresholds",
+                100.0 * im
+            ) + ")",
+            (false, None) => "NOT at rest (compact.max_steps reached before any rest check; the rest test's thresholds)".to_string(),
+        };
         // saved first: the report is the last thing a stage does, after its output exists
         e.sys.compact_calm = calm;
         save(out, &e, &s, prov)?;

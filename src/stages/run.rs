@@ -544,8 +544,13 @@ fn run_stages(
             "  crack depth p90       {:.2} below h_s",
             v["crack_depth_p90"].as_f64().unwrap_or(f64::NAN)
         );
-        crate::tell!("  decay length          {}", v["decay_length"]);
-        crate::tell!("  decay length (ML)     {} ± {}", v["decay_length_ml"], v["decay_length_ml_se"]);
+        let num = |key: &str| v[key].as_f64().unwrap_or(f64::NAN);
+        crate::tell!("  decay length          {:.2} (R² {:.2})", num("decay_length"), num("decay_fit_r2"));
+        crate::tell!(
+            "  decay length (ML)     {:.2} ± {:.2}",
+            num("decay_length_ml"),
+            num("decay_length_ml_se")
+        );
     }
     Ok(outputs)
 }
