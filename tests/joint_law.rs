@@ -191,6 +191,16 @@ fn free_bonded_cluster_has_no_energy_drift() {
 
 #[test]
 fn plate_of_four_grain_keeps_its_energy() {
+    let mut e = plate_of_four(laws(0.0));
+    let e0 = e.kinetic();
+    for _ in 0..50_000 {
+        e.step();
+        assert!(e.kinetic() <= 1.05 * e0, "the grain gains energy: {e0} → {}", e.kinetic());
+    }
+}
+
+/// A free plate of four abrasive spheres of radius 2, joined in a ring, moving and spinning.
+fn plate_of_four(l: ssdem::physics::Laws) -> ssdem::engine::Engine {
     let mut sys = system(100.0);
     let r = 2.0;
     let ids: Vec<usize> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
@@ -205,10 +215,49 @@ fn plate_of_four_grain_keeps_its_energy() {
         sys.particles.vel[k] = vs[k];
         sys.particles.omega[k] = [0.01 * k as f64, -0.02, 0.03];
     }
-    let mut e = engine(sys, laws(0.0), 0.1);
+    engine(sys, l, 0.1)
+}
+
+/// `joint.abrasive_law = "midpoint"` gives the grains MODEL.md's silica law, unbreakable: the
+/// same force and torques as a silica joint below F̄_y, and the same plate then gains energy
+/// without bound, which is why "spring" is the default (README, "Choices and findings").
+#[test]
+fn the_midpoint_law_for_grains_is_the_silica_law_and_pumps_a_plate() {
+    let mid = ssdem::physics::Laws {
+        abrasive_midpoint: true,
+        ..laws(0.0)
+    };
+    let (qi, qj) = ([0.9f64.sqrt(), 0.3, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]);
+    let n = qi.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let qi = qi.map(|x| x / n);
+    let g = ssdem::physics::joint::JointGeometry {
+        d: Vector3::new(2.0004, 0.01, -0.02),
+        qi: &qi,
+        qj: &qj,
+        anchor_i: &[1.0, 0.0, 0.0],
+        anchor_j: &[-1.0, 0.0, 0.0],
+        rest: 2.0,
+    };
+    let (silica, grain, spring) = (
+        ssdem::physics::joint::evaluate(&laws(0.0), &g, true),
+        ssdem::physics::joint::evaluate(&mid, &g, false),
+        ssdem::physics::joint::evaluate(&laws(0.0), &g, false),
+    );
+    assert!(!silica.broke && silica.shear > 0.0);
+    assert_eq!((silica.f_i, silica.t_i, silica.t_j), (grain.f_i, grain.t_i, grain.t_j));
+    assert_ne!(spring.f_i, grain.f_i, "the default spring is another law");
+    let mut e = plate_of_four(mid);
     let e0 = e.kinetic();
+    let mut most = e0;
     for _ in 0..50_000 {
         e.step();
-        assert!(e.kinetic() <= 1.05 * e0, "the grain gains energy: {e0} → {}", e.kinetic());
+        most = most.max(e.kinetic());
+        if !(most < 100.0 * e0) {
+            break;
+        }
     }
+    assert!(
+        !(most < 100.0 * e0),
+        "the midpoint law kept the plate's energy: {e0} → at most {most}"
+    );
 }

@@ -97,6 +97,7 @@ mod tests {
             shear: true,
             mu: 0.0,
             v_reg: 1e-4,
+            abrasive_midpoint: false,
         };
         let c = Candidates {
             laws: &laws,

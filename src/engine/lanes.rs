@@ -121,7 +121,7 @@ pub fn block(
         let rj = d.add(rotate(qjw, qjv, aj));
         let s = rj.sub(ri);
         let ks = splat(laws.ks);
-        if silica {
+        if silica || laws.abrasive_midpoint {
             let ds = s.sub(n.scale(s.dot(n)));
             let fs = ds.scale(ks);
             let c = ri.add(rj).scale(splat(0.5));
@@ -271,6 +271,7 @@ mod tests {
             shear,
             mu: 0.0,
             v_reg: 1e-4,
+            abrasive_midpoint: false,
         }
     }
 
@@ -326,7 +327,16 @@ mod tests {
             crate::say!("no AVX2 here: the lanes are never used");
             return;
         }
-        for (seed, l) in [(1, laws(0.3, 0.0, true)), (2, laws(0.0, 1e-4, true)), (3, laws(0.3, 0.0, false))] {
+        let midpoint = Laws {
+            abrasive_midpoint: true,
+            ..laws(0.3, 0.0, true)
+        };
+        for (seed, l) in [
+            (1, laws(0.3, 0.0, true)),
+            (2, laws(0.0, 1e-4, true)),
+            (3, laws(0.3, 0.0, false)),
+            (4, midpoint),
+        ] {
             let (p, j0) = scene(seed, 2_001);
             let n = p.len();
             for (mode, seg) in [(Mode::PerJoint, CHUNK), (Mode::Routed, CHUNK), (Mode::Routed, 3 * CHUNK)] {

@@ -77,8 +77,9 @@ pub fn evaluate_at(laws: &Laws, g: &JointGeometry, breakable: bool, dist: f64, n
         let ri = q(g.qi) * v(g.anchor_i);
         let rj = g.d + q(g.qj) * v(g.anchor_j);
         let s = rj - ri;
-        if breakable {
+        if breakable || laws.abrasive_midpoint {
             // silica (MODEL.md): the part of s normal to the line of centres, at the midpoint
+            // (and abrasive joints with `joint.abrasive_law = "midpoint"`)
             let ds = s - n * s.dot(&n);
             let fs = ds * laws.ks;
             let c = (ri + rj) * 0.5;
@@ -138,6 +139,7 @@ mod tests {
             shear: true,
             mu: 0.0,
             v_reg: 1e-4,
+            abrasive_midpoint: false,
         }
     }
 

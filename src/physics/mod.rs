@@ -26,6 +26,9 @@ pub struct Laws {
     pub mu: f64,
     /// Regularisation speed of the friction: below it the friction is viscous.
     pub v_reg: f64,
+    /// Abrasive joints take the silica joints' midpoint shear law (`joint.abrasive_law =
+    /// "midpoint"`) instead of the whole-separation spring.
+    pub abrasive_midpoint: bool,
 }
 
 impl Laws {
@@ -70,6 +73,7 @@ impl Laws {
             shear: s.joint.shear,
             mu: s.contact.friction,
             v_reg: s.contact.friction_velocity,
+            abrasive_midpoint: s.joint.abrasive_law == "midpoint",
         }
     }
 }

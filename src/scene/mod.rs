@@ -126,6 +126,11 @@ pub struct Joint {
     pub bond_gap: f64,
     /// Whether the shear part of the joint is evaluated.
     pub shear: bool,
+    /// The shear law of the abrasive grains' (unbreakable) joints: "spring" (choice: a spring
+    /// along the whole separation of the action points, each force at its own point;
+    /// conservative) or "midpoint" (MODEL.md's silica law, at the midpoint, which lets a
+    /// plate of four gain energy without bound: README, "Choices and findings").
+    pub abrasive_law: String,
 }
 
 /// Time integration.
@@ -348,6 +353,7 @@ impl Default for Joint {
             yield_force: 1.38e-3,
             bond_gap: 1e-3,
             shear: true,
+            abrasive_law: "spring".into(),
         }
     }
 }

@@ -222,6 +222,12 @@ pub fn problems(s: &Scene) -> Vec<(String, String)> {
         s.abrasive.sphere_diameter.to_string(),
     );
     need(
+        s.joint.abrasive_law == "spring" || s.joint.abrasive_law == "midpoint",
+        "joint.abrasive_law",
+        "\"spring\" or \"midpoint\"",
+        format!("{:?}", s.joint.abrasive_law),
+    );
+    need(
         s.abrasive.orientation == "flat" || s.abrasive.orientation == "random",
         "abrasive.orientation",
         "\"flat\" or \"random\"",

@@ -21,11 +21,12 @@ pub fn terms(s: &crate::scene::Scene) -> Vec<String> {
             on(s.contact.friction > 0.0)
         ),
         format!(
-            "joints: traction K_n {} (on); shear K_s {} ({}); brittle break at F̄_y {:e} (on)",
+            "joints: traction K_n {} (on); shear K_s {} ({}); brittle break at F̄_y {:e} (on); abrasive joints' shear law {}",
             s.joint.normal_stiffness,
             s.joint.shear_stiffness,
             on(s.joint.shear),
-            s.joint.yield_force
+            s.joint.yield_force,
+            s.joint.abrasive_law
         ),
         format!(
             "motion: {} dt {}; rotation ({}); debris removal at the x boundaries ({})",

@@ -18,6 +18,7 @@ pub fn laws(alpha: f64) -> Laws {
         shear: true,
         mu: 0.0,
         v_reg: 1e-4,
+        abrasive_midpoint: false,
     }
 }
 
