@@ -4,7 +4,9 @@
 //! - Curve 1: attached silica particles per unit volume (bulk ≈ 0.15).
 //! - Curve 2: broken joints per unit volume, each at the current midpoint of its two spheres
 //!   (joints with a removed sphere left out); *cracks* are broken joints whose two spheres
-//!   are both still attached.
+//!   are both still attached. A broken joint of detached debris not yet removed whose
+//!   midpoint lies below the lowest attached centre counts in the first bin (choice: curve 2
+//!   keeps every broken joint MODEL.md counts, N_bj of Fig. 8, and h starts at 0).
 //! - Roughness part: 0 ≤ h < h_r, where curve 1 is below `bulk_fraction` of the bulk.
 //! - SSD thickness: from h_r to the highest crack. Being the extreme of all the cracks, it
 //!   grows with the sampled area (docs/accuracy.md §6b).
@@ -343,6 +345,14 @@ mod tests {
         assert_eq!(pr.n_cracks, 4);
         assert!((pr.crack_depth_p90 - 4.0).abs() < 1e-12, "{}", pr.crack_depth_p90);
         assert!((pr.ssd_depth_p90 - 2.5).abs() < 1e-12, "{}", pr.ssd_depth_p90);
+        // the SSD thickness runs from h_r = 3 to the highest crack, 5.5
+        assert!((pr.ssd_thickness - 2.5).abs() < 1e-12, "{}", pr.ssd_thickness);
+        // a crack whose sphere was detached is no crack, but still a broken joint
+        let mut loose = attached.clone();
+        loose[sys.joints.pairs[0][1] as usize] = false;
+        let pr_loose = profiles(&sys, &loose, 1.0, 0.9, 2.0);
+        assert_eq!(pr_loose.n_cracks, 3);
+        assert_eq!(pr_loose.broken_density.iter().sum::<f64>(), pr.broken_density.iter().sum::<f64>());
         // the third layer filled to 90 % instead of 75 %: h_r jumps by a whole layer, h_s
         // moves by the 0.15 layer added
         let sys = thinned_lattice([0.25, 0.5, 0.9]);
