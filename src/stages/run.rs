@@ -401,7 +401,9 @@ fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
 /// Resolves, before any stage runs, the pipeline's `"scene"` and each stage's `"set"` on top
 /// of the sets of the stages that made its input, as the stages will: an unknown key, a value
 /// of the wrong type or out of range is reported at once, naming the pipeline and the stage,
-/// and not when the stage is reached after the ones before it have run.
+/// and not when the stage is reached after the ones before it have run. (The sets of a
+/// stage whose input no stage makes are checked for their keys and types only: the values
+/// they meet are that file's.)
 fn check_scenes(pipeline: &Path, pl: &Pipeline) -> Result<()> {
     let mut doc = crate::scene::Scene::default().to_value();
     if pl.scene.is_object() {
@@ -425,7 +427,19 @@ fn check_scenes(pipeline: &Path, pl: &Pipeline) -> Result<()> {
             .rev()
             .flat_map(|&c| pl.stages[c].set.iter().map(|(key, v)| format!("{key}={v}")))
             .collect();
-        if let Err(e) = crate::scene::merge::resolve_named(Some(doc.clone()), &origin, &[], &sets) {
+        // a chain that starts from a file no stage makes takes that file's scene, unknown
+        // here: its sets are checked for their keys and types only
+        let external = pl.stages[*chain.last().expect("non-empty")].input.is_some();
+        let checked = if external {
+            let mut d = doc.clone();
+            sets.iter().try_for_each(|set| {
+                crate::scene::merge::apply_set(&mut d, set)?;
+                crate::scene::merge::from_value(d.clone(), &format!("--set {set}")).map(drop)
+            })
+        } else {
+            crate::scene::merge::resolve_named(Some(doc.clone()), &origin, &[], &sets).map(drop)
+        };
+        if let Err(e) = checked {
             errs.push(format!(
                 "stage {k} ({}): \"set\": {}",
                 s.stage,
@@ -807,6 +821,16 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("stage 1 (sinter)") && e.contains("stage 2 (abrade)"), "{e}");
+        // from a file no stage makes: keys and types, not the values the file will meet
+        let from_file = |set: serde_json::Value| serde_json::json!({"stage": "abrade", "in": "c.h5", "out": "a.h5", "set": set});
+        assert!(check(serde_json::json!({"stages": [from_file(serde_json::json!({"abrade.pressure": -1.0}))]})).is_ok());
+        let e = check(serde_json::json!({"stages": [from_file(serde_json::json!({"abrade.velocty": 1.0}))]}))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("p.json: stage 0 (abrade): \"set\": abrade.velocty: unknown key"),
+            "{e}"
+        );
     }
 
     #[test]
