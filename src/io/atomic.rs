@@ -125,9 +125,28 @@ impl OutputLock {
         out.with_file_name(format!("{name}.lock"))
     }
 
+    /// The live ssdem process that holds the lock of `out`, if any. A lock whose pid runs
+    /// another program (the pid was reused after the writer died) is stale: a process holds
+    /// it only if it runs this executable or one named ssdem, or cannot be told apart.
     fn holder(out: &Path) -> Option<u32> {
         let pid: u32 = std::fs::read_to_string(Self::lock_path(out)).ok()?.trim().parse().ok()?;
-        (pid != std::process::id() && Path::new(&format!("/proc/{pid}")).exists()).then_some(pid)
+        let proc = PathBuf::from(format!("/proc/{pid}"));
+        if pid == std::process::id() || !proc.exists() {
+            return None;
+        }
+        let Ok(cmdline) = std::fs::read(proc.join("cmdline")) else {
+            return Some(pid); // cannot be read: taken as held
+        };
+        let argv0 = cmdline.split(|&b| b == 0).next().unwrap_or_default();
+        let named_ssdem = String::from_utf8_lossy(argv0)
+            .rsplit('/')
+            .next()
+            .is_some_and(|n| n.contains("ssdem"));
+        let same_exe = std::fs::read_link(proc.join("exe"))
+            .ok()
+            .zip(std::env::current_exe().ok())
+            .is_some_and(|(a, b)| a == b);
+        (named_ssdem || same_exe).then_some(pid)
     }
 
     /// Fails when a live process holds the lock of `out`.
@@ -198,6 +217,36 @@ mod tests {
         let mut want = names[2..].to_vec();
         want.sort();
         assert_eq!(left, want);
+    }
+
+    /// A lock names its writer's pid. Once that writer died, the pid may be reused by another
+    /// program: such a lock is stale, and is taken over; a live ssdem's lock is not.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_lock_is_held_only_by_a_live_ssdem() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out.h5");
+        let sleep = ["/bin/sleep", "/usr/bin/sleep"]
+            .into_iter()
+            .find(|p| Path::new(p).exists())
+            .expect("sleep");
+        let holder = dir.path().join("ssdem-holder");
+        std::os::unix::fs::symlink(sleep, &holder).unwrap();
+        let mut other = std::process::Command::new(sleep).arg("30").spawn().unwrap();
+        let mut ssdem = std::process::Command::new(&holder).arg("30").spawn().unwrap();
+        std::fs::write(OutputLock::lock_path(&out), other.id().to_string()).unwrap();
+        assert!(OutputLock::check(&out).is_ok(), "a lock with the pid of `sleep` is stale");
+        drop(OutputLock::acquire(&out).unwrap());
+        std::fs::write(OutputLock::lock_path(&out), ssdem.id().to_string()).unwrap();
+        let e = OutputLock::check(&out).unwrap_err().to_string();
+        assert!(e.contains(&format!("another ssdem (pid {})", ssdem.id())), "{e}");
+        assert!(OutputLock::acquire(&out).is_err());
+        for c in [&mut other, &mut ssdem] {
+            c.kill().unwrap();
+            c.wait().unwrap();
+        }
+        // its writer gone, the lock is taken over
+        assert!(OutputLock::acquire(&out).is_ok());
     }
 
     #[test]
