@@ -26,7 +26,8 @@ Layout
     stage in STAGES; box dimension == 3 and boundary == periodic, periodic,
     none; /ssdem/state step (int64 >= 0) and time (float64, finite, >= 0);
     /ssdem/walls floats (finite); /ssdem/provenance strings.
-  * A string ``unit`` attribute on every dataset in ``UNIT_DATASETS``.
+  * A ``unit`` attribute with the expected value on every dataset in ``UNITS``
+    (those of /ssdem/analysis and /ssdem/milestones where the group exists).
   * /ssdem/config is a scalar string holding a JSON object with the sections
     in CONFIG_SECTIONS, an integer seed, the keys FORMAT.md requires
     (CONFIG_KEYS), and domain.lx/ly equal to the last box edges row.
@@ -40,7 +41,10 @@ Invariants
     tool spheres (species 2) have status 0; status 1 only on silica.
   * Trajectory: T >= 1, steps strictly increasing, the last frame equals
     /ssdem/state/position exactly, and step/time of that frame equal the
-    state's step/time.
+    state's step/time. In every frame, statuses in {0,1,2} and x, y wrapped
+    into that frame's box. Times (frames, series, events) >= 0 and
+    non-decreasing; the status and box frames at the positions' times.
+  * Masses M_i = R_i^3 (to 1e-12).
   * Joints: indices < N and i != j; kind 0 joins two silica spheres, kind 1
     two abrasive spheres of one grain and is never broken; broken_step is
     -1 iff intact, else in [0, state step]; anchors lie within the radius
@@ -57,7 +61,7 @@ Invariants
     minus the N_d0 of the abrade start), count milestones at or above their
     count, steps after the start of abrasion,
     at or before the state's step and non-decreasing, statuses in {0,1,2}.
-  * Optional /ssdem/analysis (stage analyze): h, particle_density and
+  * /ssdem/analysis (required in an analyze output): h, particle_density and
     broken_density are 1-D of one length, finite and >= 0.
 """
 
@@ -166,12 +170,25 @@ ATTRS = [
     *[(PROV, name, "str") for name in "stage parent parent_sha256 command version".split()],
 ]
 
-UNIT_DATASETS = [
-    *[f"{STATE}/{n}" for n in "position velocity angular_velocity force torque".split()],
-    "/particles/all/radius", "/particles/all/mass", POS + "/value", POS + "/time",
-    *[f"{JOINTS}/{n}" for n in "anchor_i anchor_j rest_length".split()],
-    *[f"{SERIES}/{n}" for n in "time upper_z force_x force_z kinetic".split()],
-]
+# dataset -> the unit it carries (FORMAT.md: every dimensional dataset has one); those of the
+# optional groups (analysis, milestones) are checked where the group exists
+UNITS = {
+    **{f"{STATE}/{n}": u for n, u in (("position", "R"), ("velocity", "R/T"), ("angular_velocity", "1/T"),
+                                       ("force", "M*R/T^2"), ("torque", "M*R^2/T^2"))},
+    "/particles/all/radius": "R", "/particles/all/mass": "M",
+    POS + "/value": "R", POS + "/time": "T", BOX + "/edges/value": "R", BOX + "/edges/time": "T",
+    "/particles/all/status/time": "T",
+    **{f"{JOINTS}/{n}": "R" for n in ("anchor_i", "anchor_j", "rest_length")},
+    **{f"{EVENTS}/{n}": u for n, u in (("time", "T"), ("x", "R"), ("y", "R"), ("z", "R"),
+                                        ("normal_force", "M*R/T^2"), ("shear_force", "M*R/T^2"))},
+    **{f"{SERIES}/{n}": u for n, u in (("time", "T"), ("upper_z", "R"), ("force_x", "M*R/T^2"),
+                                        ("force_z", "M*R/T^2"), ("kinetic", "M*R^2/T^2"))},
+    **{f"{ANALYSIS}/{n}": u for n, u in (("h", "R"), ("particle_density", "1/R^3"),
+                                          ("broken_density", "1/R^3"))},
+    **{f"/ssdem/milestones/{n}": u for n, u in (("time", "T"), ("upper_z", "R"), ("tool_x", "R"))},
+}
+OPTIONAL_GROUPS = (ANALYSIS, "/ssdem/milestones")
+MASS_TOL = 1e-12  # M_i = R_i^3 (MODEL.md); a LAMMPS round trip moves a mass by an ulp or two
 
 CONFIG_SECTIONS = ("domain", "silica", "contact", "joint", "integration", "abrasive", "abrade")
 CONFIG_KEYS = (
@@ -442,20 +459,25 @@ def check_header_attrs(ctx):
 
 
 def check_units(ctx):
-    """A non-empty string `unit` attribute on each dataset of UNIT_DATASETS."""
-    for path in UNIT_DATASETS:
+    """Each dataset of UNITS carries a string `unit` attribute with its value."""
+    for path, want in UNITS.items():
+        group = next((g for g in OPTIONAL_GROUPS if path.startswith(g + "/")), None)
+        if group is not None and ctx.node(group, quiet=True) is None:
+            continue
         ds = ctx.dataset(path, quiet=True)
         if ds is None:
-            continue  # missing dataset already reported
+            if group is not None:
+                ctx.add(f"{path}: missing")
+            continue  # a required dataset: already reported
         try:
             raw = ds.attrs["unit"] if "unit" in ds.attrs else None
         except Exception as exc:
             ctx.add(f"{path}: attribute unit cannot be read ({exc})")
             continue
         if raw is None:
-            ctx.add(f"{path}: attribute unit missing")
-        elif not to_str(raw):
-            ctx.add(f"{path}: attribute unit = {short(raw)} is not a non-empty string")
+            ctx.add(f"{path}: attribute unit missing, expected {want!r}")
+        elif to_str(raw) != want:
+            ctx.add(f"{path}: attribute unit = {short(raw)}, expected {want!r}")
 
 
 # --------------------------------------------------------------------------
@@ -561,6 +583,59 @@ def check_trajectory(ctx):
     if status is not None and status.shape[0] == value.shape[0] and ctx.has(STATE + "/status"):
         report(ctx, "/particles/all/status/value", status[-1] != ctx.get(STATE + "/status"),
                "the last frame's status differs from /ssdem/state/status")
+
+
+def check_times(ctx):
+    """Times finite, >= 0 and non-decreasing (frames, series, events); the status and box
+    frames at the positions' times."""
+    for path in (POS + "/time", "/particles/all/status/time", BOX + "/edges/time", SERIES + "/time",
+                 EVENTS + "/time"):
+        arr = ctx.get(path)
+        if arr is None or len(arr) == 0:
+            continue
+        report(ctx, path, ~(arr >= 0), "times not >= 0", arr)
+        check_increasing(ctx, path, strict=False)
+    times = ctx.get(POS + "/time")
+    for group in ("/particles/all/status", BOX + "/edges"):
+        other = ctx.get(group + "/time")
+        if times is not None and other is not None and len(other) == len(times) and (other != times).any():
+            ctx.add(f"{group}/time: differs from {POS}/time")
+
+
+def check_frames(ctx):
+    """Every frame, not the last only: statuses in {0,1,2}, x and y wrapped into that
+    frame's box."""
+    status = ctx.get("/particles/all/status/value")
+    if status is not None and status.size:
+        bad = ~np.isin(status, (0, 1, 2)).all(axis=1)
+        report(ctx, "/particles/all/status/value", bad, "frames with statuses not in {0,1,2}",
+               index=np.arange(len(status)))
+    value, edges = ctx.get(POS + "/value"), ctx.get(BOX + "/edges/value")
+    if value is None or edges is None or value.shape[0] != len(edges):
+        return
+    row_bytes = max(1, int(np.prod(value.shape[1:], dtype=np.int64)) * value.dtype.itemsize)
+    block = max(1, FRAME_BYTES // row_bytes)
+    bad = []
+    try:
+        for start in range(0, value.shape[0], block):
+            part = np.asarray(value[start:start + block])
+            box = edges[start:start + len(part)]
+            lx, ly = box[:, 0][:, None], box[:, 1][:, None]
+            x, y = part[:, :, 0], part[:, :, 1]
+            out = ~((x >= 0) & (x < lx) & (y >= 0) & (y < ly))
+            bad.extend(start + k for k in np.nonzero(out.any(axis=1))[0])
+    except Exception as exc:
+        ctx.add(f"{POS}/value: cannot be read ({exc})")
+        return
+    if bad:
+        ctx.add(f"{POS}/value: {len(bad)} frames with x or y outside their box (first: frame {bad[0]})")
+
+
+def check_masses(ctx):
+    """M_i = R_i^3 (MODEL.md, units)."""
+    m, r = ctx.get("/particles/all/mass"), ctx.get("/particles/all/radius")
+    if m is not None and r is not None and len(m) == len(r):
+        report(ctx, "/particles/all/mass", ~(np.abs(m / r**3 - 1) <= MASS_TOL), "masses not R^3", m)
 
 
 def check_joints(ctx):
@@ -718,8 +793,11 @@ def check_provenance(ctx):
 
 
 def check_analysis(ctx):
-    """Optional analysis profiles: 1-D, one length, finite (checked on load), >= 0."""
+    """Analysis profiles, required in an analyze output: 1-D, one length, finite (checked on
+    load), >= 0."""
     if ctx.node(ANALYSIS, quiet=True) is None:
+        if ctx.attr("/ssdem", "stage") == "analyze":
+            ctx.add(f"{ANALYSIS}: missing (an analyze output holds its analysis)")
         return
     load_datasets(ctx, ANALYSIS_DATASETS)
     for path, _, _ in ANALYSIS_DATASETS:
@@ -769,7 +847,8 @@ def load_snapshot_datasets(ctx):
 
 CHECKS = (
     read_attrs, check_header_attrs, load_snapshot_datasets, check_box,
-    check_particles, check_state, check_trajectory, check_joints, check_events, check_series,
+    check_particles, check_masses, check_state, check_trajectory, check_times, check_frames,
+    check_joints, check_events, check_series,
     check_config, check_provenance, check_units, check_analysis, check_milestones,
 )
 

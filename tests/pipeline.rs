@@ -96,6 +96,48 @@ fn snapshot_round_trip_is_exact() {
         .status()
         .unwrap();
     assert!(st.success());
+    // and fails each of these damaged copies, naming the damage
+    let damage = r#"
+import shutil, sys, h5py
+src, d = sys.argv[1], sys.argv[2]
+def copy(name, edit):
+    p = f"{d}/{name}.h5"; shutil.copy(src, p)
+    with h5py.File(p, "r+") as f: edit(f)
+def setv(path, k, x):
+    def edit(f):
+        a = f[path][...]; a[k] = x; f[path][...] = a
+    return edit
+copy("unit", lambda f: f["ssdem/state/velocity"].attrs.__setitem__("unit", "R"))
+copy("nounit", lambda f: f["particles/all/box/edges/value"].attrs.__delitem__("unit"))
+copy("boxtime", setv("particles/all/box/edges/time", 0, -3.0))
+copy("framestatus", setv("particles/all/status/value", (0, 0), 7))
+copy("mass", setv("particles/all/mass", 0, 5.0))
+def as_analyze(f):
+    f["ssdem"].attrs["stage"] = "analyze"; f["ssdem/provenance"].attrs["stage"] = "analyze"
+copy("noanalysis", as_analyze)
+"#;
+    let d = dir.path();
+    let made = std::process::Command::new(python())
+        .args(["-c", damage, &c.display().to_string(), &d.display().to_string()])
+        .status()
+        .unwrap();
+    assert!(made.success());
+    for (name, want) in [
+        ("unit", "/ssdem/state/velocity: attribute unit = 'R', expected 'R/T'"),
+        ("nounit", "/particles/all/box/edges/value: attribute unit missing"),
+        ("boxtime", "/particles/all/box/edges/time: 1 times not >= 0"),
+        ("framestatus", "/particles/all/status/value: 1 frames with statuses not in {0,1,2}"),
+        ("mass", "/particles/all/mass: 1 masses not R^3"),
+        ("noanalysis", "/ssdem/analysis: missing (an analyze output holds its analysis)"),
+    ] {
+        let out = std::process::Command::new(python())
+            .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_snapshot.py"))
+            .arg(d.join(format!("{name}.h5")))
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(!out.status.success() && text.contains(want), "{name}: {text}");
+    }
 }
 
 #[test]
