@@ -64,6 +64,12 @@ fn frames_mcap_xdmf_and_mdanalysis_agree_with_the_snapshot() {
     let x = at(d, "a.xdmf");
     let out = script("check_xdmf.py", &[&x]);
     assert!(out.contains(&format!("{frames} frames")) && out.contains("all present"), "{out}");
+    // a file name with XML's special characters stays well-formed XML
+    let odd = d.join("a&b <1>.h5");
+    std::fs::copy(&a, &odd).unwrap();
+    ssdem(&["export", "xdmf", &odd.display().to_string(), "--quiet"]);
+    let out = script("check_xdmf.py", &[&at(d, "a&b <1>.xdmf")]);
+    assert!(out.contains("all present"), "{out}");
     // MDAnalysis's H5MD reader iterates the same frames
     let out = script("h5md_mdanalysis.py", &[&a, "--expect-frames", &frames.to_string()]);
     assert!(out.contains("all equal to the file"), "{out}");

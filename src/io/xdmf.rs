@@ -20,6 +20,8 @@ pub fn path_for(h5: &Path) -> PathBuf {
 /// (as the XDMF refers to it) is `file`.
 pub fn document(file: &str, n: usize, times: &[f64], has_status: bool) -> String {
     let t = times.len();
+    // the file name is text of the XML: &, < and > in it are escaped
+    let file = file.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
     let h5 = |ds: &str| format!("{file}:/particles/all/{ds}");
     let mut x = String::new();
     x.push_str("<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"3.0\">\n <Domain>\n");
