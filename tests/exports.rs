@@ -181,6 +181,15 @@ fn lammps_data_round_trip() {
         }
     }
     assert_eq!(b1.len(), b2.len());
+    // silica alone (a sinter output, on the tiny chain's 12 × 12 box) imports as a sinter
+    // snapshot whose grains fit the box, ready to compact
+    let sd = at(d, "s.data");
+    ssdem(&["export", "lammps", &at(d, "s.h5"), "-o", &sd, "--quiet"]);
+    let si = at(d, "si.h5");
+    assert!(ssdem(&["import", "lammps", &sd, "-o", &si]).contains("a sinter snapshot"));
+    let grains = ssdem::io::read(Path::new(&si)).unwrap().scene.abrasive.grains;
+    assert_eq!(grains, 1, "the default's 24 plates per 64 × 64, on 12 × 12");
+    ssdem(&["compact", &si, "-o", &at(d, "sic.h5"), "--quiet", "--set", "compact.max_steps=500"]);
     // the imported sample abrades and benches
     ssdem(&["abrade", &i, "-o", &at(d, "ia.h5"), "--steps", "200", "--quiet"]);
     let out = ssdem(&["bench", "--scene", &i, "--steps", "50", "--threads", "1"]);

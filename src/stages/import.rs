@@ -16,8 +16,9 @@
 //! a layer: the upper wall then sits at the top of the layer, with the mass of the first body
 //! (every silica sphere, the layer's included: MODEL.md's choice, as `compact` gives it) unless
 //! `upper.mass` is set. The scene is the defaults with `domain.lx` and `domain.ly` taken
-//! from the box (and `abrasive.grains` from the grains, if any), plus `--config`/`--set`,
-//! which may not contradict them.
+//! from the box (and `abrasive.grains` from the grains, if any; without grains, the default's
+//! plates per area on this box, at least one), plus `--config`/`--set`, which may not
+//! contradict them.
 
 use super::{check_output, Common};
 use crate::error::{anyhow, bail, Result};
@@ -232,6 +233,12 @@ pub fn lammps(data: &Path, out: &Path, c: &Common) -> Result<()> {
     base["domain"]["ly"] = serde_json::json!(ly);
     if !grains.is_empty() {
         base["abrasive"]["grains"] = serde_json::json!(grains.len());
+    } else {
+        // no grains yet (silica alone, for compact to insert them): the default's plates per
+        // area (Table 1's DiscreteBig, 6 per 32 × 32) on this box, so that they fit it
+        let def = crate::scene::Scene::default();
+        let per_area = def.abrasive.grains as f64 / (def.domain.lx * def.domain.ly);
+        base["abrasive"]["grains"] = serde_json::json!(((per_area * lx * ly).round() as u64).max(1));
     }
     let (mut sys, stage) = system_from(&d, None).map_err(|e| anyhow!("{fp}: {e}"))?;
     // checked before the scene is validated, whose complaint would not name the cause
