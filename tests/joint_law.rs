@@ -248,16 +248,15 @@ fn the_midpoint_law_for_grains_is_the_silica_law_and_pumps_a_plate() {
     assert_ne!(spring.f_i, grain.f_i, "the default spring is another law");
     let mut e = plate_of_four(mid);
     let e0 = e.kinetic();
+    // a hundredfold, or a blow-up to a non-finite energy
+    let pumped = |k: f64| k.is_nan() || k >= 100.0 * e0;
     let mut most = e0;
     for _ in 0..50_000 {
         e.step();
-        most = most.max(e.kinetic());
-        if !(most < 100.0 * e0) {
+        most = if e.kinetic().is_nan() { f64::NAN } else { most.max(e.kinetic()) };
+        if pumped(most) {
             break;
         }
     }
-    assert!(
-        !(most < 100.0 * e0),
-        "the midpoint law kept the plate's energy: {e0} → at most {most}"
-    );
+    assert!(pumped(most), "the midpoint law kept the plate's energy: {e0} → at most {most}");
 }
