@@ -184,8 +184,9 @@ UNITS = {
     **{f"{SERIES}/{n}": u for n, u in (("time", "T"), ("upper_z", "R"), ("force_x", "M*R/T^2"),
                                         ("force_z", "M*R/T^2"), ("kinetic", "M*R^2/T^2"))},
     **{f"{ANALYSIS}/{n}": u for n, u in (("h", "R"), ("particle_density", "1/R^3"),
-                                          ("broken_density", "1/R^3"))},
-    **{f"/ssdem/milestones/{n}": u for n, u in (("time", "T"), ("upper_z", "R"), ("tool_x", "R"))},
+                                          ("broken_density", "1/R^3"), ("crack_density", "1/R^3"))},
+    **{f"/ssdem/milestones/{n}": u for n, u in (("time", "T"), ("upper_z", "R"), ("tool_x", "R"),
+                                                 ("position", "R"))},
 }
 OPTIONAL_GROUPS = (ANALYSIS, "/ssdem/milestones")
 MASS_TOL = 1e-12  # M_i = R_i^3 (MODEL.md); a LAMMPS round trip moves a mass by an ulp or two

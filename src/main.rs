@@ -513,12 +513,20 @@ fn command_line_error(e: clap::Error) -> ! {
     ) {
         e.exit();
     }
+    // the cause and what clap adds to it (the missing arguments, the possible values, a
+    // tip), joined on one line; the usage and the pointer to --help are left out
     let text = e.render().to_string();
-    let cause = text
+    let cause: Vec<&str> = text
         .lines()
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
         .map(str::trim)
-        .find(|l| !l.is_empty())
-        .unwrap_or("cannot read the command line");
+        .filter(|l| !l.is_empty())
+        .collect();
+    let cause = if cause.is_empty() {
+        "error: cannot read the command line".to_string()
+    } else {
+        cause.join(" ")
+    };
     ssdem::say!("ssdem: {cause} (ssdem --help, or ssdem COMMAND --help, lists the arguments)");
     std::process::exit(e.exit_code());
 }

@@ -159,8 +159,25 @@ fn a_compaction_continued_from_its_output_ends_as_one_run() {
     let first = at(d, "c_first.h5");
     let max = format!("compact.max_steps={}", total - every);
     let msg = ssdem(&["compact", &at(d, "s.h5"), "-o", &first, "--set", &max, "--quiet"]);
-    assert!(msg.contains("NOT at rest"), "{msg}");
+    assert!(msg.contains("NOT at rest") && msg.contains("the last check had"), "{msg}");
     assert_eq!(ssdem::io::read(std::path::Path::new(&first)).unwrap().sys.compact_calm, 2);
+    // interrupted after its last check and resumed, it reports that check as well
+    let resumed = at(d, "c_resumed.h5");
+    let stop_at = (s.sys.step + (total - every) as i64 - 10).to_string();
+    let args = ["compact", &at(d, "s.h5"), "-o", &resumed, "--set", &max, "--quiet"];
+    let cut = std::process::Command::new(env!("CARGO_BIN_EXE_ssdem"))
+        .args(args)
+        .env(ssdem::stages::checkpoint::INTERRUPT_AT_STEP, &stop_at)
+        .output()
+        .unwrap();
+    assert!(!cut.status.success());
+    let resumed_msg = ssdem(&[&args[..], &["--resume"]].concat());
+    let report = |m: &str| {
+        m.lines()
+            .find(|l| l.starts_with("compact: "))
+            .map(|l| l.split("; upper wall").next().unwrap().to_string())
+    };
+    assert_eq!(report(&resumed_msg), report(&msg), "{resumed_msg}");
     let again = at(d, "c_again.h5");
     let msg = ssdem(&["compact", &first, "-o", &again, "--quiet"]);
     assert!(msg.contains(&format!("compact: {every} steps, at rest")), "{msg}");

@@ -112,7 +112,7 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     // the same command without --resume would write over it: refused, the checkpoint kept
     let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", STEPS, "--checkpoint-every", "300", "--quiet"]);
     assert!(
-        e.contains("i.ckpt.h5: a checkpoint of an earlier, unfinished run exists") && e.contains("--force"),
+        e.contains("i.ckpt.h5: a checkpoint of an earlier, unfinished run of this command exists") && e.contains("--force"),
         "{e}"
     );
     assert_eq!(std::fs::read(&ckpt).unwrap(), bytes);
@@ -131,10 +131,31 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     let again = String::from_utf8_lossy(&resumed.stderr);
     assert_eq!(report(&again), report(&said));
     assert!(report(&said).starts_with(&format!("abrade: {STEPS} steps")), "{said}");
-    // --force discards a checkpoint and starts from the input
-    std::fs::write(d.join("f.ckpt.h5"), &bytes).unwrap();
-    let said = ssdem_warns(&["abrade", &c, "-o", &at(d, "f.h5"), "--steps", "300", "--force", "--quiet"]);
+    // --force discards this command's checkpoint and starts from the input
+    std::fs::write(&ckpt, &bytes).unwrap();
+    let said = ssdem_warns(&[
+        "abrade",
+        &c,
+        "-o",
+        &out,
+        "--steps",
+        STEPS,
+        "--checkpoint-every",
+        "300",
+        "--force",
+        "--quiet",
+    ]);
     assert!(said.contains("discarding the checkpoint of an earlier run"), "{said}");
+    assert!(!Path::new(&ckpt).exists());
+    assert_same_state(&d.join("ref.h5"), &d.join("i.h5"));
+    // another command's checkpoint, which this one could not continue, is moved aside
+    std::fs::write(d.join("f.ckpt.h5"), &bytes).unwrap();
+    let said = ssdem_warns(&["abrade", &c, "-o", &at(d, "f.h5"), "--steps", "300", "--quiet"]);
+    assert!(
+        said.contains("the checkpoint of another command") && said.contains("f.ckpt.h5.stale"),
+        "{said}"
+    );
+    assert_eq!(std::fs::read(d.join("f.ckpt.h5.stale")).unwrap(), bytes);
     assert!(!d.join("f.ckpt.h5").exists() && d.join("f.h5").exists());
 }
 

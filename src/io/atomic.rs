@@ -234,6 +234,14 @@ mod tests {
         std::os::unix::fs::symlink(sleep, &holder).unwrap();
         let mut other = std::process::Command::new(sleep).arg("30").spawn().unwrap();
         let mut ssdem = std::process::Command::new(&holder).arg("30").spawn().unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        if ssdem.try_wait().unwrap().is_some() {
+            // a multi-call sleep (busybox) that knows itself by its name only: no stand-in
+            crate::say!("sleep runs under no other name here: the lock test is skipped");
+            other.kill().unwrap();
+            other.wait().unwrap();
+            return;
+        }
         std::fs::write(OutputLock::lock_path(&out), other.id().to_string()).unwrap();
         assert!(OutputLock::check(&out).is_ok(), "a lock with the pid of `sleep` is stale");
         drop(OutputLock::acquire(&out).unwrap());

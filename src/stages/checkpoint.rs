@@ -143,7 +143,8 @@ impl Checkpointer {
 
 /// With `--resume`, the checkpoint of `out` for the command `key`: its snapshot, the step at
 /// which the command started and the stage's loop state; says what it resumes from. Without
-/// it, a checkpoint left by an earlier run is refused, or discarded with `--force`.
+/// it, a checkpoint left by an earlier run of the same command is refused (it can be
+/// continued), or discarded with `--force`; another command's is moved aside.
 ///
 /// A checkpoint of another command is an error on the command line, which names it. Inside
 /// `ssdem run` (which always resumes) it is what an edited pipeline or a redone upstream stage
@@ -155,26 +156,28 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
         // the run would write its own checkpoints over it: the work it holds is not
         // thrown away without being asked
         if path.exists() {
-            if !c.force {
+            let same = read(&path).ok().flatten().is_some_and(|snap| snap.provenance.resume_key == key);
+            if !same {
+                // another command's (or unreadable): this one could not continue it
+                set_aside(&path, "the checkpoint of another command (other input, stop condition or scene)")?;
+            } else if !c.force {
                 return Err(anyhow!(
-                    "{}: a checkpoint of an earlier, unfinished run exists; continue it with --resume, or pass --force to discard it and start from the input",
+                    "{}: a checkpoint of an earlier, unfinished run of this command exists; continue it with --resume, or pass --force to discard it and start from the input",
                     path.display()
                 ));
+            } else {
+                crate::say!("warning: {}: discarding the checkpoint of an earlier run (--force)", path.display());
+                std::fs::remove_file(&path).with_context(|| format!("{}: cannot remove", path.display()))?;
             }
-            crate::say!("warning: {}: discarding the checkpoint of an earlier run (--force)", path.display());
-            std::fs::remove_file(&path).with_context(|| format!("{}: cannot remove", path.display()))?;
         }
         return Ok(None);
     }
     let found = match read(&path)? {
         Some(snap) if snap.provenance.resume_key != key && !c.pipeline_key.is_empty() => {
-            let aside = path.with_extension("h5.stale");
-            std::fs::rename(&path, &aside).with_context(|| format!("{}: cannot move aside", path.display()))?;
-            crate::say!(
-                "warning: {}: the checkpoint of another command (the pipeline or an earlier stage changed); moved to {}, starting from the input",
-                path.display(),
-                aside.display()
-            );
+            set_aside(
+                &path,
+                "the checkpoint of another command (the pipeline or an earlier stage changed)",
+            )?;
             None
         }
         Some(snap) => Some(checked(snap, &path, key)?),
@@ -191,6 +194,19 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
             Ok(None)
         }
     }
+}
+
+/// Moves the checkpoint at `path` aside to `OUT.ckpt.h5.stale`, saying why (`what`): the
+/// stage then starts from its input, and the work the checkpoint held is kept.
+fn set_aside(path: &Path, what: &str) -> Result<()> {
+    let aside = path.with_extension("h5.stale");
+    std::fs::rename(path, &aside).with_context(|| format!("{}: cannot move aside", path.display()))?;
+    crate::say!(
+        "warning: {}: {what}; moved to {}, starting from the input",
+        path.display(),
+        aside.display()
+    );
+    Ok(())
 }
 
 /// The checkpoint at `path`, if there is one.

@@ -203,10 +203,13 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     // loop state: steps are counted from start_step; `calm` checks in a row; breaks before
     let mut calm = if continuing { inp.snap.sys.compact_calm } else { 0 };
     let mut broken0: Option<usize> = None;
+    // the last rest check's (ke/N, |v_wall|, imbalance), for a report that did not rest
+    let mut last_check: Option<(f64, f64, f64)> = None;
     let mut resumed = false;
     if let Some((ck, s0, st)) = checkpoint::try_resume("compact", out, &key, c)? {
         calm = st["calm"].as_u64().unwrap_or(0) as u32;
         broken0 = st["broken0"].as_u64().map(|b| b as usize);
+        last_check = serde_json::from_value(st["last"].clone()).ok();
         inp.snap.sys = ck.sys;
         start_step = s0;
         resumed = true;
@@ -238,13 +241,12 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let broken0 = broken0.unwrap_or(e.n_broken);
         let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
         let mut at_rest = false;
-        // the last rest check's (ke/N, |v_wall|, imbalance), for a report that did not rest
-        let mut last: Option<(f64, f64, f64)> = None;
+        let mut last = last_check;
         while done(&e) < s.compact.max_steps {
             e.step();
             live.after_step(&e.sys)?;
             let steps = done(&e);
-            let state = |calm: u32| serde_json::json!({"calm": calm, "broken0": broken0});
+            let state = |calm: u32, last: Option<(f64, f64, f64)>| serde_json::json!({"calm": calm, "broken0": broken0, "last": last});
             let interrupted = ck.interrupted(e.sys.step);
             let saving = interrupted || ck.due(steps);
             // a checkpoint never holds a blown-up state
@@ -267,7 +269,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             // after this step's rest check, so that a resumed run goes on from the same calm
             // count as an uninterrupted one
             if saving {
-                ck.write_with(&e, &s, &prov, state(calm))?;
+                ck.write_with(&e, &s, &prov, state(calm, last))?;
             }
             if interrupted {
                 bar.finish();

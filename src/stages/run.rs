@@ -377,6 +377,14 @@ fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
         if pl.stages[..k].iter().any(|e| e.out == s.out) {
             bad(format!("\"out\": {} is made by an earlier stage too", s.out));
         }
+        // run writes the sample's scene there
+        for (field, name) in [("out", Some(&s.out)), ("json", s.json.as_ref())] {
+            if name.is_some_and(|n| n == "scene.json") {
+                bad(format!(
+                    "\"{field}\": scene.json is the file in which run keeps each sample's scene; choose another name"
+                ));
+            }
+        }
         if let Some(j) = &s.json {
             if let Some(e) = pl.stages.iter().position(|e| &e.out == j) {
                 bad(format!("\"json\": {j} is the \"out\" of stage {e}; expected a file of its own"));
@@ -790,6 +798,8 @@ mod tests {
             e.contains("stage 2 (analyze): \"json\": x.json is written by an earlier stage too"),
             "{e}"
         );
+        let e = error(serde_json::json!({"stages": [gen, an("scene.json")]}));
+        assert!(e.contains("\"json\": scene.json is the file in which run keeps"), "{e}");
     }
 
     #[test]
@@ -814,8 +824,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("stage 2 (abrade)") && e.contains("abrade.pressure"), "{e}");
-        // a set upstream counts: the time step made ten times larger by sinter's set is
-        // still that for abrade
+        // a set upstream counts: the negative time step sinter's set gives is abrade's too
         let big = serde_json::json!({"stage": "sinter", "in": "g.h5", "out": "s.h5", "set": {"integration.dt": -0.1}});
         let e = check(serde_json::json!({"stages": [gen, big, abrade(serde_json::json!({}))]}))
             .unwrap_err()
