@@ -133,7 +133,7 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     assert!(report(&said).starts_with(&format!("abrade: {STEPS} steps")), "{said}");
     // --force discards this command's checkpoint and starts from the input
     std::fs::write(&ckpt, &bytes).unwrap();
-    let said = ssdem_warns(&[
+    let said = ssdem(&[
         "abrade",
         &c,
         "-o",
@@ -150,21 +150,13 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     assert_same_state(&d.join("ref.h5"), &d.join("i.h5"));
     // another command's checkpoint, which this one could not continue, is moved aside
     std::fs::write(d.join("f.ckpt.h5"), &bytes).unwrap();
-    let said = ssdem_warns(&["abrade", &c, "-o", &at(d, "f.h5"), "--steps", "300", "--quiet"]);
+    let said = ssdem(&["abrade", &c, "-o", &at(d, "f.h5"), "--steps", "300", "--quiet"]);
     assert!(
         said.contains("the checkpoint of another command") && said.contains("f.ckpt.h5.stale"),
         "{said}"
     );
     assert_eq!(std::fs::read(d.join("f.ckpt.h5.stale")).unwrap(), bytes);
     assert!(!d.join("f.ckpt.h5").exists() && d.join("f.h5").exists());
-}
-
-/// Runs ssdem, asserts success, returns its stderr.
-fn ssdem_warns(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_ssdem")).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(out.status.success(), "{err}");
-    err
 }
 
 #[test]
