@@ -422,22 +422,14 @@ fn check_scenes(pipeline: &Path, pl: &Pipeline) -> Result<()> {
     let mut errs = Vec::new();
     for (k, s) in pl.stages.iter().enumerate() {
         // the sets of this stage and of the stages upstream of it, oldest first
-        let mut chain = vec![k];
-        while let Some(up) = pl.stages[*chain.last().expect("non-empty")]
-            .input
-            .as_ref()
-            .and_then(|i| pl.stages[..*chain.last().expect("non-empty")].iter().rposition(|e| &e.out == i))
-        {
-            chain.push(up);
-        }
+        let chain = upstream(pl, k);
         let sets: Vec<String> = chain
             .iter()
-            .rev()
             .flat_map(|&c| pl.stages[c].set.iter().map(|(key, v)| format!("{key}={v}")))
             .collect();
         // a chain that starts from a file no stage makes takes that file's scene, unknown
         // here: its sets are checked for their keys and types only
-        let external = pl.stages[*chain.last().expect("non-empty")].input.is_some();
+        let external = pl.stages[chain[0]].input.is_some();
         let checked = if external {
             let mut d = doc.clone();
             sets.iter().try_for_each(|set| {
@@ -459,6 +451,23 @@ fn check_scenes(pipeline: &Path, pl: &Pipeline) -> Result<()> {
         bail!("{}: {}", pipeline.display(), errs.join("; "));
     }
     Ok(())
+}
+
+/// Stage `k` and the stages whose outputs it reads, directly or through others, oldest
+/// first: each stage's `in` is the `out` of the nearest stage before it that writes it.
+fn upstream(pl: &Pipeline, k: usize) -> Vec<usize> {
+    let mut chain = vec![k];
+    let mut at = k;
+    while let Some(up) = pl.stages[at]
+        .input
+        .as_ref()
+        .and_then(|i| pl.stages[..at].iter().rposition(|e| &e.out == i))
+    {
+        chain.push(up);
+        at = up;
+    }
+    chain.reverse();
+    chain
 }
 
 /// The cores shared by the samples run at once: each stage takes its share among the workers
@@ -840,6 +849,28 @@ mod tests {
             e.starts_with("p.json: stage 0 (abrade): \"set\": abrade.velocty: unknown key"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_stage_reads_the_nearest_earlier_stage_that_writes_its_input() {
+        let st = |stage: &str, input: Option<&str>, out: &str| match input {
+            Some(i) => serde_json::json!({"stage": stage, "in": i, "out": out}),
+            None => serde_json::json!({"stage": stage, "out": out}),
+        };
+        let pl = pipeline(serde_json::json!({"stages": [
+            st("generate", None, "g.h5"),
+            st("sinter", Some("g.h5"), "s.h5"),
+            st("compact", Some("s.h5"), "c.h5"),
+            st("abrade", Some("s.h5"), "a.h5"),
+            st("sinter", Some("g.h5"), "s.h5"),
+            st("abrade", Some("s.h5"), "b.h5"),
+            st("abrade", Some("x.h5"), "d.h5"),
+        ]}));
+        assert_eq!(upstream(&pl, 0), [0]);
+        assert_eq!(upstream(&pl, 2), [0, 1, 2]);
+        assert_eq!(upstream(&pl, 3), [0, 1, 3]);
+        assert_eq!(upstream(&pl, 5), [0, 4, 5]);
+        assert_eq!(upstream(&pl, 6), [6]);
     }
 
     #[test]
