@@ -1,6 +1,6 @@
 //! Criterion benches of the step loop's kernels, on a generated bonded FCC block of about
 //! 10,000 spheres (`stages::bench::fcc_block`, 5.5 joints per sphere) on one thread:
-//! the joint law (eq. 18-21) and the contact law (eq. 1-3) per call, the joint and contact
+//! the joint law (eq. 6) and the contact law (eq. 1-5) per call, the joint and contact
 //! kernels over the whole block (contacts over its neighbour pairs as if unbonded), the
 //! Verlet-list build, the integrator's passes, and a whole step.
 //! Run with `cargo bench --bench kernels`; `ssdem bench` gives the particle-steps/s figures.

@@ -133,7 +133,9 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64, t
     let h: Vec<f64> = (0..nbins).map(|k| (k as f64 + 0.5) * bin).collect();
     // bulk: the upper half of the body, without the wall layer (`silica.top_layer`, and at
     // least the top two bins, its surface); the defaults (bins of 1, a layer of 2) exclude
-    // the two bins either way
+    // the two bins either way. `top` is the highest centre here, while compact measures the
+    // layer from the top surface (a radius higher), so this excludes the whole layer and a
+    // little of the body below it.
     let top = (h1 - h0).max(0.0);
     let skip = top_layer.max(2.0 * bin);
     let in_bulk: Vec<usize> = (0..nbins).filter(|&k| h[k] >= 0.5 * top && h[k] <= top - skip).collect();

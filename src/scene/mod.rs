@@ -75,7 +75,8 @@ pub struct Silica {
     /// Solid fraction of the loose random state made by `generate`.
     pub loose_packing: f64,
     /// Spheres whose centres lie within this distance of the top move with the upper wall
-    /// (choice: 2 R).
+    /// (choice: 2 R). The top is the body's top surface, the highest sphere's top (where the
+    /// wall sits), so the layer's centres lie within about 1 R of the highest centre.
     pub top_layer: f64,
     /// How `generate` numbers the spheres: `"morton"` (the default) along a Morton curve of
     /// cells one mean diameter wide, so that neighbours sit close in memory, or

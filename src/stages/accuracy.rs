@@ -2,7 +2,8 @@
 //! scenes of chart 1a (docs/accuracy.md); the abrasion part is `scripts/accuracy_study.py`.
 //!
 //! - **impact**: two spheres of radius 1 (M = 1) meet head on at ±0.01 under α = 0.3; the
-//!   error is the measured restitution against eq. 3's exp(−πα/√(1−α²)), averaged over 8
+//!   error is the measured restitution against exp(−πα/√(1−α²)), that of the damped linear
+//!   oscillator which eq. 1 and 3 make of a head-on contact,, averaged over 8
 //!   phases of the contact's start within a step.
 //! - **block**: the bonded FCC cluster of [`super::stability`] (108 spheres, r = 1, α = 0.3)
 //!   with random velocities, stepped to t = 20; the error is the RMS position difference

@@ -9,8 +9,10 @@
 //! `silica.packing`. Whenever the ceiling's pressure exceeds `sinter.max_pressure` the
 //! compression pauses until the sample is at rest; it resumes if the pressure has relaxed
 //! below half the limit, otherwise the sample is jammed at that packing. A jammed sample is
-//! then unloaded (the ceiling rises slowly) until its pressure falls to
-//! `sinter.bond_pressure`, so that the joints are made nearly stress-free: residual contact
+//! then unloaded homogeneously too (the ceiling rises by a tenth of `sinter.wall_speed` per
+//! unit time and every free sphere's height above the floor grows in the same ratio: the
+//! compression run backwards, so that no gap opens under the ceiling) until its pressure
+//! falls to `sinter.bond_pressure`, so that the joints are made nearly stress-free: residual contact
 //! forces far above F̄_y would otherwise break joints as soon as the sample is released.
 //! A background drag `sinter.drag` (this stage only) brings the sample to rest, so residual
 //! contact forces stay of order max_pressure·(2R)², well under the yield force.
@@ -90,7 +92,8 @@ impl Phase {
 }
 
 /// Homogeneous compression along z: the ceiling comes down by `dz` and every free sphere's
-/// height above the floor shrinks in the same ratio.
+/// height above the floor shrinks in the same ratio (a negative `dz`, the unloading, raises
+/// the ceiling and stretches the heights alike).
 fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
     let pl = e.drive.external.planes.as_mut().expect("sintering planes");
     let ratio = 1.0 - dz / (pl.hi - pl.lo);
