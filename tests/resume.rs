@@ -81,8 +81,16 @@ fn sigkill_at_random_moments_then_resume_gives_the_same_bits() {
     for left in [".k.h5.tmp999999999-0", ".k.ckpt.h5.tmp999999999-4"] {
         std::fs::write(d.join(left), b"partial").unwrap();
     }
-    let status = abrade_cmd(&c, &out).status().unwrap();
-    assert!(status.success());
+    // the last run resumes from the checkpoint the kills left, past the input's step
+    let (from, at_step) = (ssdem::io::read(Path::new(&c)).unwrap().sys.step, ckpt_step());
+    assert!(at_step > from, "the checkpoint at step {at_step} is past the input's {from}");
+    let last = abrade_cmd(&c, &out).output().unwrap();
+    assert!(last.status.success());
+    let said = String::from_utf8_lossy(&last.stderr);
+    assert!(
+        said.contains(&format!("abrade: resuming from {} at step {at_step}", at(d, "k.ckpt.h5"))),
+        "{said}"
+    );
     assert!(
         !d.join("k.ckpt.h5").exists(),
         "the checkpoint is removed once the output is written"
@@ -116,8 +124,19 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
         "{e}"
     );
     assert_eq!(std::fs::read(&ckpt).unwrap(), bytes);
+    let (from, at_step) = (
+        ssdem::io::read(Path::new(&c)).unwrap().sys.step,
+        ssdem::io::read(Path::new(&ckpt)).unwrap().sys.step,
+    );
+    assert!(at_step > from, "the checkpoint at step {at_step} is past the input's {from}");
     let resumed = abrade_cmd(&c, &out).output().unwrap();
     assert!(resumed.status.success());
+    // it went on from the checkpoint, not from the input
+    let again = String::from_utf8_lossy(&resumed.stderr);
+    assert!(
+        again.contains(&format!("abrade: resuming from {ckpt} at step {at_step}")),
+        "{again}"
+    );
     assert_same_state(&d.join("ref.h5"), &d.join("i.h5"));
     // the closing report speaks for the whole command, as the uninterrupted one does (all
     // but the rate and the output's name)
@@ -128,7 +147,6 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
             .unwrap_or_else(|| panic!("{text}"));
         line.split("); ").take(2).collect::<Vec<_>>().join("); ")
     };
-    let again = String::from_utf8_lossy(&resumed.stderr);
     assert_eq!(report(&again), report(&said));
     assert!(report(&said).starts_with(&format!("abrade: {STEPS} steps")), "{said}");
     // --force discards this command's checkpoint and starts from the input
@@ -217,7 +235,7 @@ fn kill_and_resume(stage: &str, input: &str, dir: &Path, kills: usize, seed: u64
     let cmd = || {
         let mut c = Command::new(env!("CARGO_BIN_EXE_ssdem"));
         c.args([stage, input, "-o", &out, "--checkpoint-every", "1000", "--resume", "--quiet"]);
-        c.stdout(Stdio::null()).stderr(Stdio::null());
+        c.stdout(Stdio::null()).stderr(Stdio::piped());
         c
     };
     let mut s = seed;
@@ -244,7 +262,15 @@ fn kill_and_resume(stage: &str, input: &str, dir: &Path, kills: usize, seed: u64
     }
     assert!(checkpointed, "{stage}: no checkpoint was ever written: kill later");
     if !Path::new(&out).exists() {
-        assert!(cmd().status().unwrap().success());
+        // the last run goes on from the checkpoint the kills left, when there is one
+        let at_step = ckpt_step();
+        let last = cmd().output().unwrap();
+        assert!(last.status.success());
+        let said = String::from_utf8_lossy(&last.stderr);
+        if at_step >= 0 {
+            let from = format!("{stage}: resuming from {} at step {at_step}", ckpt.display());
+            assert!(said.contains(&from), "{said}");
+        }
     }
     assert_same_state(Path::new(&reference), Path::new(&out));
 }
@@ -296,8 +322,14 @@ fn compact_interrupted_at_a_rest_check_resumes_to_the_same_bits() {
     let err = String::from_utf8_lossy(&res.stderr);
     assert!(!res.status.success() && err.contains("interrupted at step"), "{err}");
     assert!(d.join("ci.ckpt.h5").exists() && !d.join("ci.h5").exists());
+    let at_step = ssdem::io::read(&d.join("ci.ckpt.h5")).unwrap().sys.step;
     let res = run(&out, None);
-    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(res.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("compact: resuming from {} at step {at_step}", at(d, "ci.ckpt.h5"))),
+        "{err}"
+    );
     assert_same_state(&c, &d.join("ci.h5"));
 }
 

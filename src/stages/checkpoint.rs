@@ -185,7 +185,8 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
     };
     match found {
         Some((snap, start)) => {
-            c.say(format!("{stage}: resuming from {} at step {}", path.display(), snap.sys.step));
+            // said even with --quiet: a log should show that the run went on from a checkpoint
+            crate::say!("{stage}: resuming from {} at step {}", path.display(), snap.sys.step);
             let state = serde_json::from_str(&snap.provenance.resume_state).unwrap_or_default();
             Ok(Some((snap, start, state)))
         }
