@@ -110,7 +110,9 @@ fn skin_does_not_change_a_bit() {
 /// block with breaking joints, stepped 200 times, must end in the state recorded here (the
 /// SHA-256 of every position, velocity, orientation, angular velocity, force and torque).
 /// The processor's instruction set does not enter: the AVX2 lanes and the scalar path give
-/// the same bits. A change that moves bits on purpose updates the digest and says so.
+/// the same bits. Neither does the thread count: 3,000 spheres and 8,000 joints split into
+/// several chunks and segments, on one thread and on three. A change that moves bits on
+/// purpose updates the digest and says so.
 #[test]
 fn the_kernels_keep_their_bits_across_versions() {
     use ssdem::engine::sums::Mode;
@@ -120,24 +122,34 @@ fn the_kernels_keep_their_bits_across_versions() {
     use ssdem::stages::bench;
     // as the engine chooses at this size (no prefetching, per-joint sums), then with the
     // prefetching of large scenes in both modes of the sums: hints that must move no bit
-    for (prefetch, sums) in [(None, None), (Some(true), Some(Mode::PerJoint)), (Some(true), Some(Mode::Routed))] {
+    let modes = [(None, None), (Some(true), Some(Mode::PerJoint)), (Some(true), Some(Mode::Routed))];
+    for ((prefetch, sums), threads) in modes.into_iter().flat_map(|m| [(m, 1), (m, 3)]) {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let (sys, drive) = bench::build(&bench::fcc_block(3_000, 2));
         let laws = Laws {
             fy: 2e-4,
             ..Laws::from_scene(&Scene::default())
         };
-        let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);
-        e.prefetch = prefetch;
-        e.set_joint_sums(sums);
-        e.prime();
-        for _ in 0..200 {
-            e.step();
-        }
+        let chunk = ssdem::engine::forces::CHUNK;
+        assert!(
+            sys.particles.len() > 4 * chunk && sys.joints.len() > 8 * chunk,
+            "several chunks to share"
+        );
+        let e = pool.install(|| {
+            let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, u64::MAX);
+            e.prefetch = prefetch;
+            e.set_joint_sums(sums);
+            e.prime();
+            for _ in 0..200 {
+                e.step();
+            }
+            e
+        });
         assert!(e.n_broken > 20, "{} joints broke", e.n_broken);
         assert_eq!(
             (bench::state_digest(&e.sys.particles).as_str(), e.n_broken),
             ("5d6b1a149b19617c973543291c6b2fbb8f166145341dfd2036bd6345177793b0", 2744),
-            "the kernels' bits moved (prefetch {prefetch:?}, sums {sums:?})"
+            "the kernels' bits moved (prefetch {prefetch:?}, sums {sums:?}, {threads} threads)"
         );
     }
 }

@@ -159,8 +159,8 @@ fn friction_keeps_results_independent_of_threads() {
     let (dir, c) = tiny_chain();
     let d = dir.path();
     let c = c.display().to_string();
-    for t in ["1", "3"] {
-        let out = at(d, &format!("f{t}.h5"));
+    for (t, mu) in [("1", "0.3"), ("3", "0.3"), ("1", "0")] {
+        let out = at(d, &format!("f{t}-{mu}.h5"));
         ssdem(&[
             "abrade",
             &c,
@@ -171,14 +171,19 @@ fn friction_keeps_results_independent_of_threads() {
             "--threads",
             t,
             "--set",
-            "contact.friction=0.3",
+            &format!("contact.friction={mu}"),
             "--quiet",
         ]);
     }
-    assert_same_state(&d.join("f1.h5"), &d.join("f3.h5"));
-    let f = ssdem::io::read(&d.join("f1.h5")).unwrap();
+    assert_same_state(&d.join("f1-0.3.h5"), &d.join("f3-0.3.h5"));
+    let f = ssdem::io::read(&d.join("f1-0.3.h5")).unwrap();
     assert_eq!(f.scene.contact.friction, 0.3);
-    assert!(f.sys.particles.omega.iter().any(|w| w[2] != 0.0), "friction spins the spheres");
+    // and the friction acted: the spins differ from those of the same run without it
+    let plain = ssdem::io::read(&d.join("f1-0.h5")).unwrap();
+    let turned = (0..f.sys.particles.len())
+        .filter(|&i| f.sys.particles.omega[i] != plain.sys.particles.omega[i])
+        .count();
+    assert!(turned > 10, "friction changed the spins of {turned} spheres");
 }
 
 /// A crack face slides with friction: a pair whose joint is broken gets the same frictional

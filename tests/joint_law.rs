@@ -56,14 +56,14 @@ fn column_stiffness_is_k_over_n() {
     }
 }
 
-/// Two joined spheres pulled apart at a constant relative speed.
-fn pull(kind: u8, steps: usize) -> (Engine, Vec<(i64, f64)>) {
+/// Two joined spheres set apart at ±`speed` along x.
+fn pull(kind: u8, steps: usize, speed: f64) -> (Engine, Vec<(i64, f64)>) {
     let mut sys = system(50.0);
     let a = sphere(&mut sys, [24.0, 25.0, 25.0], 1.0);
     let b = sphere(&mut sys, [26.0, 25.0, 25.0], 1.0);
     bond(&mut sys, a, b, kind);
-    sys.particles.vel[a] = [-1e-3, 0.0, 0.0];
-    sys.particles.vel[b] = [1e-3, 0.0, 0.0];
+    sys.particles.vel[a] = [-speed, 0.0, 0.0];
+    sys.particles.vel[b] = [speed, 0.0, 0.0];
     let mut e = engine(sys, laws(0.0), 0.1);
     let mut trace = Vec::new();
     for _ in 0..steps {
@@ -78,7 +78,7 @@ fn pull(kind: u8, steps: usize) -> (Engine, Vec<(i64, f64)>) {
 #[test]
 fn joint_breaks_at_the_first_evaluation_reaching_the_yield_force() {
     let fy = laws(0.0).fy;
-    let (e, trace) = pull(joints::SILICA, 3000);
+    let (e, trace) = pull(joints::SILICA, 3000, 1e-3);
     let j = &e.sys.joints;
     assert_eq!(j.broken[0], 1, "the joint must have broken");
     let step = j.broken_step[0];
@@ -98,10 +98,16 @@ fn joint_breaks_at_the_first_evaluation_reaching_the_yield_force() {
 
 #[test]
 fn abrasive_joints_never_break() {
-    let (e, trace) = pull(joints::ABRASIVE, 3000);
+    // ten times the silica test's speed: a stretch of about 1e-2, seven times the one at
+    // which a silica joint breaks
+    let (e, trace) = pull(joints::ABRASIVE, 3000, 1e-2);
     assert_eq!(e.sys.joints.broken[0], 0);
     assert!(e.sys.events.is_empty());
-    assert!(trace.iter().all(|&(_, s)| s < 0.05), "the abrasive joint holds the pair together");
+    let most = trace.iter().map(|&(_, s)| s).fold(f64::MIN, f64::max);
+    assert!(most > 5.0 * laws(0.0).fy, "stretched past the yield force: {most}");
+    assert!(most < 0.05, "the abrasive joint holds the pair together: {most}");
+    // and it pulls them back: the pair comes together again, not apart for ever
+    assert!(trace[trace.len() / 2..].iter().any(|&(_, s)| s < 0.1 * most), "{most}");
 }
 
 #[test]
@@ -193,10 +199,30 @@ fn free_bonded_cluster_has_no_energy_drift() {
 fn plate_of_four_grain_keeps_its_energy() {
     let mut e = plate_of_four(laws(0.0));
     let e0 = e.kinetic();
-    for _ in 0..50_000 {
+    let dist = |e: &Engine, a: usize, b: usize| separation(&e.sys.particles.pos[a], &e.sys.particles.pos[b], 100.0, 100.0).norm();
+    for step in 0..50_000 {
         e.step();
         assert!(e.kinetic() <= 1.05 * e0, "the grain gains energy: {e0} → {}", e.kinetic());
+        // and it stays a plate: its sides within 5 % of 2 R = 4 (without its joints the spheres
+        // would drift apart at up to 0.04 per unit time), its diagonals near 4√2 (the soft
+        // shear springs let it flex into a rhombus, here by up to 13 %)
+        if step % 500 == 0 {
+            for k in 0..4 {
+                let side = dist(&e, k, (k + 1) % 4);
+                assert!((side - 4.0).abs() < 0.2, "side {k} at step {step}: {side}");
+            }
+            for (a, b) in [(0, 2), (1, 3)] {
+                let diag = dist(&e, a, b);
+                assert!(
+                    (diag / (4.0 * 2f64.sqrt()) - 1.0).abs() < 0.2,
+                    "diagonal {a}-{b} at step {step}: {diag}"
+                );
+            }
+        }
     }
+    // its joints act in equal and opposite pairs: momentum is kept
+    let (p0, p1) = (momentum(&plate_of_four(laws(0.0))), momentum(&e));
+    assert!((p1 - p0).norm() < 1e-14, "momentum {p0} → {p1}");
 }
 
 /// A free plate of four abrasive spheres of radius 2, joined in a ring, moving and spinning.

@@ -55,3 +55,82 @@ fn pairs_across_boundaries_match_the_pair_inside() {
 fn sep_pos(v: f64) -> bool {
     v >= 0.0
 }
+
+/// Re-circulating flow (§3.1.5, MODEL.md "Boundaries"): a detached silica particle that
+/// leaves through an x boundary is removed from the simulation and no longer interacts;
+/// through a y boundary it only wraps. Attached silica and abrasive spheres wrap in x and
+/// stay. With `abrade.recirculate` off, nothing is removed.
+#[test]
+fn detached_silica_leaving_through_x_is_removed_the_rest_wraps() {
+    use ssdem::engine::{Drive, Engine};
+    use ssdem::model::{Species, Status};
+    for recirculate in [true, false] {
+        let l = 20.0;
+        let mut sys = system(l);
+        // the wall layer at the top, and a silica sphere bonded to it across x = 0: attached
+        let layer = sphere(&mut sys, [18.05, 10.0, 15.0], 1.0);
+        sys.particles.status[layer] = Status::Layer as u8;
+        sys.walls.upper_mass = 1.0;
+        sys.walls.upper_z = 16.0;
+        let held = sphere(&mut sys, [0.05, 10.0, 15.0], 1.0);
+        bond(&mut sys, layer, held, joints::SILICA);
+        // loose silica leaving through +x, through −x and through +y; a grain through +x
+        let out_x = sphere(&mut sys, [19.95, 5.0, 5.0], 1.0);
+        let out_minus_x = sphere(&mut sys, [0.05, 15.0, 5.0], 1.0);
+        let out_y = sphere(&mut sys, [5.0, 19.95, 5.0], 1.0);
+        let grain = sys.particles.push([19.95, 2.0, 9.0], 1.0, Species::Abrasive, 0);
+        // a sphere in the removed one's path just inside the box: it must never feel it
+        let bystander = sphere(&mut sys, [2.2, 5.0, 5.0], 1.0);
+        let v = 1.0; // 0.1 per step: each crosses its boundary in the first step
+        sys.particles.vel[held] = [-v, 0.0, 0.0];
+        sys.particles.vel[out_x] = [v, 0.0, 0.0];
+        sys.particles.vel[out_minus_x] = [-v, 0.0, 0.0];
+        sys.particles.vel[out_y] = [0.0, v, 0.0];
+        sys.particles.vel[grain] = [v, 0.0, 0.0];
+        let mut laws = laws(0.0);
+        laws.fy = 1e9; // the held sphere's joint stretches as it moves, and must hold
+        let drive = Drive {
+            recirculate,
+            ..Default::default()
+        };
+        let mut e = Engine::new(sys, laws, 0.1, 0.3, drive, 1 << 40);
+        e.prime();
+        e.step();
+        let p = &e.sys.particles;
+        let status = |i: usize| p.status[i];
+        let x = |i: usize| p.pos[i];
+        let removed = Status::Removed as u8;
+        assert_eq!(e.sys.joints.broken[0], 0, "the held sphere's joint holds");
+        // attached silica and the grain wrap in x; loose silica through y wraps
+        assert!(status(held) != removed && (x(held)[0] - 19.95).abs() < 1e-9, "held: {:?}", x(held));
+        assert!(
+            status(grain) != removed && (x(grain)[0] - 0.05).abs() < 1e-9,
+            "grain: {:?}",
+            x(grain)
+        );
+        assert!(
+            status(out_y) != removed && (x(out_y)[1] - 0.05).abs() < 1e-9,
+            "through y: {:?}",
+            x(out_y)
+        );
+        if recirculate {
+            assert_eq!((status(out_x), status(out_minus_x)), (removed, removed), "loose silica through x");
+            assert_eq!(e.n_detached, 4, "removed spheres count as detached, as the other loose ones");
+        } else {
+            assert!(status(out_x) != removed && (x(out_x)[0] - 0.05).abs() < 1e-9, "{:?}", x(out_x));
+            assert!(status(out_minus_x) != removed && (x(out_minus_x)[0] - 19.95).abs() < 1e-9);
+        }
+        // the removed sphere, wherever it was left, no longer touches the bystander, which it
+        // would reach within a step or two after its wrap (centres 2.15 apart, closing at 0.1
+        // a step)
+        for _ in 0..20 {
+            e.step();
+        }
+        let bystander_v = e.sys.particles.vel[bystander];
+        if recirculate {
+            assert_eq!(bystander_v, [0.0; 3], "the removed sphere pushed the bystander");
+        } else {
+            assert!(bystander_v[0] > 0.0, "the wrapped sphere hits the bystander: {bystander_v:?}");
+        }
+    }
+}

@@ -41,9 +41,38 @@ fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {
         "ssd_depth_p90",
         "mean_surface",
         "crack_depth_p90",
-        "profiles",
     ] {
-        assert!(summary.get(key).is_some(), "summary lacks {key}");
+        // a number, finite (a NaN would be written as null)
+        let v = summary.get(key).and_then(|v| v.as_f64());
+        assert!(v.is_some_and(f64::is_finite), "summary's {key}: {:?}", summary.get(key));
+    }
+    let num = |key: &str| summary[key].as_f64().unwrap();
+    assert!(num("n_detached") >= 150.0, "abraded until 150 detached: {}", num("n_detached"));
+    assert!(num("time") > 0.0 && num("step") > 0.0);
+    // (the roughness may be 0: the bins below the bulk reach 90 % of its density at once)
+    assert!((0.0..40.0).contains(&num("roughness_thickness")), "{}", num("roughness_thickness"));
+    for key in ["ssd_thickness", "decay_length", "decay_length_ml", "crack_depth_p90"] {
+        assert!(
+            num(key) > 0.0 && num(key) < 40.0,
+            "{key}: {} (the body is about 16 thick)",
+            num(key)
+        );
+    }
+    assert!((0.0..=1.0).contains(&num("decay_fit_r2")), "R² {}", num("decay_fit_r2"));
+    // the profiles: one value per bin of depth, the depths rising by the bin (1 R)
+    let profile = |key: &str| -> Vec<f64> {
+        let a = summary["profiles"][key].as_array().unwrap_or_else(|| panic!("profiles lack {key}"));
+        a.iter()
+            .map(|v| v.as_f64().unwrap_or_else(|| panic!("profiles' {key}: {v}")))
+            .collect()
+    };
+    let h = profile("h");
+    assert!(h.len() >= 10 && h.windows(2).all(|w| (w[1] - w[0] - 1.0).abs() < 1e-9), "h {h:?}");
+    for key in ["particle_density", "broken_density"] {
+        let p = profile(key);
+        assert_eq!(p.len(), h.len(), "{key} has one value per bin");
+        assert!(p.iter().all(|&x| x.is_finite() && x >= 0.0), "{key} {p:?}");
+        assert!(p.iter().any(|&x| x > 0.0), "{key} {p:?}");
     }
     let jpp = summary["joints_per_particle"].as_f64().unwrap();
     assert!((4.5..7.0).contains(&jpp), "joints per particle {jpp}");

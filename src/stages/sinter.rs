@@ -263,3 +263,87 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         Ok(())
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// `bond` makes one silica joint for every two silica spheres whose surfaces are closer
+    /// than the gap, across the periodic x and y boundaries too, and no other: checked against
+    /// every pair and its nine periodic images, without the neighbour list or `separation`.
+    #[test]
+    fn bond_joins_every_close_silica_pair_once_and_no_other() {
+        let (lx, ly, gap) = (9.0, 7.0, 0.3);
+        let mut sys = System {
+            lx,
+            ly,
+            ..Default::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for k in 0..90 {
+            let species = if k % 10 == 0 { Species::Tool } else { Species::Silica };
+            let x = [rng.gen_range(0.0..lx), rng.gen_range(0.0..ly), rng.gen_range(0.0..6.0)];
+            sys.particles.push(x, rng.gen_range(0.5..0.7), species, -1);
+            let i = sys.particles.len() - 1;
+            // turned spheres: the anchors are in each sphere's own frame
+            let h = 0.5f64.sqrt();
+            sys.particles.quat[i] = if k % 3 == 0 { [h, 0.0, h, 0.0] } else { [1.0, 0.0, 0.0, 0.0] };
+        }
+        let made = bond(&mut sys, gap);
+        let p = &sys.particles;
+        // the shortest image of j seen from i, by trying the nine
+        let shortest = |i: usize, j: usize| -> [f64; 3] {
+            let mut best = [f64::INFINITY; 3];
+            for sx in [-1.0, 0.0, 1.0] {
+                for sy in [-1.0, 0.0, 1.0] {
+                    let d = [
+                        p.pos[j][0] + sx * lx - p.pos[i][0],
+                        p.pos[j][1] + sy * ly - p.pos[i][1],
+                        p.pos[j][2] - p.pos[i][2],
+                    ];
+                    if d.iter().map(|c| c * c).sum::<f64>() < best.iter().map(|c| c * c).sum::<f64>() {
+                        best = d;
+                    }
+                }
+            }
+            best
+        };
+        let mut expected = std::collections::BTreeMap::new();
+        let mut across = 0;
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let d = shortest(i, j);
+                let dist = d.iter().map(|c| c * c).sum::<f64>().sqrt();
+                let silica = p.species[i] == Species::Silica as u8 && p.species[j] == Species::Silica as u8;
+                if silica && dist - p.radius[i] - p.radius[j] < gap {
+                    expected.insert((i as u32, j as u32), d);
+                    across += usize::from((p.pos[j][0] - p.pos[i][0] - d[0]).abs() > 1.0 || (p.pos[j][1] - p.pos[i][1] - d[1]).abs() > 1.0);
+                }
+            }
+        }
+        assert!(
+            expected.len() > 40 && across > 3,
+            "{} pairs, {across} across a boundary",
+            expected.len()
+        );
+        assert_eq!(made, expected.len());
+        let j = &sys.joints;
+        let found: std::collections::BTreeSet<(u32, u32)> = j.pairs.iter().map(|&[a, b]| (a, b)).collect();
+        assert_eq!(found.len(), j.len(), "no pair joined twice");
+        assert_eq!(found, expected.keys().copied().collect(), "the joined pairs");
+        for b in 0..j.len() {
+            let [a, c] = j.pairs[b];
+            let (ia, ic) = (a as usize, c as usize);
+            assert_eq!(j.kind[b], joints::SILICA);
+            assert_eq!(j.rest_length[b], p.radius[ia] + p.radius[ic], "stress-free at contact");
+            // each anchor points from its sphere's centre towards the other, a radius long,
+            // once turned by the sphere's orientation
+            let d = expected[&(a, c)];
+            let n = crate::math::Vector3::from(d).normalize();
+            let world = |k: usize, anchor: &[f64; 3]| crate::math::q(&p.quat[k]) * crate::math::Vector3::from(*anchor);
+            assert!((world(ia, &j.anchor_i[b]) - n * p.radius[ia]).norm() < 1e-12, "anchor on {a}");
+            assert!((world(ic, &j.anchor_j[b]) + n * p.radius[ic]).norm() < 1e-12, "anchor on {c}");
+        }
+    }
+}
