@@ -175,6 +175,37 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
     );
     assert_eq!(std::fs::read(d.join("f.ckpt.h5.stale")).unwrap(), bytes);
     assert!(!d.join("f.ckpt.h5").exists() && d.join("f.h5").exists());
+    // a second one goes beside it, not over it
+    std::fs::write(d.join("f.ckpt.h5"), &bytes).unwrap();
+    let said = ssdem(&["abrade", &c, "-o", &at(d, "f.h5"), "--steps", "300", "--force", "--quiet"]);
+    assert!(said.contains("moved to") && said.contains("f.ckpt.h5.stale.2"), "{said}");
+    for aside in ["f.ckpt.h5.stale", "f.ckpt.h5.stale.2"] {
+        assert_eq!(std::fs::read(d.join(aside)).unwrap(), bytes, "{aside}");
+    }
+    // a file there that ssdem did not write as a checkpoint is neither moved nor written over
+    for (name, text) in [("n1", b"notes".to_vec()), ("n2", std::fs::read(&c).unwrap())] {
+        let there = d.join(format!("{name}.ckpt.h5"));
+        std::fs::write(&there, &text).unwrap();
+        let out = at(d, &format!("{name}.h5"));
+        for resume in [&[][..], &["--resume"]] {
+            let args = [&["abrade", &c, "-o", &out, "--steps", "300", "--quiet"][..], resume].concat();
+            let e = ssdem_fails(&args);
+            assert!(
+                e.contains("is where this output's checkpoints go, but is no ssdem checkpoint"),
+                "{e}"
+            );
+            assert_eq!(std::fs::read(&there).unwrap(), text);
+        }
+    }
+    // nor is an input of that name
+    let input = at(d, "k.ckpt.h5");
+    std::fs::copy(&c, &input).unwrap();
+    let e = ssdem_fails(&["abrade", &input, "-o", &at(d, "k.h5"), "--steps", "300", "--quiet"]);
+    assert!(
+        e.contains("the input") && e.contains("is where this output's checkpoints go"),
+        "{e}"
+    );
+    assert!(Path::new(&input).exists());
 }
 
 #[test]
@@ -186,7 +217,11 @@ fn a_checkpoint_of_another_command_is_refused() {
     let (ok, _) = interrupted_run(&c, &out, &d.join("x.ckpt.h5"), "-TERM");
     assert!(!ok && d.join("x.ckpt.h5").exists());
     let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", "777", "--resume", "--quiet"]);
-    assert!(e.contains("belongs to another command"), "{e}");
+    // naming the command whose it is
+    assert!(
+        e.contains("belongs to another command") && e.contains(&format!("--steps {STEPS}")),
+        "{e}"
+    );
 }
 
 #[test]

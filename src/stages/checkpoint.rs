@@ -9,7 +9,7 @@
 //! (a rest check, a milestone) can be resumed and compared with the uninterrupted run.
 
 use crate::engine::Engine;
-use crate::error::{anyhow, Context, Result};
+use crate::error::{anyhow, bail, Context, Result};
 use crate::io::{self, Provenance, Snapshot};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -156,7 +156,7 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
         // the run would write its own checkpoints over it: the work it holds is not
         // thrown away without being asked
         if path.exists() {
-            let same = read(&path).ok().flatten().is_some_and(|snap| snap.provenance.resume_key == key);
+            let same = own(&path)?.provenance.resume_key == key;
             if !same {
                 // another command's (or unreadable): this one could not continue it
                 set_aside(&path, "the checkpoint of another command (other input, stop condition or scene)")?;
@@ -172,7 +172,7 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
         }
         return Ok(None);
     }
-    let found = match read(&path)? {
+    let found = match path.exists().then(|| own(&path)).transpose()? {
         Some(snap) if snap.provenance.resume_key != key && !c.pipeline_key.is_empty() => {
             set_aside(
                 &path,
@@ -197,10 +197,30 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
     }
 }
 
-/// Moves the checkpoint at `path` aside to `OUT.ckpt.h5.stale`, saying why (`what`): the
-/// stage then starts from its input, and the work the checkpoint held is kept.
+/// The checkpoint at `path` (which exists): refused, and left alone, if it is not one that
+/// ssdem wrote (another file under that name, or no snapshot at all), since it is moved
+/// aside, continued or written over as one.
+fn own(path: &Path) -> Result<Snapshot> {
+    let what = match io::read(path) {
+        Ok(snap) if !snap.provenance.resume_key.is_empty() => return Ok(snap),
+        Ok(_) => "a stage's finished snapshot".to_string(),
+        Err(e) => format!("{e:#}"),
+    };
+    bail!(
+        "{}: is where this output's checkpoints go, but is no ssdem checkpoint ({what}); move it away or choose another -o",
+        path.display()
+    )
+}
+
+/// Moves the checkpoint at `path` aside to `OUT.ckpt.h5.stale` (or `.stale.2`, `.stale.3`, …,
+/// the first name not taken), saying why (`what`): the stage then starts from its input,
+/// and the work the checkpoint held, and that of any checkpoint set aside before, is kept.
 fn set_aside(path: &Path, what: &str) -> Result<()> {
-    let aside = path.with_extension("h5.stale");
+    let first = path.with_extension("h5.stale");
+    let aside = std::iter::once(first.clone())
+        .chain((2..).map(|k| path.with_extension(format!("h5.stale.{k}"))))
+        .find(|p| !p.exists())
+        .expect("a free name");
     std::fs::rename(path, &aside).with_context(|| format!("{}: cannot move aside", path.display()))?;
     crate::say!(
         "warning: {}: {what}; moved to {}, starting from the input",
@@ -229,8 +249,10 @@ pub fn load(out: &Path, key: &str) -> Result<Option<(Snapshot, i64)>> {
 /// A checkpoint's snapshot and start step, refused if it belongs to another command than `key`.
 fn checked(snap: Snapshot, path: &Path, key: &str) -> Result<(Snapshot, i64)> {
     if snap.provenance.resume_key != key {
+        let by = &snap.provenance.command;
+        let by = if by.is_empty() { String::new() } else { format!(", `{by}`") };
         return Err(anyhow!(
-            "{}: this checkpoint belongs to another command (other input, stop condition or scene); remove it or rerun that command",
+            "{}: this checkpoint belongs to another command{by} (other input, stop condition or scene); remove it or rerun that command",
             path.display()
         ));
     }

@@ -184,10 +184,21 @@ fn restart_frames(path: &Path, stage: &str, snap: &mut Snapshot, scene: &Scene) 
 /// process is writing; returns the output's lock, held until the stage
 /// ends.
 pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crate::io::atomic::OutputLock> {
+    if out.is_dir() {
+        bail!("{}: is a directory; expected the name of a file to write", out.display());
+    }
     if let Some(i) = input {
         if crate::io::atomic::same_file(i, out) {
             bail!(
                 "{}: the output would replace the input {}; choose another -o",
+                out.display(),
+                i.display()
+            );
+        }
+        // the run's checkpoints would move, continue or write over the input
+        if crate::io::atomic::same_file(i, &checkpoint::path_for(out)) {
+            bail!(
+                "{}: the input {} is where this output's checkpoints go; choose another -o",
                 out.display(),
                 i.display()
             );
@@ -211,6 +222,16 @@ pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crat
         }
     }
     crate::io::atomic::OutputLock::acquire(out)
+}
+
+/// The most threads (or samples at once) a command starts: four per core here, and at least
+/// 256. Results do not depend on the count, and far beyond the cores a run only slows down
+/// (10,000 threads take minutes to start).
+pub fn most_threads() -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .saturating_mul(4)
+        .max(256)
 }
 
 /// An engine for a scene, with the scene's laws and time step.
