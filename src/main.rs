@@ -24,7 +24,7 @@ struct CommonArgs {
     #[arg(long)]
     set: Vec<String>,
     /// Worker threads (default: all cores); results do not depend on it
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = thread_count)]
     threads: usize,
     /// No progress bars
     #[arg(long)]
@@ -52,7 +52,7 @@ struct CheckpointArgs {
 #[derive(Args, Clone, Default)]
 struct BasicArgs {
     /// Worker threads (default: all cores; no effect where the command does not step)
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = thread_count)]
     threads: usize,
     /// No progress messages (the command's own report is still printed)
     #[arg(long)]
@@ -232,7 +232,7 @@ enum Cmd {
         #[arg(long)]
         workdir: Option<PathBuf>,
         /// Worker threads for every stage (default: the pipeline's, else all cores)
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = 0, value_parser = thread_count)]
         threads: usize,
         /// No progress bars
         #[arg(long)]
@@ -241,7 +241,7 @@ enum Cmd {
         #[arg(long = "seed")]
         seeds: Vec<u64>,
         /// Samples (seeds) run at once, sharing the threads (default 1: one after another)
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = job_count)]
         jobs: usize,
         /// Run stages whose time step exceeds the stability limit (refused without it)
         #[arg(long)]
@@ -376,6 +376,26 @@ fn finite_time(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `--threads`: 0 (all cores) up to [`stages::most_threads`].
+fn thread_count(s: &str) -> Result<usize, String> {
+    let most = stages::most_threads();
+    match s.parse::<usize>() {
+        Ok(n) if n <= most => Ok(n),
+        Ok(_) => Err(format!(
+            "expected 0 (all cores) to {most} threads (four per core here, and at least 256)"
+        )),
+        Err(e) => Err(format!("expected a whole number of threads: {e}")),
+    }
+}
+
+/// `--jobs`: 1 up to [`stages::most_threads`].
+fn job_count(s: &str) -> Result<usize, String> {
+    match thread_count(s) {
+        Ok(0) => Err("expected at least 1 sample at once".into()),
+        r => r,
+    }
+}
+
 /// A count of detached spheres that marks a state: at least 1, as `output.milestones_*`.
 fn positive_count(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
@@ -505,6 +525,11 @@ fn main() {
 /// A command line clap cannot take: help and version as clap prints them; any other error
 /// as one line (FORMAT.md: a one-line cause on stderr), the cause clap gives and where to
 /// look, with clap's exit status for a malformed command line, 2 (bad input files exit 1).
+/// clap's tip for a value that starts with `-`: "to pass '-5' as a value, use '-- -5'".
+fn is_dash_dash_tip(line: &str) -> bool {
+    line.starts_with("tip: to pass") && line.contains("use '-- ")
+}
+
 fn command_line_error(e: clap::Error) -> ! {
     use clap::error::ErrorKind;
     if matches!(
@@ -520,13 +545,23 @@ fn command_line_error(e: clap::Error) -> ! {
         .lines()
         .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
         .map(str::trim)
-        .filter(|l| !l.is_empty())
+        // clap's "to pass '-5' as a value, use '-- -5'" would make it a positional argument
+        .filter(|l| !l.is_empty() && !is_dash_dash_tip(l))
         .collect();
-    let cause = if cause.is_empty() {
+    let negative = text.contains("unexpected argument '-")
+        && text
+            .split("unexpected argument '-")
+            .nth(1)
+            .is_some_and(|r| r.starts_with(|c: char| c.is_ascii_digit() || c == '.'));
+
+    let mut cause = if cause.is_empty() {
         "error: cannot read the command line".to_string()
     } else {
         cause.join(" ")
     };
+    if negative {
+        cause.push_str(": no ssdem option takes a negative number (a --set value may: --set KEY=-1)");
+    }
     ssdem::say!("ssdem: {cause} (ssdem --help, or ssdem COMMAND --help, lists the arguments)");
     std::process::exit(e.exit_code());
 }

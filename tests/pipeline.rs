@@ -209,12 +209,34 @@ fn bad_input_gets_a_clear_error_and_no_output() {
         ("compact.approach_speed=-0.1", "compact.approach_speed"),
         ("analyze.bin=1e-300", "analyze.bin = 1e-300: expected a bin width >= 0.001"),
         ("units.packing=0", "units.packing"),
+        (
+            "silica.thickness=0.5",
+            "silica.thickness = 0.5: expected at least the largest silica sphere's diameter",
+        ),
+        ("output.milestones_detached=[100,50,50]", "expected distinct counts"),
+        ("output.milestones_time=[10,10]", "expected distinct abrasion times"),
     ] {
         let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--set", set]);
         assert!(e.contains(key) && e.lines().count() == 1, "--set {set}: {e}");
     }
     let e = ssdem_fails(&["generate", "-o", &at(d, "no/such/dir/x.h5")]);
     assert!(e.contains("does not exist"), "{e}");
+    std::fs::create_dir(d.join("adir")).unwrap();
+    let e = ssdem_fails(&["generate", "-o", &at(d, "adir"), "--force"]);
+    assert!(e.contains("adir: is a directory; expected the name of a file"), "{e}");
+    // thread counts far beyond the cores are refused, not started
+    let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--threads", "100000"]);
+    assert!(e.contains("'--threads <THREADS>': expected 0 (all cores) to"), "{e}");
+    // a negative number is no option's value; clap's tip to pass it after "--" is left out
+    let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--threads", "-5"]);
+    assert!(
+        e.contains("no ssdem option takes a negative number") && !e.contains("'-- -5'"),
+        "{e}"
+    );
+    // a LAMMPS import needs a body: a file with no silica (or no LAMMPS data at all) is refused
+    std::fs::write(d.join("w.data"), "garbage\n").unwrap();
+    let e = ssdem_fails(&["import", "lammps", &at(d, "w.data"), "-o", &at(d, "w.h5")]);
+    assert!(e.contains("w.data: no silica") && e.contains("is it a LAMMPS data file?"), "{e}");
     let e = ssdem_fails(&["sinter", &bad.display().to_string(), "-o", &at(d, "y.h5")]);
     assert!(e.contains("not a readable HDF5"), "{e}");
     assert!(!d.join("x.h5").exists() && !d.join("y.h5").exists());

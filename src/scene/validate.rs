@@ -298,22 +298,29 @@ pub fn problems(s: &Scene) -> Vec<(String, String)> {
         "a number of frames ≥ 2",
         s.output.max_frames.to_string(),
     );
+    // each milestone once: a repeat would keep the same state twice under one name
+    let distinct = |v: &[usize]| v.iter().collect::<std::collections::BTreeSet<_>>().len() == v.len();
     need(
-        s.output.milestones_detached.iter().all(|&n| n > 0),
+        s.output.milestones_detached.iter().all(|&n| n > 0) && distinct(&s.output.milestones_detached),
         "output.milestones_detached",
-        "counts of detached particles > 0",
+        "distinct counts of detached particles > 0",
         format!("{:?}", s.output.milestones_detached),
     );
     need(
-        s.output.milestones_abraded.iter().all(|&n| n > 0),
+        s.output.milestones_abraded.iter().all(|&n| n > 0) && distinct(&s.output.milestones_abraded),
         "output.milestones_abraded",
-        "counts of particles detached by the abrasion > 0",
+        "distinct counts of particles detached by the abrasion > 0",
         format!("{:?}", s.output.milestones_abraded),
     );
     need(
-        s.output.milestones_time.iter().all(|&t| t.is_finite() && t > 0.0),
+        s.output.milestones_time.iter().all(|&t| t.is_finite() && t > 0.0)
+            && s.output
+                .milestones_time
+                .iter()
+                .enumerate()
+                .all(|(k, t)| !s.output.milestones_time[..k].contains(t)),
         "output.milestones_time",
-        "abrasion times > 0",
+        "distinct abrasion times > 0",
         format!("{:?}", s.output.milestones_time),
     );
     need(
@@ -372,6 +379,13 @@ pub fn problems(s: &Scene) -> Vec<(String, String)> {
         "domain.lx/domain.ly",
         &format!("at least 3 of the largest sphere diameters ({biggest})"),
         format!("{} × {}", s.domain.lx, s.domain.ly),
+    );
+    // a body thinner than one sphere has no joints to break (and a wall layer but no body)
+    need(
+        !pos(s.silica.thickness) || s.silica.thickness >= 2.0 * rmax,
+        "silica.thickness",
+        &format!("at least the largest silica sphere's diameter ({})", 2.0 * rmax),
+        s.silica.thickness.to_string(),
     );
     // Grains must fit in one layer over the tool: their projected area at most twice the box.
     let d = s.abrasive.sphere_diameter;

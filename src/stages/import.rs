@@ -223,6 +223,19 @@ pub fn lammps(data: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(data), c)?;
     let d = lammps::read(data)?;
     let fp = data.display();
+    // a body to abrade: without silica every later stage has nothing to work on (and a file
+    // that is no LAMMPS data file at all parses as a title line and nothing else)
+    if !d.atoms.iter().any(|a| a.kind == TYPE_SILICA || a.kind == TYPE_LAYER) {
+        bail!(
+            "{fp}: no silica: expected atoms of type {TYPE_SILICA} (silica) or {TYPE_LAYER} (its wall layer), found {} atoms{}",
+            d.atoms.len(),
+            if d.atoms.is_empty() {
+                " (is it a LAMMPS data file? expected a title line, a header with \"N atoms\" and an Atoms section)"
+            } else {
+                ""
+            }
+        );
+    }
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
     // the box and the grains come from the file: the scene starts from them, and a config or
     // --set that says otherwise is refused (the snapshot's box must be its spheres' box)

@@ -374,6 +374,26 @@ fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
         if given[6..].iter().filter(|(_, g)| *g).count() > 1 {
             bad("\"at_detached\", \"at_abraded\", \"at_time\": expected at most one analysis point".into());
         }
+        // the values the command line refuses
+        for (field, t) in [("until_time", s.until_time), ("at_time", s.at_time)] {
+            if t.is_some_and(|t| !t.is_finite() || t < 0.0) {
+                bad(format!(
+                    "\"{field}\": expected a finite abrasion time of at least 0, got {}",
+                    t.unwrap_or_default()
+                ));
+            }
+        }
+        for (field, n) in [("at_detached", s.at_detached), ("at_abraded", s.at_abraded)] {
+            if n == Some(0) {
+                bad(format!(
+                    "\"{field}\": expected a count of at least 1 (as output.milestones_detached and _abraded)"
+                ));
+            }
+        }
+        // each sample's seed is the pipeline's to give
+        if !pl.seeds.is_empty() && s.set.contains_key("seed") {
+            bad("\"set\": seed: the pipeline's \"seeds\" give each sample its own; a stage's seed would make the samples alike".into());
+        }
         if pl.stages[..k].iter().any(|e| e.out == s.out) {
             bad(format!("\"out\": {} is made by an earlier stage too", s.out));
         }
@@ -393,6 +413,13 @@ fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
                 bad(format!("\"json\": {j} is written by an earlier stage too"));
             }
         }
+    }
+    if pl.threads > super::most_threads() {
+        errs.push(format!(
+            "key \"threads\": expected 0 (all cores) to {} (four per core here, and at least 256), got {}",
+            super::most_threads(),
+            pl.threads
+        ));
     }
     let scene_given = pl.scene.as_object().is_some_and(|o| !o.is_empty());
     if scene_given && !pl.stages.iter().any(|s| s.stage == "generate") {
@@ -791,6 +818,42 @@ mod tests {
         assert!(e.contains("at most one analysis point"), "{e}");
         let e = error(serde_json::json!({"stages": [gen, {"stage": "sinter", "in": "g.h5", "out": "g.h5"}]}));
         assert!(e.contains("\"out\": g.h5 is made by an earlier stage too"), "{e}");
+        // the values the command line refuses
+        let ab = |field: &str, v: serde_json::Value| serde_json::json!({"stage": "abrade", "in": "g.h5", "out": "a.h5", field: v});
+        let an_at = |field: &str, v: serde_json::Value| serde_json::json!({"stage": "analyze", "in": "g.h5", "out": "z.h5", field: v});
+        for (stage, message) in [
+            (
+                ab("until_time", serde_json::json!(-5.0)),
+                "\"until_time\": expected a finite abrasion time of at least 0, got -5",
+            ),
+            (
+                an_at("at_time", serde_json::json!(-5.0)),
+                "\"at_time\": expected a finite abrasion time",
+            ),
+            (
+                an_at("at_detached", serde_json::json!(0)),
+                "\"at_detached\": expected a count of at least 1",
+            ),
+            (
+                an_at("at_abraded", serde_json::json!(0)),
+                "\"at_abraded\": expected a count of at least 1",
+            ),
+        ] {
+            let e = error(serde_json::json!({"stages": [gen, stage]}));
+            assert!(e.contains(message), "{e}");
+        }
+        assert!(check_stages(
+            Path::new("p.json"),
+            &pipeline(serde_json::json!({"stages": [gen, ab("until_time", serde_json::json!(0.0))]}))
+        )
+        .is_ok());
+        // a stage's seed in a pipeline of several samples would make them alike
+        let seeded = serde_json::json!({"stage": "generate", "out": "g.h5", "set": {"seed": 9}});
+        let e = error(serde_json::json!({"seeds": [1, 2], "stages": [seeded]}));
+        assert!(e.contains("stage 0 (generate): \"set\": seed: the pipeline's \"seeds\""), "{e}");
+        assert!(check_stages(Path::new("p.json"), &pipeline(serde_json::json!({"stages": [seeded]}))).is_ok());
+        let e = error(serde_json::json!({"threads": 100000, "stages": [gen]}));
+        assert!(e.contains("key \"threads\": expected 0 (all cores) to"), "{e}");
         // every problem in one message
         let e = error(serde_json::json!({"stages": [{"stage": "sintr", "out": "a"}, {"stage": "compact", "out": "b"}]}));
         assert!(e.contains("stage 0 (sintr)") && e.contains("stage 1 (compact)"), "{e}");
