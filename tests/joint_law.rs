@@ -58,9 +58,15 @@ fn column_stiffness_is_k_over_n() {
 
 /// Two joined spheres set apart at ±`speed` along x.
 fn pull(kind: u8, steps: usize, speed: f64) -> (Engine, Vec<(i64, f64)>) {
+    pull_at(kind, steps, speed, 25.0)
+}
+
+/// The same, centred at x = `centre` in a box 50 wide (49.5: the pair straddles x = 0).
+fn pull_at(kind: u8, steps: usize, speed: f64, centre: f64) -> (Engine, Vec<(i64, f64)>) {
     let mut sys = system(50.0);
-    let a = sphere(&mut sys, [24.0, 25.0, 25.0], 1.0);
-    let b = sphere(&mut sys, [26.0, 25.0, 25.0], 1.0);
+    let at = |x: f64| [x.rem_euclid(50.0), 25.0, 25.0];
+    let a = sphere(&mut sys, at(centre - 1.0), 1.0);
+    let b = sphere(&mut sys, at(centre + 1.0), 1.0);
     bond(&mut sys, a, b, kind);
     sys.particles.vel[a] = [-speed, 0.0, 0.0];
     sys.particles.vel[b] = [speed, 0.0, 0.0];
@@ -94,6 +100,20 @@ fn joint_breaks_at_the_first_evaluation_reaching_the_yield_force() {
     assert_eq!((ev.step[0], ev.joint[0], ev.i[0], ev.j[0]), (step, 0, 0, 1));
     assert!(ev.normal_force[0] >= fy && ev.normal_force[0] < fy + 2.1e-4);
     assert_eq!(e.n_broken, 1);
+    // when and where: the break's time, the pair's midpoint (it stays put: the pull is
+    // symmetric), no shear in a pure pull
+    assert!((ev.time[0] - step as f64 * 0.1).abs() < 1e-9, "time {} at step {step}", ev.time[0]);
+    assert!((ev.x[0] - 25.0).abs() < 1e-12 && (ev.y[0] - 25.0).abs() < 1e-12 && (ev.z[0] - 25.0).abs() < 1e-12);
+    assert!(ev.shear_force[0].abs() < 1e-15, "shear {}", ev.shear_force[0]);
+    // across the periodic boundary: the same break (to rounding: the coordinates near 50
+    // round otherwise), its midpoint wrapped into the box
+    let (w, _) = pull_at(joints::SILICA, 3000, 1e-3, 49.9);
+    let wv = &w.sys.events;
+    assert_eq!((wv.len(), wv.step[0]), (1, step));
+    assert!((wv.normal_force[0] / ev.normal_force[0] - 1.0).abs() < 1e-9);
+    assert!((wv.x[0] - 49.9).abs() < 1e-9, "midpoint x {}", wv.x[0]);
+    let (w, _) = pull_at(joints::SILICA, 3000, 1e-3, 50.3);
+    assert!((w.sys.events.x[0] - 0.3).abs() < 1e-9, "midpoint x {}", w.sys.events.x[0]);
 }
 
 #[test]
@@ -138,6 +158,13 @@ fn shear_force_and_torques_follow_model_formulas() {
     }
     // restoring: i is turned back
     assert!(p.torque[a][2] < 0.0);
+    // and the torque turns it as a solid sphere, I = 0.4 M R² (M = R³ = 1): over a step,
+    // ω = dt · (T_0 + T_1) / 2I with the torques before and after it (velocity Verlet)
+    let mut e = e;
+    e.step();
+    let (w, t1) = (e.sys.particles.omega[a][2], e.sys.particles.torque[a][2]);
+    let expected = 0.1 * 0.5 * (ti[2] + t1) / 0.4;
+    assert!((w / expected - 1.0).abs() < 1e-9, "ω = {w} after one step, expected {expected}");
 }
 
 fn perturbed_cluster(alpha: f64, dt: f64) -> Engine {

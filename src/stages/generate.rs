@@ -243,4 +243,46 @@ mod tests {
         };
         assert!(spread(&m.particles) < 0.5 * spread(&ins.particles));
     }
+
+    /// The loose sample (§2.5, Fig. 4a): radii N(1, σ) clipped at ±3σ, drawn until their
+    /// volume reaches packing · lx · ly · thickness; every sphere inside the box and its
+    /// slab, none overlapping another or another's periodic image (checked over all pairs
+    /// and images, without the placement's grid).
+    #[test]
+    fn the_loose_sample_has_its_radii_volume_and_no_overlap() {
+        let mut s = Scene::default();
+        (s.domain.lx, s.domain.ly, s.silica.thickness) = (14.0, 11.0, 10.0);
+        let sys = build(&s).unwrap();
+        let p = &sys.particles;
+        let n = p.len();
+        let (sd, clip) = (s.silica.radius_std, s.silica.radius_clip);
+        assert!(p.radius.iter().all(|&r| (r - 1.0).abs() <= clip * sd), "clipped at ±3σ");
+        let mean = p.radius.iter().sum::<f64>() / n as f64;
+        let std = (p.radius.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+        assert!(
+            (mean - 1.0).abs() < 0.02 && (std / sd - 1.0).abs() < 0.2,
+            "{n} radii: mean {mean}, std {std}"
+        );
+        let vol = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        let total: f64 = p.radius.iter().map(|&r| vol(r)).sum();
+        let target = s.silica.packing * 14.0 * 11.0 * 10.0;
+        // drawn until the volume reaches the target: without its last sphere (at most the
+        // largest; the spheres are renumbered along the Morton curve) it fell short
+        let rmax = p.radius.iter().copied().fold(0.0, f64::max);
+        assert!(total >= target && total - vol(rmax) < target, "volume {total} for {target}");
+        let height = total / (s.silica.loose_packing * 14.0 * 11.0);
+        for i in 0..n {
+            let [x, y, z] = p.pos[i];
+            let r = p.radius[i];
+            assert!((0.0..14.0).contains(&x) && (0.0..11.0).contains(&y), "sphere {i} at {:?}", p.pos[i]);
+            assert!(z >= r && z <= height - r, "sphere {i} at z = {z} (slab 0 … {height})");
+            for j in i + 1..n {
+                for (sx, sy) in (-1..=1).flat_map(|a| (-1..=1).map(move |b| (a as f64, b as f64))) {
+                    let d = [p.pos[j][0] + 14.0 * sx - x, p.pos[j][1] + 11.0 * sy - y, p.pos[j][2] - z];
+                    let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    assert!(dist >= r + p.radius[j], "spheres {i} and {j} overlap (image {sx}, {sy})");
+                }
+            }
+        }
+    }
 }
