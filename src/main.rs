@@ -390,9 +390,13 @@ fn thread_count(s: &str) -> Result<usize, String> {
 
 /// `--jobs`: 1 up to [`stages::most_threads`].
 fn job_count(s: &str) -> Result<usize, String> {
-    match thread_count(s) {
-        Ok(0) => Err("expected at least 1 sample at once".into()),
-        r => r,
+    let most = stages::most_threads();
+    match s.parse::<usize>() {
+        Ok(n) if (1..=most).contains(&n) => Ok(n),
+        Ok(_) => Err(format!(
+            "expected 1 to {most} samples at once (four per core here, and at least 256)"
+        )),
+        Err(e) => Err(format!("expected a whole number of samples: {e}")),
     }
 }
 
@@ -522,14 +526,14 @@ fn main() {
     }
 }
 
-/// A command line clap cannot take: help and version as clap prints them; any other error
-/// as one line (FORMAT.md: a one-line cause on stderr), the cause clap gives and where to
-/// look, with clap's exit status for a malformed command line, 2 (bad input files exit 1).
 /// clap's tip for a value that starts with `-`: "to pass '-5' as a value, use '-- -5'".
 fn is_dash_dash_tip(line: &str) -> bool {
     line.starts_with("tip: to pass") && line.contains("use '-- ")
 }
 
+/// A command line clap cannot take: help and version as clap prints them; any other error
+/// as one line (FORMAT.md: a one-line cause on stderr), the cause clap gives and where to
+/// look, with clap's exit status for a malformed command line, 2 (bad input files exit 1).
 fn command_line_error(e: clap::Error) -> ! {
     use clap::error::ErrorKind;
     if matches!(
