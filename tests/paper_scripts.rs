@@ -372,3 +372,14 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
     let out = script("abraded_study.py", &args);
     assert!(out.contains("| 30 (4) |") && out.contains("| +5.0% |"), "{out}");
 }
+
+/// The paper's verdicts are computed, not counted: on synthetic ensembles with known answers
+/// each criterion agrees on the base and turns to "disagree" on its own perturbation
+/// (tests/py/test_paper_verdicts.py).
+#[test]
+fn paper_verdicts_follow_their_criteria() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py/test_paper_verdicts.py");
+    let out = std::process::Command::new(python()).arg(path).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && text.contains(": ok"), "{text}");
+}
