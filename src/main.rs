@@ -369,11 +369,9 @@ fn common(c: CommonArgs) -> Common {
 
 /// An abrasion time given on the command line: finite and at least 0 (`NaN` never stops).
 fn finite_time(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
-        Ok(t) => Err(format!("expected a finite abrasion time of at least 0, got {t}")),
-        Err(e) => Err(format!("expected a number: {e}")),
-    }
+    s.parse::<f64>()
+        .map_err(|e| format!("expected a number: {e}"))
+        .and_then(stages::abrasion_time)
 }
 
 /// `--threads`: 0 (all cores) up to [`stages::most_threads`].
@@ -402,11 +400,9 @@ fn job_count(s: &str) -> Result<usize, String> {
 
 /// A count of detached spheres that marks a state: at least 1, as `output.milestones_*`.
 fn positive_count(s: &str) -> Result<usize, String> {
-    match s.parse::<usize>() {
-        Ok(0) => Err("expected a count of at least 1 (as output.milestones_detached and _abraded)".into()),
-        Ok(n) => Ok(n),
-        Err(e) => Err(format!("expected a whole number: {e}")),
-    }
+    s.parse::<usize>()
+        .map_err(|e| format!("expected a whole number: {e}"))
+        .and_then(stages::state_count)
 }
 
 fn main() {

@@ -224,6 +224,26 @@ pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crat
     crate::io::atomic::OutputLock::acquire(out)
 }
 
+/// An abrasion time to stop at or analyse (`--until-time`, `--at-time`, and the same fields
+/// of a pipeline's stages): finite and at least 0.
+pub fn abrasion_time(t: f64) -> std::result::Result<f64, String> {
+    if t.is_finite() && t >= 0.0 {
+        Ok(t)
+    } else {
+        Err(format!("expected a finite abrasion time of at least 0, got {t}"))
+    }
+}
+
+/// A count of detached spheres that marks a state (`--at-detached`, `--at-abraded`, and the
+/// same fields of a pipeline's stages): at least 1, as `output.milestones_*`.
+pub fn state_count(n: usize) -> std::result::Result<usize, String> {
+    if n == 0 {
+        Err("expected a count of at least 1 (as output.milestones_detached and _abraded)".into())
+    } else {
+        Ok(n)
+    }
+}
+
 /// The most threads (or samples at once) a command starts: four per core here, and at least
 /// 256. Results do not depend on the count, and far beyond the cores a run only slows down
 /// (10,000 threads take minutes to start).

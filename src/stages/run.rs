@@ -376,18 +376,13 @@ fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
         }
         // the values the command line refuses
         for (field, t) in [("until_time", s.until_time), ("at_time", s.at_time)] {
-            if t.is_some_and(|t| !t.is_finite() || t < 0.0) {
-                bad(format!(
-                    "\"{field}\": expected a finite abrasion time of at least 0, got {}",
-                    t.unwrap_or_default()
-                ));
+            if let Some(Err(e)) = t.map(super::abrasion_time) {
+                bad(format!("\"{field}\": {e}"));
             }
         }
         for (field, n) in [("at_detached", s.at_detached), ("at_abraded", s.at_abraded)] {
-            if n == Some(0) {
-                bad(format!(
-                    "\"{field}\": expected a count of at least 1 (as output.milestones_detached and _abraded)"
-                ));
+            if let Some(Err(e)) = n.map(super::state_count) {
+                bad(format!("\"{field}\": {e}"));
             }
         }
         // each sample's seed is the pipeline's to give
