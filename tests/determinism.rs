@@ -186,7 +186,7 @@ fn a_compaction_continued_from_its_output_ends_as_one_run() {
     let resumed_msg = ssdem(&[&args[..], &["--resume"]].concat());
     let report = |m: &str| {
         m.lines()
-            .find(|l| l.starts_with("compact: "))
+            .find(|l| l.starts_with("compact: ") && l.contains(" steps, "))
             .map(|l| l.split("; upper wall").next().unwrap().to_string())
     };
     assert_eq!(report(&resumed_msg), report(&msg), "{resumed_msg}");
