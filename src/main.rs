@@ -376,14 +376,9 @@ fn finite_time(s: &str) -> Result<f64, String> {
 
 /// `--threads`: 0 (all cores) up to [`stages::most_threads`].
 fn thread_count(s: &str) -> Result<usize, String> {
-    let most = stages::most_threads();
-    match s.parse::<usize>() {
-        Ok(n) if n <= most => Ok(n),
-        Ok(_) => Err(format!(
-            "expected 0 (all cores) to {most} threads (four per core here, and at least 256)"
-        )),
-        Err(e) => Err(format!("expected a whole number of threads: {e}")),
-    }
+    s.parse::<usize>()
+        .map_err(|e| format!("expected a whole number of threads: {e}"))
+        .and_then(stages::thread_count)
 }
 
 /// `--jobs`: 1 up to [`stages::most_threads`].

@@ -244,6 +244,19 @@ pub fn state_count(n: usize) -> std::result::Result<usize, String> {
     }
 }
 
+/// A thread count (`--threads`, a pipeline's `"threads"`): 0 (all cores) up to
+/// [`most_threads`].
+pub fn thread_count(n: usize) -> std::result::Result<usize, String> {
+    let most = most_threads();
+    if n <= most {
+        Ok(n)
+    } else {
+        Err(format!(
+            "expected 0 (all cores) to {most} threads (four per core here, and at least 256), got {n}"
+        ))
+    }
+}
+
 /// The most threads (or samples at once) a command starts: four per core here, and at least
 /// 256. Results do not depend on the count, and far beyond the cores a run only slows down
 /// (10,000 threads take minutes to start).

@@ -409,12 +409,8 @@ fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
             }
         }
     }
-    if pl.threads > super::most_threads() {
-        errs.push(format!(
-            "key \"threads\": expected 0 (all cores) to {} (four per core here, and at least 256), got {}",
-            super::most_threads(),
-            pl.threads
-        ));
+    if let Err(e) = super::thread_count(pl.threads) {
+        errs.push(format!("key \"threads\": {e}"));
     }
     let scene_given = pl.scene.as_object().is_some_and(|o| !o.is_empty());
     if scene_given && !pl.stages.iter().any(|s| s.stage == "generate") {
