@@ -183,6 +183,13 @@ fn bad_input_gets_a_clear_error_and_no_output() {
     std::fs::write(&bad, "{not json").unwrap();
     let e = ssdem_fails(&["generate", "--config", &bad.display().to_string(), "-o", &at(d, "x.h5")]);
     assert!(e.contains("malformed JSON"), "{e}");
+    // a key written twice is refused, not silently the last of the two
+    std::fs::write(&bad, "{\"integration\": {\"dt\": 0.1,\n \"dt\": 0.5}}").unwrap();
+    let e = ssdem_fails(&["generate", "--config", &bad.display().to_string(), "-o", &at(d, "x.h5")]);
+    assert!(
+        e.contains("bad.json") && e.contains("\"integration.dt\" appears twice") && e.contains("line 2"),
+        "{e}"
+    );
     for (set, key) in [
         ("integration.dt=-1", "integration.dt"),
         ("integration.dt=0", "integration.dt"),
@@ -266,6 +273,40 @@ fn bad_input_gets_a_clear_error_and_no_output() {
         .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
         .collect();
     assert!(leftovers.is_empty());
+}
+
+/// A pipeline that names a key twice, in its scene or in a stage, is refused before any
+/// stage runs: JSON would keep the last value silently.
+#[test]
+fn a_pipeline_with_a_repeated_key_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pipeline = d.join("twice.json");
+    for (text, path) in [
+        (
+            r#"{"scene": {"domain": {"lx": 16.0, "lx": 24.0}}, "stages": [{"stage": "generate", "out": "g.h5"}]}"#,
+            "scene.domain.lx",
+        ),
+        (
+            r#"{"stages": [{"stage": "generate", "out": "g.h5", "out": "h.h5"}]}"#,
+            "stages[0].out",
+        ),
+    ] {
+        std::fs::write(&pipeline, text).unwrap();
+        let work = d.join("w");
+        let e = ssdem_fails(&[
+            "run",
+            &pipeline.display().to_string(),
+            "--workdir",
+            &work.display().to_string(),
+            "--quiet",
+        ]);
+        assert!(
+            e.contains("twice.json") && e.contains(&format!("key {path:?} appears twice")),
+            "{e}"
+        );
+        assert!(!work.exists(), "nothing is written for a refused pipeline");
+    }
 }
 
 #[test]

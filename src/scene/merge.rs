@@ -66,7 +66,12 @@ pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
     if raw.trim().parse::<f64>().is_ok_and(|x| x.is_infinite()) && !raw.trim().to_ascii_lowercase().contains("inf") {
         bail!("--set {key}: {raw} is beyond the range of a double; expected a finite number");
     }
-    let value: Value = serde_json::from_str(raw).unwrap_or_else(|_| Value::String(raw.to_string()));
+    // JSON when it parses as JSON (a repeated key refused), else the text itself
+    let value: Value = match super::json::parse(raw) {
+        Ok(v) => v,
+        Err(e) if serde_json::from_str::<Value>(raw).is_ok() => bail!("--set {key}: {e}"),
+        Err(_) => Value::String(raw.to_string()),
+    };
     if slot.is_object() && value.is_object() {
         merge_patch(slot, &value);
     } else {
@@ -88,7 +93,7 @@ pub fn from_value(doc: Value, origin: &str) -> Result<Scene> {
 /// Reads a JSON document from a file, with an error that names the file.
 pub fn read_doc(path: &Path) -> Result<Value> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: malformed JSON: {e}", path.display()))?;
+    let v: Value = super::json::parse(&text).map_err(|e| anyhow::anyhow!("{}: malformed JSON: {e}", path.display()))?;
     if !v.is_object() {
         bail!("{}: expected a JSON object (a scene document)", path.display());
     }
@@ -201,6 +206,11 @@ mod tests {
         let mut doc = Scene::default().to_value();
         let e = apply_set(&mut doc, "abrade.pressure=1e400").unwrap_err().to_string();
         assert!(e.contains("1e400 is beyond the range of a double"), "{e}");
+        // an object value that names a key twice is refused, not merged with the last
+        let e = apply_set(&mut doc, r#"domain={"lx": 20.0, "lx": 30.0}"#).unwrap_err().to_string();
+        assert!(e.contains("--set domain:") && e.contains("key \"lx\" appears twice"), "{e}");
+        apply_set(&mut doc, r#"domain={"lx": 20.0, "ly": 30.0}"#).unwrap();
+        assert_eq!(from_value(doc, "t").unwrap().domain.ly, 30.0);
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! Values are in the paper's dimensionless units (§2.6): length R (mean radius), mass M (mean
 //! particle mass), stiffness K, time T = sqrt(M/K). [`units`] converts SI inputs.
 
+pub mod json;
 pub mod merge;
 pub mod units;
 pub mod validate;

@@ -153,6 +153,8 @@ fn up_to_date(out: &Path, key: &str, json: Option<&Path>) -> bool {
 /// `ssdem run PIPELINE.json [--workdir DIR] [--seed K ...] [--jobs J]`.
 pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     let text = std::fs::read_to_string(pipeline).with_context(|| format!("{}: cannot read", pipeline.display()))?;
+    // a repeated key is refused before the pipeline's types are read (serde would keep the last)
+    crate::scene::json::parse(&text).map_err(|e| anyhow!("{}: malformed JSON: {e}", pipeline.display()))?;
     let pl: Pipeline = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
         .map_err(|e| anyhow!("{}: key {:?}: {}", pipeline.display(), e.path().to_string(), e.inner()))?;
     let root: PathBuf = opts
@@ -772,7 +774,9 @@ mod tests {
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "json") {
-                let doc: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+                // strict: no committed pipeline or scene repeats a key
+                let doc: Value = crate::scene::json::parse(&std::fs::read_to_string(&path).unwrap())
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
                 if doc.get("stages").is_none() {
                     continue; // a scene (sweep-scene.json), not a pipeline
                 }
