@@ -39,10 +39,10 @@ struct CommonArgs {
 /// The checkpoint options, of the stages and of `run`.
 #[derive(Args, Clone, Default)]
 struct CheckpointArgs {
-    /// Continue from the checkpoint (OUT.ckpt.h5) of an interrupted command, if there is one (`run` always does)
+    /// Continue from the checkpoint (OUT.ckpt.h5) of an interrupted stepping stage, if there is one (`run` always does; other commands write no checkpoint and warn that it has no effect)
     #[arg(long)]
     resume: bool,
-    /// Steps between checkpoints of a stepping stage (default: every 5 minutes of wall time)
+    /// Steps between checkpoints of a stepping stage (default: every 5 minutes of wall time; no effect on other commands)
     #[arg(long)]
     checkpoint_every: Option<u64>,
 }

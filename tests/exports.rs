@@ -56,6 +56,19 @@ fn frames_mcap_xdmf_and_mdanalysis_agree_with_the_snapshot() {
     );
     assert!(out.contains("all messages valid"), "{out}");
     assert!(!Path::new(&format!("{live}.lock")).exists());
+    // an export interrupted (as by Ctrl-C) at a frame leaves no file, temporary or lock
+    let cut = at(d, "cut.mcap");
+    let second = snap.sys.frames.step[1].to_string();
+    let out = run(std::process::Command::new(env!("CARGO_BIN_EXE_ssdem"))
+        .args(["export", "mcap", &a, "-o", &cut, "--quiet"])
+        .env(ssdem::stages::interrupt::INTERRUPT_AT_STEP, &second));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains(&format!("interrupted at the frame of step {second}")),
+        "{e}"
+    );
+    assert!(!Path::new(&cut).exists());
+    assert_eq!(temporaries_and_locks(d), Vec::<String>::new());
     // an existing output is refused
     let e = ssdem_fails(&["export", "mcap", &a, "-o", &m]);
     assert!(e.contains("exists; pass --force"), "{e}");

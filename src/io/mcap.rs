@@ -19,7 +19,7 @@
 //! stream while it runs; [`McapSink::finish`] adds the final state and moves the file into
 //! place atomically.
 
-use crate::error::{anyhow, Context, Result};
+use crate::error::{anyhow, bail, Context, Result};
 use crate::model::{joints, Species, Status, System};
 use base64::Engine as _;
 use serde_json::{json, Value};
@@ -64,6 +64,8 @@ pub struct McapSink {
     breaks: usize,
     series: usize,
     points: Vec<u8>,
+    /// Asked before each frame, with its step: true stops the file (see [`McapSink::stop_when`]).
+    stop: Option<Box<dyn Fn(i64) -> bool + Send>>,
 }
 
 /// Simulation time as MCAP nanoseconds (1 T shown as 1 s; negative times clamp to 0).
@@ -143,6 +145,7 @@ impl McapSink {
             breaks: 0,
             series: 0,
             points: Vec::new(),
+            stop: None,
         })
     }
 
@@ -226,8 +229,22 @@ impl McapSink {
         Ok(())
     }
 
+    /// Asks `stop` before each frame, with the frame's step: when it answers true (a signal
+    /// arrived), writing fails, the unfinished file is removed and the final path is untouched.
+    pub fn stop_when(mut self, stop: impl Fn(i64) -> bool + Send + 'static) -> McapSink {
+        self.stop = Some(Box::new(stop));
+        self
+    }
+
     /// Writes one frame: the point cloud, the grains and the walls.
     fn frame(&mut self, sys: &System, v: &FrameView) -> Result<()> {
+        if self.stop.as_ref().is_some_and(|stop| stop(v.step)) {
+            bail!(
+                "{}: interrupted at the frame of step {}; nothing was written",
+                self.path.display(),
+                v.step
+            );
+        }
         let p = &sys.particles;
         let j = &sys.joints;
         // joints intact at this frame: not broken, or broken later
@@ -363,9 +380,10 @@ impl Drop for McapSink {
     }
 }
 
-/// `ssdem export mcap IN.h5 -o OUT.mcap`: the snapshot's frames, breaks and series.
-pub fn export(sys: &System, out: &Path) -> Result<()> {
-    McapSink::create(out)?.finish(sys)
+/// `ssdem export mcap IN.h5 -o OUT.mcap`: the snapshot's frames, breaks and series; `stop`
+/// is asked before each frame (see [`McapSink::stop_when`]).
+pub fn export(sys: &System, out: &Path, stop: impl Fn(i64) -> bool + Send + 'static) -> Result<()> {
+    McapSink::create(out)?.stop_when(stop).finish(sys)
 }
 
 #[cfg(test)]
@@ -388,7 +406,7 @@ mod tests {
             force_z: -2.0,
             ..Default::default()
         });
-        export(&sys, &path).unwrap();
+        export(&sys, &path, |_| false).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let msg = mcap::MessageStream::new(&bytes)
             .unwrap()

@@ -6,15 +6,14 @@
 //!
 //! For tests, the environment variable `SSDEM_INTERRUPT_AT_STEP=N` acts as a SIGINT that
 //! arrives during step N (the state's step count), so that an interruption at a chosen step
-//! (a rest check, a milestone) can be resumed and compared with the uninterrupted run.
+//! (a rest check, a milestone) can be resumed and compared with the uninterrupted run (see
+//! [`super::interrupt`]).
 
 use crate::engine::Engine;
 use crate::error::{anyhow, bail, Context, Result};
 use crate::io::{self, Provenance, Snapshot};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Default wall time between two checkpoints.
@@ -54,40 +53,26 @@ pub struct Checkpointer {
     last: Instant,
     key: String,
     start_step: i64,
-    stop_flag: Arc<AtomicBool>,
-    /// `SSDEM_INTERRUPT_AT_STEP`: the step at which to act as if SIGINT had arrived.
-    interrupt_at: Option<i64>,
+    interrupt: Interrupt,
 }
 
-/// The environment variable that interrupts a stepping stage at a given step (for tests).
-pub const INTERRUPT_AT_STEP: &str = "SSDEM_INTERRUPT_AT_STEP";
+use super::interrupt::Interrupt;
+pub use super::interrupt::INTERRUPT_AT_STEP;
 
 impl Checkpointer {
     /// Checkpoints of `out`, every `every` steps (None: every [`DEFAULT_INTERVAL`]); SIGINT
     /// and SIGTERM are caught from now on.
     pub fn new(out: &Path, every: Option<u64>, key: String, start_step: i64) -> Result<Checkpointer> {
-        let stop_flag = Arc::new(AtomicBool::new(false));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, Arc::clone(&stop_flag)).map_err(|e| anyhow!("cannot catch signals: {e}"))?;
-        }
-        let interrupt_at = match std::env::var(INTERRUPT_AT_STEP) {
-            Ok(v) => Some(
-                v.trim()
-                    .parse()
-                    .map_err(|_| anyhow!("environment variable {INTERRUPT_AT_STEP}: expected a step count, got {v:?}"))?,
-            ),
-            Err(_) => None,
-        };
+        let interrupt = Interrupt::catch()?;
         // the output's lock is held: the checkpoint's temporaries that dead runs left go too
         crate::io::atomic::remove_stale_temporaries(&path_for(out));
         Ok(Checkpointer {
-            interrupt_at,
+            interrupt,
             path: path_for(out),
             every,
             last: Instant::now(),
             key,
             start_step,
-            stop_flag,
         })
     }
 
@@ -99,7 +84,7 @@ impl Checkpointer {
     /// Whether SIGINT or SIGTERM arrived, once the state is at `step` (or `step` is the one
     /// [`INTERRUPT_AT_STEP`] names).
     pub fn interrupted(&self, step: i64) -> bool {
-        self.stop_flag.load(Ordering::Relaxed) || self.interrupt_at == Some(step)
+        self.interrupt.at(step)
     }
 
     /// Whether a checkpoint is due after `steps` steps of this command.

@@ -8,11 +8,14 @@ use crate::io;
 use std::path::Path;
 
 /// `ssdem export mcap IN.h5 -o OUT.mcap`. The output obeys the rules of every output (see
-/// [`check_output`]): never the input, not over an existing file without `--force`.
+/// [`check_output`]): never the input, not over an existing file without `--force`. SIGINT
+/// or SIGTERM stops it at the next frame and leaves no file behind.
 pub fn mcap(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
+    // Ctrl-C stops at the next frame, with the temporary file and the lock removed
+    let interrupt = super::interrupt::Interrupt::catch()?;
     let snap = io::read(input)?;
-    io::mcap::export(&snap.sys, out)?;
+    io::mcap::export(&snap.sys, out, move |step| interrupt.at(step))?;
     c.say(format!(
         "export: {} frames, {} joint breaks, {} series rows -> {}",
         snap.sys.frames.len() + (snap.sys.frames.step.last() != Some(&snap.sys.step)) as usize,

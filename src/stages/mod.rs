@@ -12,6 +12,7 @@ pub mod export;
 pub mod generate;
 pub mod import;
 pub mod inspect;
+pub mod interrupt;
 pub mod live;
 pub mod regime;
 pub mod run;
