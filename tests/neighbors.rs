@@ -5,6 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use ssdem::math::{wrap, V3};
 use ssdem::neighbors::{brute, Exclusions, VerletList};
+use std::collections::HashSet;
 
 fn config(rng: &mut ChaCha8Rng, n: usize, l: f64, h: f64) -> (Vec<V3>, Vec<f64>) {
     let pos = (0..n)
@@ -32,11 +33,27 @@ fn verlet_list_equals_brute_force_on_random_periodic_configurations() {
             })
             .filter(|p| p[0] != p[1])
             .collect();
-        let excl = Exclusions::new(rigid, &bonds);
+        let excl = Exclusions::new(rigid.clone(), &bonds);
         let mut nl = VerletList::new(skin);
         nl.build(&pos, &rad, &active, &excl, &bonds, l, l);
-        let want = brute::pairs(&pos, &rad, &active, &excl, &bonds, l, l, skin);
+        // the reference excludes on its own: every pair within reach, less the bonded pairs
+        // and the pairs of one rigid part, told from the bond list and the ids directly
+        let bonded: HashSet<[u32; 2]> = bonds.iter().copied().collect();
+        let none = Exclusions::new(vec![0; n], &[]);
+        let want: Vec<[u32; 2]> = brute::pairs(&pos, &rad, &active, &none, &[], l, l, skin)
+            .into_iter()
+            .filter(|p| !bonded.contains(p))
+            .filter(|p| rigid[p[0] as usize] == 0 || rigid[p[0] as usize] != rigid[p[1] as usize])
+            .collect();
         assert_eq!(nl.pairs, want, "trial {trial}: n {n}, box {l}, skin {skin}");
+        // and the exclusions agree with that reading for every pair
+        for i in 0..n {
+            for j in i + 1..n {
+                let want = bonded.contains(&[i as u32, j as u32]) || (rigid[i] != 0 && rigid[i] == rigid[j]);
+                assert_eq!(excl.excluded(&bonds, i, j), want, "trial {trial}: pair ({i}, {j})");
+                assert_eq!(excl.excluded(&bonds, j, i), want, "trial {trial}: pair ({j}, {i})");
+            }
+        }
         // CSR adjacency lists every pair twice, partners ascending
         for p in 0..n {
             let parts: Vec<u32> = nl.entries[nl.start[p] as usize..nl.start[p + 1] as usize]
