@@ -4,6 +4,47 @@
 mod common;
 use common::cli::*;
 
+/// Sintering, its compress–relax cycles, the planes' reaction and the bonding included, on
+/// 1 and 3 threads: 863 spheres and about 2,200 joints, so that the kernels' chunks of 512
+/// (spheres and joint slots) split the work differently.
+#[test]
+fn sintering_gives_the_same_bits_on_any_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sets = [
+        "domain.lx=24",
+        "domain.ly=24",
+        "silica.thickness=10",
+        "seed=4",
+        "sinter.drag=0.1",
+        "abrasive.grains=2",
+    ];
+    let mut args = vec!["generate", "-o"];
+    let g = at(d, "g.h5");
+    args.push(&g);
+    for s in &sets {
+        args.extend(["--set", s]);
+    }
+    ssdem(&args);
+    for threads in ["1", "3"] {
+        ssdem(&[
+            "sinter",
+            &g,
+            "-o",
+            &at(d, &format!("s{threads}.h5")),
+            "--threads",
+            threads,
+            "--quiet",
+        ]);
+    }
+    let one = ssdem::io::read(&d.join("s1.h5")).unwrap();
+    assert!(
+        one.sys.particles.len() > 512 && one.sys.joints.len() > 4 * 512,
+        "the work spans chunks"
+    );
+    assert_same_state(&d.join("s1.h5"), &d.join("s3.h5"));
+}
+
 #[test]
 fn threads_and_continuations_give_the_same_bits() {
     let (dir, c) = tiny_chain();
