@@ -36,8 +36,10 @@ fn first_body(l: f64, seed: u64) -> System {
 }
 
 fn scene(l: f64, orientation: &str, seed: u64) -> Scene {
-    let mut s = Scene::default();
-    s.seed = seed;
+    let mut s = Scene {
+        seed,
+        ..Default::default()
+    };
     s.domain.lx = l;
     s.domain.ly = l;
     s.abrasive.grains = 8;
