@@ -374,8 +374,11 @@ pub fn problems(s: &Scene) -> Vec<(String, String)> {
     );
     let rmax = 1.0 + s.silica.radius_std * s.silica.radius_clip;
     let biggest = (2.0 * rmax).max(s.abrasive.sphere_diameter).max(s.tool.sphere_diameter);
+    // (a length that is no length at all was refused above: these follow only from valid ones)
+    let lengths = pos(s.domain.lx) && pos(s.domain.ly);
+    let roomy = s.domain.lx >= 3.0 * biggest && s.domain.ly >= 3.0 * biggest;
     need(
-        s.domain.lx >= 3.0 * biggest && s.domain.ly >= 3.0 * biggest,
+        !lengths || roomy,
         "domain.lx/domain.ly",
         &format!("at least 3 of the largest sphere diameters ({biggest})"),
         format!("{} × {}", s.domain.lx, s.domain.ly),
@@ -391,7 +394,7 @@ pub fn problems(s: &Scene) -> Vec<(String, String)> {
     let d = s.abrasive.sphere_diameter;
     let grain_area = s.abrasive.spheres_per_grain as f64 * d * d;
     need(
-        s.abrasive.grains as f64 * grain_area <= 2.0 * s.domain.lx * s.domain.ly,
+        !(lengths && roomy) || s.abrasive.grains as f64 * grain_area <= 2.0 * s.domain.lx * s.domain.ly,
         "abrasive.grains",
         &format!(
             "grains that fit between tool and silica (at most {} of these)",
@@ -402,8 +405,8 @@ pub fn problems(s: &Scene) -> Vec<(String, String)> {
     // the body generate would build (radius about 1), before it asks for the memory
     let spheres = s.silica.packing * s.domain.lx * s.domain.ly * s.silica.thickness / (4.0 / 3.0 * std::f64::consts::PI);
     need(
-        // (a NaN comes from a length refused above)
-        spheres.is_nan() || spheres <= MAX_SPHERES,
+        // (lengths that are no lengths were refused above)
+        !(lengths && pos(s.silica.thickness)) || spheres <= MAX_SPHERES,
         "domain.lx/domain.ly/silica.thickness",
         &format!("a body of at most {MAX_SPHERES:.0e} spheres (about 1 kB each while stepping); this one would hold about {spheres:.1e}"),
         format!("{} × {} × {}", s.domain.lx, s.domain.ly, s.silica.thickness),
@@ -471,5 +474,26 @@ mod tests {
             e.contains("contact.damping") && e.contains("integration.dt") && e.contains("silica.packing"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_box_that_is_no_box_is_named_once_not_through_what_follows_from_it() {
+        for lx in [-3.0, 0.0, f64::INFINITY] {
+            let mut s = Scene::default();
+            s.domain.lx = lx;
+            let e = validate(&s).unwrap_err().to_string();
+            assert!(e.contains(&format!("domain.lx = {lx}: expected a length > 0")), "{e}");
+            assert!(!e.contains("domain.lx/domain.ly") && !e.contains("abrasive.grains"), "{e}");
+        }
+        // a box too small for its spheres is named, but not the grains that follow from it
+        let mut s = Scene::default();
+        s.domain.lx = 5.0;
+        let e = validate(&s).unwrap_err().to_string();
+        assert!(e.contains("domain.lx/domain.ly = 5 × 64") && !e.contains("abrasive.grains"), "{e}");
+        // a box that holds its spheres but not its grains names the grains
+        s.domain.lx = 12.0;
+        s.abrasive.grains = 25;
+        let e = validate(&s).unwrap_err().to_string();
+        assert!(e.contains("abrasive.grains = 25") && !e.contains("domain.lx"), "{e}");
     }
 }
