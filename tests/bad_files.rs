@@ -185,9 +185,26 @@ fn stage_order_violations_are_refused() {
         "{e}"
     );
     let e = ssdem_fails(&["sinter", &at(d, "s.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);
-    assert!(e.contains("sinter needs the output of generate"), "{e}");
+    assert!(
+        e.contains("sinter needs the output of generate") && e.contains("bonded already") && e.contains("--resume"),
+        "{e}"
+    );
     let e = ssdem_fails(&["abrade", &at(d, "g.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
     assert!(e.contains("abrade needs the output of compact or abrade"), "{e}");
+    // an analyze output holds its input's state: the stages take it as they take the input,
+    // and refuse it as they refuse the input
+    ssdem(&["analyze", &at(d, "s.h5"), "-o", &at(d, "s_an.h5"), "--quiet"]);
+    let e = ssdem_fails(&["abrade", &at(d, "s_an.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
+    assert!(
+        e.contains("abrade needs the output of compact or abrade (this file is the output of sinter)"),
+        "{e}"
+    );
+    let e = ssdem_fails(&["sinter", &at(d, "s_an.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);
+    assert!(e.contains("bonded already"), "{e}");
+    ssdem(&["compact", &at(d, "s_an.h5"), "-o", &at(d, "c_an.h5"), "--quiet"]);
+    assert_same_state(&d.join("c_an.h5"), &c);
+    let info = ssdem(&["inspect", &at(d, "s_an.h5")]);
+    assert!(info.contains("analyze"), "{info}");
 }
 
 #[test]

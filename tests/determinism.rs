@@ -86,6 +86,22 @@ fn threads_and_continuations_give_the_same_bits() {
     let h2 = at(d, "h2.h5");
     ssdem(&[&["abrade", &h1, "-o", &h2, "--steps", "763", "--threads", "2", "--quiet"][..], &rec].concat());
     assert_same_state(&d.join("a1.h5"), &d.join("h2.h5"));
+    // the same through an analysis of the first part: an analyze output continues as its input
+    let h1a = at(d, "h1a.h5");
+    ssdem(&["analyze", &h1, "-o", &h1a, "--quiet"]);
+    let h2a = at(d, "h2a.h5");
+    ssdem(
+        &[
+            &["abrade", &h1a, "-o", &h2a, "--steps", "763", "--threads", "2", "--quiet"][..],
+            &rec,
+        ]
+        .concat(),
+    );
+    assert_same_state(&d.join("a1.h5"), &d.join("h2a.h5"));
+    assert!(
+        ssdem::io::read(&d.join("h2a.h5")).unwrap().analysis.is_none(),
+        "the old analysis is not carried on"
+    );
     let f = ssdem::io::read(&d.join("a1.h5")).unwrap().sys.frames;
     assert!(
         f.len() >= 4 && f.len() <= 8 && f.interval >= 200,

@@ -31,12 +31,27 @@ pub struct Provenance {
     pub pipeline_key: String,
     /// Whether the stage changed the scene of its parent (a branch).
     pub branched: bool,
+    /// The stage whose state the file holds: `stage` itself, but for `analyze`, which adds
+    /// its results to its input's state unchanged (the stage that made that state). Empty
+    /// in a file written before the attribute: then the same as `stage`.
+    pub state_stage: String,
     /// Checkpoints only: the identity of the command that wrote it.
     pub resume_key: String,
     /// Checkpoints only: the step at which that command started.
     pub resume_start_step: i64,
     /// Checkpoints only: the stage's own loop state (JSON).
     pub resume_state: String,
+}
+
+impl Provenance {
+    /// The stage whose state the file holds (see [`Provenance::state_stage`]).
+    pub fn state_of(&self) -> &str {
+        if self.state_stage.is_empty() {
+            &self.stage
+        } else {
+            &self.state_stage
+        }
+    }
 }
 
 /// Analysis results stored by `analyze` (`/ssdem/analysis`).
@@ -209,6 +224,7 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     attr_str(&pv, "version", &pr.version)?;
     attr_str(&pv, "pipeline_key", &pr.pipeline_key)?;
     attr(&pv, "branched", pr.branched as u8)?;
+    attr_str(&pv, "state_stage", pr.state_of())?;
     if !pr.resume_key.is_empty() {
         attr_str(&pv, "resume_key", &pr.resume_key)?;
         attr(&pv, "resume_start_step", pr.resume_start_step)?;
@@ -602,6 +618,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         version: r.attr_str(pv, "version")?,
         pipeline_key: r.attr_str(pv, "pipeline_key").unwrap_or_default(),
         branched: r.attr::<u8>(pv, "branched").unwrap_or(0) != 0,
+        state_stage: r.attr_str(pv, "state_stage").unwrap_or_default(),
         resume_key: r.attr_str(pv, "resume_key").unwrap_or_default(),
         resume_start_step: r.attr::<i64>(pv, "resume_start_step").unwrap_or(-1),
         resume_state: r.attr_str(pv, "resume_state").unwrap_or_default(),

@@ -199,6 +199,8 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
     let _json_lock = json_out.map(|j| check_output(j, Some(input), c)).transpose()?;
     let inp = load(input, "analyze", c)?;
     let mut snap = inp.snap;
+    // the state is the input's, unchanged: a later stage continues from it as from the input
+    snap.provenance.state_stage = inp.parent_stage;
     let (state, point) = select(&snap.sys, at, snap.scene.integration.dt, input)?;
     let (mut summary, pr) = match state {
         Some(sys) => {

@@ -78,7 +78,9 @@ impl Common {
 pub struct Input {
     /// The input snapshot (its scene replaced by the resolved one).
     pub snap: Snapshot,
-    /// The stage that wrote the input.
+    /// The stage whose state the input holds: the stage that wrote it, or for an `analyze`
+    /// output the stage whose state it analysed ([`Provenance::state_of`]), so that a stage
+    /// continues from an analysed snapshot as from the snapshot itself.
     pub parent_stage: String,
 }
 
@@ -104,7 +106,7 @@ fn refuse_checkpoint(path: &Path, snap: &Snapshot) -> Result<()> {
 pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let mut snap = io::read(path)?;
     refuse_checkpoint(path, &snap)?;
-    let parent_stage = snap.provenance.stage.clone();
+    let parent_stage = snap.provenance.state_of().to_string();
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
     let old = snap.scene.to_value();
     let mut scene = scene::merge::resolve_named(Some(old.clone()), &format!("{}'s /ssdem/config", path.display()), &configs, &c.set)?;

@@ -20,7 +20,7 @@
 use super::checkpoint::{self, Checkpointer};
 use super::{check_output, engine_for, load, require_stage, save, Common};
 use crate::engine::{Drive, External, Planes};
-use crate::error::Result;
+use crate::error::{bail, Result};
 use crate::math::separation;
 use crate::model::{joints, Species, System};
 use crate::neighbors::{Exclusions, VerletList};
@@ -115,6 +115,15 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "sinter", c)?;
+    if inp.parent_stage == "sinter" {
+        // FORMAT.md's continuation, for the one stage without a step count: a sintering runs
+        // to its own end (jammed, unloaded, bonded), so its output has nothing left to go on
+        // with, and sintering a bonded body again would bond it twice
+        bail!(
+            "{}: sinter needs the output of generate (this file is the output of sinter: its body is bonded already, and sintering runs to its own end, so there is nothing to continue; an interrupted sintering goes on from its checkpoint with --resume)",
+            input.display()
+        );
+    }
     require_stage(input, &inp.parent_stage, "sinter", &["generate"])?;
     let s = inp.snap.scene.clone();
     super::regime::check("sinter", &s, &inp.snap.sys, c)?;
