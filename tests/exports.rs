@@ -309,3 +309,49 @@ fn an_import_takes_its_box_from_the_file_and_refuses_another() {
     let s = ssdem::io::read(Path::new(&out)).unwrap();
     assert_eq!((s.scene.domain.lx, s.scene.domain.ly, s.sys.lx), (12.0, 12.0, 12.0));
 }
+
+/// A snapshot with only FORMAT.md's names, as a collaborator's converter would write it (no
+/// `format_version`, no joint rest lengths, no abrasion start), reads with MODEL.md's
+/// defaults: abrading it gives the bits of abrading the file ssdem wrote.
+#[test]
+fn a_snapshot_with_only_the_format_names_abrades_as_the_full_one() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let bare = d.join("bare.h5");
+    std::fs::copy(&c, &bare).unwrap();
+    let strip = "import h5py, sys\n\
+                 f = h5py.File(sys.argv[1], 'r+')\n\
+                 del f['/ssdem'].attrs['format_version']\n\
+                 del f['/ssdem/joints/rest_length']\n\
+                 for a in ('abrade_start_step', 'abrade_start_time', 'abrade_start_detached', 'compact_calm'):\n    \
+                     f['/ssdem/state'].attrs.pop(a, None)\n\
+                 f['/ssdem/provenance'].attrs.pop('state_stage', None)\n\
+                 f.close()\n";
+    let out = run(std::process::Command::new(python()).args(["-c", strip, &bare.display().to_string()]));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let full = ssdem::io::read(&c).unwrap();
+    let read = ssdem::io::read(&bare).unwrap();
+    assert_eq!(read.sys.joints.rest_length, full.sys.joints.rest_length, "R_i + R_j");
+    assert_eq!(read.sys.abrade_start, (-1, 0.0));
+    for (input, out) in [(&c, "a.h5"), (&bare, "b.h5")] {
+        ssdem(&[
+            "abrade",
+            &input.display().to_string(),
+            "-o",
+            &at(d, out),
+            "--steps",
+            "300",
+            "--quiet",
+        ]);
+    }
+    assert_same_state(&d.join("a.h5"), &d.join("b.h5"));
+    // a file with neither the version nor the state is still no snapshot
+    let out = run(std::process::Command::new(python()).args([
+        "-c",
+        "import h5py, sys\nf = h5py.File(sys.argv[1], 'w')\nf.create_group('ssdem')\n",
+        &at(d, "empty.h5"),
+    ]));
+    assert!(out.status.success());
+    let e = ssdem_fails(&["inspect", &at(d, "empty.h5")]);
+    assert!(e.contains("not an ssdem snapshot of a known format"), "{e}");
+}

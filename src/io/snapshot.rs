@@ -5,7 +5,7 @@
 
 use super::atomic::{sha256_file, write_atomically};
 use super::h5util::{attr, attr_str, ds1, ds2, vstr, Reader};
-use crate::error::{anyhow, bail, Context, Result};
+use crate::error::{anyhow, bail, Result};
 use crate::model::{joints, BreakEvents, Frames, Joints, Mark, Milestone, Milestones, Particles, SeriesRow, Species, System, Walls};
 use crate::scene::Scene;
 use hdf5::Group;
@@ -391,9 +391,16 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     if !r.has("/ssdem") {
         bail!("{fp}: not an ssdem snapshot (no /ssdem group)");
     }
-    let version: i64 = r
-        .attr("/ssdem", "format_version")
-        .with_context(|| format!("{fp}: not an ssdem snapshot of a known format"))?;
+    // a file written to FORMAT.md's layout alone (a collaborator's converter, say) has no
+    // format_version, nor the other names ssdem adds; it reads as format 1, with defaults for
+    // what it lacks: rest lengths R_i + R_j (MODEL.md's joint law), abrasion not started
+    let version: i64 = if r.has_attr("/ssdem", "format_version") {
+        r.attr("/ssdem", "format_version")?
+    } else if r.has("/ssdem/state") {
+        FORMAT_VERSION
+    } else {
+        bail!("{fp}: not an ssdem snapshot of a known format (no /ssdem@format_version and no /ssdem/state)");
+    };
     if version != FORMAT_VERSION {
         bail!("{fp}: /ssdem format_version {version} is not supported (this ssdem reads {FORMAT_VERSION})");
     }
@@ -496,7 +503,14 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         broken_step: r.vec("/ssdem/joints/broken_step", nb)?,
         anchor_i: r.rows("/ssdem/joints/anchor_i", nb)?,
         anchor_j: r.rows("/ssdem/joints/anchor_j", nb)?,
-        rest_length: r.vec("/ssdem/joints/rest_length", nb)?,
+        rest_length: if r.has("/ssdem/joints/rest_length") {
+            r.vec("/ssdem/joints/rest_length", nb)?
+        } else {
+            pairs
+                .iter()
+                .map(|p| particles.radius[p[0] as usize] + particles.radius[p[1] as usize])
+                .collect()
+        },
     };
     check_joints(fp, &joints, step)?;
     let walls = Walls {
@@ -634,10 +648,14 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     } else {
         None
     };
-    let abrade_start = (
-        r.attr::<i64>("/ssdem/state", "abrade_start_step")?,
-        r.attr::<f64>("/ssdem/state", "abrade_start_time")?,
-    );
+    let abrade_start = if r.has_attr("/ssdem/state", "abrade_start_step") || r.has_attr("/ssdem/state", "abrade_start_time") {
+        (
+            r.attr::<i64>("/ssdem/state", "abrade_start_step")?,
+            r.attr::<f64>("/ssdem/state", "abrade_start_time")?,
+        )
+    } else {
+        (-1, 0.0)
+    };
     if abrade_start.0 >= 0 && !(abrade_start.1.is_finite() && abrade_start.1 >= 0.0 && abrade_start.1 <= time) {
         bail!(
             "{fp}: /ssdem/state: attribute abrade_start_time: expected a time in [0, {time}] (the state's), found {}",
