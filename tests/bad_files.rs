@@ -204,7 +204,10 @@ fn stage_order_violations_are_refused() {
     ssdem(&["compact", &at(d, "s_an.h5"), "-o", &at(d, "c_an.h5"), "--quiet"]);
     assert_same_state(&d.join("c_an.h5"), &c);
     let info = ssdem(&["inspect", &at(d, "s_an.h5")]);
-    assert!(info.contains("analyze"), "{info}");
+    assert!(
+        info.contains("stage        analyze") && info.contains("holds the state of a sinter output"),
+        "{info}"
+    );
 }
 
 #[test]

@@ -100,10 +100,15 @@ pub fn run(path: &Path) -> Result<()> {
     }
     say!("{}", path.display());
     say!(
-        "  stage        {} (ssdem {}){}",
+        "  stage        {} (ssdem {}){}{}",
         pv.stage,
         pv.version,
-        if pv.branched { ", branched" } else { "" }
+        if pv.branched { ", branched" } else { "" },
+        if pv.state_of() != pv.stage {
+            format!("; holds the state of a {} output, which later stages take as such", pv.state_of())
+        } else {
+            String::new()
+        }
     );
     if !pv.resume_key.is_empty() {
         say!(
