@@ -196,7 +196,7 @@ fn stage_order_violations_are_refused() {
     ssdem(&["analyze", &at(d, "s.h5"), "-o", &at(d, "s_an.h5"), "--quiet"]);
     let e = ssdem_fails(&["abrade", &at(d, "s_an.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
     assert!(
-        e.contains("abrade needs the output of compact or abrade (this file is the output of sinter)"),
+        e.contains("abrade needs the output of compact or abrade (this file is an analyze output that holds the state of a sinter output)"),
         "{e}"
     );
     let e = ssdem_fails(&["sinter", &at(d, "s_an.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);

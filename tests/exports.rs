@@ -345,6 +345,35 @@ fn a_snapshot_with_only_the_format_names_abrades_as_the_full_one() {
         ]);
     }
     assert_same_state(&d.join("a.h5"), &d.join("b.h5"));
+    // the defaults hold for a bare file only, and "not abraded" only for a state before
+    // abrasion: an abraded state without its start, or an ssdem file (it has a version)
+    // without a name it writes, or with a state_stage not its own, is refused
+    let edit = |from: &Path, to: &str, code: &str| {
+        std::fs::copy(from, d.join(to)).unwrap();
+        let head = "import h5py, sys\nf = h5py.File(sys.argv[1], 'r+')\n";
+        let out = run(std::process::Command::new(python()).args(["-c", &format!("{head}{code}\nf.close()\n"), &at(d, to)]));
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        ssdem_fails(&["inspect", &at(d, to)])
+    };
+    let e = edit(
+        &d.join("a.h5"),
+        "bare_abraded.h5",
+        strip
+            .trim_start_matches("import h5py, sys\nf = h5py.File(sys.argv[1], 'r+')\n")
+            .trim_end_matches("f.close()\n"),
+    );
+    assert!(
+        e.contains("abrade_start_step and abrade_start_time: missing") && e.contains("\"abrade\""),
+        "{e}"
+    );
+    let e = edit(&c, "no_rest.h5", "del f['/ssdem/joints/rest_length']");
+    assert!(e.contains("rest_length"), "{e}");
+    let e = edit(
+        &d.join("a.h5"),
+        "posing.h5",
+        "f['/ssdem/provenance'].attrs['state_stage'] = 'generate'",
+    );
+    assert!(e.contains("attribute state_stage: expected \"abrade\" (its own stage)"), "{e}");
     // a file with neither the version nor the state is still no snapshot
     let out = run(std::process::Command::new(python()).args([
         "-c",

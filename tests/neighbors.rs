@@ -24,7 +24,10 @@ fn verlet_list_equals_brute_force_on_random_periodic_configurations() {
         let (pos, rad) = config(&mut rng, n, l, 15.0);
         let skin = [0.05, 0.3, 1.0][trial % 3];
         let active: Vec<bool> = (0..n).map(|_| rng.gen::<f64>() > 0.05).collect();
-        let rigid: Vec<u8> = (0..n).map(|_| if rng.gen::<f64>() < 0.1 { 1 } else { 0 }).collect();
+        // rigid parts 1 to 3 (grains): a pair of one part is excluded, of two parts not
+        let rigid: Vec<u8> = (0..n)
+            .map(|_| if rng.gen::<f64>() < 0.3 { rng.gen_range(1..=3) } else { 0 })
+            .collect();
         let bonds: Vec<[u32; 2]> = (0..n / 4)
             .map(|_| {
                 let a = rng.gen_range(0..n as u32);

@@ -43,6 +43,9 @@ pub struct Provenance {
     pub resume_state: String,
 }
 
+/// The stages that make a state (every stage but `analyze`, which keeps its input's).
+pub const STATE_STAGES: [&str; 4] = ["generate", "sinter", "compact", "abrade"];
+
 impl Provenance {
     /// The stage whose state the file holds (see [`Provenance::state_stage`]).
     pub fn state_of(&self) -> &str {
@@ -394,7 +397,10 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     // a file written to FORMAT.md's layout alone (a collaborator's converter, say) has no
     // format_version, nor the other names ssdem adds; it reads as format 1, with defaults for
     // what it lacks: rest lengths R_i + R_j (MODEL.md's joint law), abrasion not started
-    let version: i64 = if r.has_attr("/ssdem", "format_version") {
+    // (for a state before abrasion only). A file with format_version is ssdem's own, and
+    // must hold every name ssdem writes.
+    let bare = !r.has_attr("/ssdem", "format_version");
+    let version: i64 = if !bare {
         r.attr("/ssdem", "format_version")?
     } else if r.has("/ssdem/state") {
         FORMAT_VERSION
@@ -503,7 +509,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         broken_step: r.vec("/ssdem/joints/broken_step", nb)?,
         anchor_i: r.rows("/ssdem/joints/anchor_i", nb)?,
         anchor_j: r.rows("/ssdem/joints/anchor_j", nb)?,
-        rest_length: if r.has("/ssdem/joints/rest_length") {
+        rest_length: if !bare || r.has("/ssdem/joints/rest_length") {
             r.vec("/ssdem/joints/rest_length", nb)?
         } else {
             pairs
@@ -632,7 +638,11 @@ pub fn read(path: &Path) -> Result<Snapshot> {
         version: r.attr_str(pv, "version")?,
         pipeline_key: r.attr_str(pv, "pipeline_key").unwrap_or_default(),
         branched: r.attr::<u8>(pv, "branched").unwrap_or(0) != 0,
-        state_stage: r.attr_str(pv, "state_stage").unwrap_or_default(),
+        state_stage: if r.has_attr(pv, "state_stage") {
+            r.attr_str(pv, "state_stage")?
+        } else {
+            String::new()
+        },
         resume_key: r.attr_str(pv, "resume_key").unwrap_or_default(),
         resume_start_step: r.attr::<i64>(pv, "resume_start_step").unwrap_or(-1),
         resume_state: r.attr_str(pv, "resume_state").unwrap_or_default(),
@@ -648,13 +658,36 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     } else {
         None
     };
-    let abrade_start = if r.has_attr("/ssdem/state", "abrade_start_step") || r.has_attr("/ssdem/state", "abrade_start_time") {
+    // the stage whose state this is: the writer's own, or for analyze the state it analysed
+    let state_ok = match provenance.stage.as_str() {
+        "analyze" => provenance.state_stage.is_empty() || STATE_STAGES.contains(&provenance.state_stage.as_str()),
+        own => provenance.state_stage.is_empty() || provenance.state_stage == own,
+    };
+    if !state_ok {
+        bail!(
+            "{fp}: {pv}: attribute state_stage: expected {} for a file of stage {:?}, found {:?}",
+            if provenance.stage == "analyze" {
+                format!("one of {}", STATE_STAGES.join(", "))
+            } else {
+                format!("{:?} (its own stage)", provenance.stage)
+            },
+            provenance.stage,
+            provenance.state_stage
+        );
+    }
+    let started = r.has_attr("/ssdem/state", "abrade_start_step") || r.has_attr("/ssdem/state", "abrade_start_time");
+    let abrade_start = if started || !bare {
         (
             r.attr::<i64>("/ssdem/state", "abrade_start_step")?,
             r.attr::<f64>("/ssdem/state", "abrade_start_time")?,
         )
-    } else {
+    } else if ["generate", "sinter", "compact"].contains(&provenance.state_of()) {
         (-1, 0.0)
+    } else {
+        bail!(
+            "{fp}: /ssdem/state: attributes abrade_start_step and abrade_start_time: missing; a state of stage {:?} needs them (the step and time at which its abrasion began; −1 and 0 before abrasion)",
+            provenance.state_of()
+        );
     };
     if abrade_start.0 >= 0 && !(abrade_start.1.is_finite() && abrade_start.1 >= 0.0 && abrade_start.1 <= time) {
         bail!(

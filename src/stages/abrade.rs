@@ -69,7 +69,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let inp = load(input, "abrade", c)?;
-    require_stage(input, &inp.parent_stage, "abrade", &["compact", "abrade"])?;
+    require_stage(input, &inp, "abrade", &["compact", "abrade"])?;
     let s = inp.snap.scene.clone();
     super::regime::check("abrade", &s, &inp.snap.sys, c)?;
     c.say(format!(

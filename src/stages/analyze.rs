@@ -200,7 +200,10 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
     let inp = load(input, "analyze", c)?;
     let mut snap = inp.snap;
     // the state is the input's, unchanged: a later stage continues from it as from the input
-    snap.provenance.state_stage = inp.parent_stage;
+    // (an analysis of an analyze output written before state_stage: unknown, left empty)
+    if inp.parent_stage != "analyze" {
+        snap.provenance.state_stage = inp.parent_stage;
+    }
     let (state, point) = select(&snap.sys, at, snap.scene.integration.dt, input)?;
     let (mut summary, pr) = match state {
         Some(sys) => {

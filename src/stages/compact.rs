@@ -192,7 +192,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "compact", c)?;
-    require_stage(input, &inp.parent_stage, "compact", &["sinter", "compact"])?;
+    require_stage(input, &inp, "compact", &["sinter", "compact"])?;
     // a compact output goes on settling: its grains are in, its forces are those it stored,
     // and the quiet checks it had in a row carry on
     let continuing = inp.parent_stage == "compact";

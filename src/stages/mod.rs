@@ -82,6 +82,8 @@ pub struct Input {
     /// output the stage whose state it analysed ([`Provenance::state_of`]), so that a stage
     /// continues from an analysed snapshot as from the snapshot itself.
     pub parent_stage: String,
+    /// The stage that wrote the input (`analyze` for an analysed snapshot).
+    pub parent_writer: String,
 }
 
 /// A checkpoint (`OUT.ckpt.h5`, its provenance holds `resume_key`) is the state of a stage
@@ -107,6 +109,7 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let mut snap = io::read(path)?;
     refuse_checkpoint(path, &snap)?;
     let parent_stage = snap.provenance.state_of().to_string();
+    let parent_writer = snap.provenance.stage.clone();
     let configs: Vec<&Path> = c.config.iter().map(|p| p.as_path()).collect();
     let old = snap.scene.to_value();
     let mut scene = scene::merge::resolve_named(Some(old.clone()), &format!("{}'s /ssdem/config", path.display()), &configs, &c.set)?;
@@ -152,7 +155,11 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
         ..Default::default()
     };
     snap.scene = scene;
-    Ok(Input { snap, parent_stage })
+    Ok(Input {
+        snap,
+        parent_stage,
+        parent_writer,
+    })
 }
 
 /// When a continuing stage records frames at another cadence than the input's, warns and
@@ -304,15 +311,30 @@ pub fn save(out: &Path, e: &Engine, scene: &Scene, provenance: Provenance) -> Re
 }
 
 /// Requires the input to come from one of `allowed` stages.
-pub fn require_stage(path: &Path, got: &str, stage: &str, allowed: &[&str]) -> Result<()> {
-    if !allowed.contains(&got) {
+pub fn require_stage(path: &Path, inp: &Input, stage: &str, allowed: &[&str]) -> Result<()> {
+    let got = &inp.parent_stage;
+    if !allowed.contains(&got.as_str()) {
         bail!(
-            "{}: {stage} needs the output of {} (this file is the output of {got})",
+            "{}: {stage} needs the output of {} (this file {})",
             path.display(),
-            allowed.join(" or ")
+            allowed.join(" or "),
+            parent_described(inp)
         );
     }
     Ok(())
+}
+
+/// What made an input, for a message: "is the output of sinter", or "is an analyze output
+/// that holds the state of a sinter output".
+pub fn parent_described(inp: &Input) -> String {
+    if inp.parent_writer == inp.parent_stage {
+        format!("is the output of {}", inp.parent_stage)
+    } else {
+        format!(
+            "is an {} output that holds the state of a {} output",
+            inp.parent_writer, inp.parent_stage
+        )
+    }
 }
 
 /// Stops a stage on a numerical blow-up: writes the state to `OUT.blowup.h5` and returns the

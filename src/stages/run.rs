@@ -23,7 +23,6 @@ use serde::Deserialize;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Arc;
 
 /// One step of a pipeline.
 #[derive(Deserialize, Debug, Clone)]
@@ -223,12 +222,9 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     if !missing.is_empty() {
         bail!("{}: {}", pipeline.display(), missing.join("; "));
     }
-    // SIGINT or SIGTERM: the running stage writes its checkpoint and stops (its own
-    // handler), and no further stage or sample starts (this flag)
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(|e| anyhow!("cannot catch signals: {e}"))?;
-    }
+    // SIGINT or SIGTERM: the running stage writes its checkpoint and stops, and no further
+    // stage or sample starts (the process's one flag, which the stages read too)
+    let stop = super::interrupt::caught()?;
     let stop = &*stop;
     let jobs = opts.jobs.clamp(1, runs.len().max(1));
     let mut outputs: Vec<PathBuf> = Vec::new();

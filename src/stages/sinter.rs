@@ -120,11 +120,12 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         // to its own end (jammed, unloaded, bonded), so its output has nothing left to go on
         // with, and sintering a bonded body again would bond it twice
         bail!(
-            "{}: sinter needs the output of generate (this file is the output of sinter: its body is bonded already, and sintering runs to its own end, so there is nothing to continue; an interrupted sintering goes on from its checkpoint with --resume)",
-            input.display()
+            "{}: sinter needs the output of generate (this file {}: its body is bonded already, and sintering runs to its own end, so there is nothing to continue; an interrupted sintering goes on from its checkpoint with --resume)",
+            input.display(),
+            super::parent_described(&inp)
         );
     }
-    require_stage(input, &inp.parent_stage, "sinter", &["generate"])?;
+    require_stage(input, &inp, "sinter", &["generate"])?;
     let s = inp.snap.scene.clone();
     super::regime::check("sinter", &s, &inp.snap.sys, c)?;
     let key = checkpoint::command_key("sinter", &inp.snap.provenance.parent_sha256, "", &s);
