@@ -317,18 +317,21 @@ fn an_import_takes_its_box_from_the_file_and_refuses_another() {
 fn a_snapshot_with_only_the_format_names_abrades_as_the_full_one() {
     let (dir, c) = tiny_chain();
     let d = dir.path();
-    let bare = d.join("bare.h5");
-    std::fs::copy(&c, &bare).unwrap();
-    let strip = "import h5py, sys\n\
-                 f = h5py.File(sys.argv[1], 'r+')\n\
-                 del f['/ssdem'].attrs['format_version']\n\
+    // the names ssdem adds to FORMAT.md's, stripped with h5py
+    let strip = "del f['/ssdem'].attrs['format_version']\n\
                  del f['/ssdem/joints/rest_length']\n\
                  for a in ('abrade_start_step', 'abrade_start_time', 'abrade_start_detached', 'compact_calm'):\n    \
                      f['/ssdem/state'].attrs.pop(a, None)\n\
-                 f['/ssdem/provenance'].attrs.pop('state_stage', None)\n\
-                 f.close()\n";
-    let out = run(std::process::Command::new(python()).args(["-c", strip, &bare.display().to_string()]));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+                 f['/ssdem/provenance'].attrs.pop('state_stage', None)";
+    // a copy of `from` named `to`, edited by the Python lines `code` on the file `f`
+    let edit = |from: &Path, to: &str, code: &str| {
+        std::fs::copy(from, d.join(to)).unwrap();
+        let script = format!("import h5py, sys\nf = h5py.File(sys.argv[1], 'r+')\n{code}\nf.close()\n");
+        let out = run(std::process::Command::new(python()).args(["-c", &script, &at(d, to)]));
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        d.join(to)
+    };
+    let bare = edit(&c, "bare.h5", strip);
     let full = ssdem::io::read(&c).unwrap();
     let read = ssdem::io::read(&bare).unwrap();
     assert_eq!(read.sys.joints.rest_length, full.sys.joints.rest_length, "R_i + R_j");
@@ -348,27 +351,18 @@ fn a_snapshot_with_only_the_format_names_abrades_as_the_full_one() {
     // the defaults hold for a bare file only, and "not abraded" only for a state before
     // abrasion: an abraded state without its start, or an ssdem file (it has a version)
     // without a name it writes, or with a state_stage not its own, is refused
-    let edit = |from: &Path, to: &str, code: &str| {
-        std::fs::copy(from, d.join(to)).unwrap();
-        let head = "import h5py, sys\nf = h5py.File(sys.argv[1], 'r+')\n";
-        let out = run(std::process::Command::new(python()).args(["-c", &format!("{head}{code}\nf.close()\n"), &at(d, to)]));
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        ssdem_fails(&["inspect", &at(d, to)])
+    let refused = |from: &Path, to: &str, code: &str| {
+        let path = edit(from, to, code);
+        ssdem_fails(&["inspect", &path.display().to_string()])
     };
-    let e = edit(
-        &d.join("a.h5"),
-        "bare_abraded.h5",
-        strip
-            .trim_start_matches("import h5py, sys\nf = h5py.File(sys.argv[1], 'r+')\n")
-            .trim_end_matches("f.close()\n"),
-    );
+    let e = refused(&d.join("a.h5"), "bare_abraded.h5", strip);
     assert!(
         e.contains("abrade_start_step and abrade_start_time: missing") && e.contains("\"abrade\""),
         "{e}"
     );
-    let e = edit(&c, "no_rest.h5", "del f['/ssdem/joints/rest_length']");
+    let e = refused(&c, "no_rest.h5", "del f['/ssdem/joints/rest_length']");
     assert!(e.contains("rest_length"), "{e}");
-    let e = edit(
+    let e = refused(
         &d.join("a.h5"),
         "posing.h5",
         "f['/ssdem/provenance'].attrs['state_stage'] = 'generate'",
