@@ -779,11 +779,25 @@ def check_config(ctx):
             ctx.add(f"{CONFIG}: domain.{name} = {value} but box edges give {box}")
 
 
+STATE_STAGES = ("generate", "sinter", "compact", "abrade")
+
+
 def check_provenance(ctx):
-    """Provenance stage matches; parent_sha256 consistent with parent."""
+    """Provenance stage matches; state_stage (the stage whose state the file holds) is the
+    file's own stage, or for an analyze output one of the stages that make a state;
+    parent_sha256 consistent with parent."""
     stage, prov_stage = ctx.attr("/ssdem", "stage"), ctx.attr(PROV, "stage")
     if stage is not None and prov_stage is not None and stage != prov_stage:
         ctx.add(f"{PROV}: attribute stage = {prov_stage!r} but /ssdem stage = {stage!r}")
+    node = ctx.node(PROV, quiet=True)
+    if prov_stage is not None and node is not None and "state_stage" in node.attrs:
+        # optional: files written before it have none (their state is their own stage's)
+        state = convert_attr(node.attrs["state_stage"], "str")
+        if prov_stage == "analyze":
+            if state not in STATE_STAGES + ("",):
+                ctx.add(f"{PROV}: state_stage = {state!r}, expected one of {', '.join(STATE_STAGES)} for an analyze output")
+        elif state not in (prov_stage, ""):
+            ctx.add(f"{PROV}: state_stage = {state!r}, expected {prov_stage!r} (the file's own stage)")
     parent, sha = ctx.attr(PROV, "parent"), ctx.attr(PROV, "parent_sha256")
     if parent is None or sha is None:
         return

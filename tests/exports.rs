@@ -368,6 +368,15 @@ fn a_snapshot_with_only_the_format_names_abrades_as_the_full_one() {
         "f['/ssdem/provenance'].attrs['state_stage'] = 'generate'",
     );
     assert!(e.contains("attribute state_stage: expected \"abrade\" (its own stage)"), "{e}");
+    // and the h5py checker agrees
+    let out = run(std::process::Command::new(python())
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_snapshot.py"))
+        .arg(d.join("posing.h5")));
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        !out.status.success() && said.contains("state_stage = 'generate', expected 'abrade'"),
+        "{said}"
+    );
     // a file with neither the version nor the state is still no snapshot
     let out = run(std::process::Command::new(python()).args([
         "-c",
