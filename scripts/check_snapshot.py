@@ -189,6 +189,8 @@ UNITS = {
                                                  ("position", "R"))},
 }
 OPTIONAL_GROUPS = (ANALYSIS, "/ssdem/milestones")
+# the unit of a milestone's value for each kind (index): a count, a time, a count
+MILESTONE_UNITS = ["1", "T", "1"]
 MASS_TOL = 1e-12  # M_i = R_i^3 (MODEL.md); a LAMMPS round trip moves a mass by an ulp or two
 
 CONFIG_SECTIONS = ("domain", "silica", "contact", "joint", "integration", "abrasive", "abrade")
@@ -841,6 +843,13 @@ def check_milestones(ctx):
             report(ctx, MILESTONES + "/n_detached", (kind == 2) & (nd - nd0 < value),
                    "abraded-count milestones below their count (N_d - abrade_start_detached)", nd)
         report(ctx, MILESTONES + "/value", ~(value > 0), "values not > 0", value)
+    if value is not None:
+        # `value` is a count or a time by kind: its unit_by_kind attribute names each kind's unit
+        ds = ctx.node(MILESTONES + "/value", quiet=True)
+        raw = ds.attrs.get("unit_by_kind") if ds is not None else None
+        got = None if raw is None else [u.decode() if isinstance(u, bytes) else str(u) for u in np.ravel(raw)]
+        if got != MILESTONE_UNITS:
+            ctx.add(f"{MILESTONES}/value: attribute unit_by_kind = {got}, expected {MILESTONE_UNITS}")
     if step is not None:
         last = ctx.attr(STATE, "step")
         start = ctx.attr(STATE, "abrade_start_step")

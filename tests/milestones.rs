@@ -114,6 +114,27 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
         .arg(&bad));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(!out.status.success() && text.contains("/ssdem/milestones/kind"), "{text}");
+    // `value` is a count or a time by kind: its units are named per kind, and the checker
+    // refuses a file without them
+    let no_units = d.join("no_units.h5");
+    std::fs::copy(d.join("b.h5"), &no_units).unwrap();
+    {
+        let _no_spawn = files();
+        let f = hdf5::File::open_rw(&no_units).unwrap();
+        let ds = f.dataset("/ssdem/milestones/value").unwrap();
+        let units: Vec<hdf5::types::VarLenUnicode> = ds.attr("unit_by_kind").unwrap().read_raw().unwrap();
+        let units: Vec<&str> = units.iter().map(|u| u.as_str()).collect();
+        assert_eq!(units, ["1", "T", "1"]);
+        ds.delete_attr("unit_by_kind").unwrap();
+    }
+    let out = run(std::process::Command::new(python())
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_snapshot.py"))
+        .arg(&no_units));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        !out.status.success() && text.contains("/ssdem/milestones/value: attribute unit_by_kind"),
+        "{text}"
+    );
     // a point never reached is a clear error; one without a milestone falls back to a frame
     let err = ssdem_fails(&["analyze", &at(d, "b.h5"), "-o", &at(d, "zx.h5"), "--at-detached", "100000"]);
     assert!(err.contains("never reached detached_100000"), "{err}");

@@ -250,8 +250,13 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     Ok(())
 }
 
+/// The unit of a milestone's `value` for each `kind` (index): N_d is a count, the abrasion
+/// time is in T, N_d − N_d0 is a count. Written as the `unit_by_kind` attribute of `value`.
+pub const MILESTONE_UNITS: [&str; 3] = ["1", "T", "1"];
+
 /// `/ssdem/milestones`: one row per milestone, in the order reached: `kind` (0 detached count
-/// N_d, 1 abrasion time, 2 count detached by the abrasion N_d − N_d0), `value`, `step`,
+/// N_d, 1 abrasion time, 2 count detached by the abrasion N_d − N_d0), `value` (its
+/// `unit_by_kind` attribute gives each kind's unit), `step`,
 /// `time`, `n_detached`, `n_broken`, `upper_z`, `tool_x`, `position [K][N][3]`,
 /// `status [K][N]`. Absent when there is none.
 fn write_milestones(root: &Group, ms: &Milestones, n: usize) -> hdf5::Result<()> {
@@ -270,6 +275,10 @@ fn write_milestones(root: &Group, ms: &Milestones, n: usize) -> hdf5::Result<()>
         .unzip();
     ds1(&g, "kind", &kind, None)?;
     ds1(&g, "value", &value, None)?;
+    // `value` holds a count or a time by its row's kind, so one `unit` cannot name it: its
+    // `unit_by_kind` gives the unit of each kind, indexed by kind ("1" for a count)
+    let units = ndarray::arr1(&MILESTONE_UNITS.map(vstr));
+    g.dataset("value")?.new_attr_builder().with_data(&units).create("unit_by_kind")?;
     ds1(&g, "step", &list.iter().map(|m| m.step).collect::<Vec<_>>(), None)?;
     ds1(&g, "time", &list.iter().map(|m| m.time).collect::<Vec<_>>(), Some("T"))?;
     ds1(
