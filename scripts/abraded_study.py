@@ -15,7 +15,7 @@ read from there) and prints, for each K:
     the means, its 90 % interval (Welch, delta method, as domain_study.py) and whether the
     whole interval lies inside ±10 %;
   - with --looks N (the same comparison looked at N times as samples were added), the
-    intervals are widened for the N looks (Bonferroni: each one-sided test at 5 %/N, a
+    --pool tables' intervals are widened for the N looks (Bonferroni: each one-sided test at 5 %/N, a
     two-sided level of 1 - 0.10/N), so that a verdict reached at the N-th look keeps its
     5 % error rate however the earlier looks came out;
   - for the samples also analysed at N_d = 338 (at_detached_338.json, or domain_study.py's
@@ -77,8 +77,10 @@ def at_one_nd(work, archive, name, nd, seeds):
     """The same seeds' summaries at N_d = nd (work directory, else domain_study.py's archive)."""
     got = {}
     for seed in seeds:
-        for f in (os.path.join(work, name, f"seed{seed}", f"at_detached_{nd}.json"),
-                  os.path.join(archive or "", name, f"seed{seed}.json")):
+        places = [os.path.join(work, name, f"seed{seed}", f"at_detached_{nd}.json")]
+        if archive:  # without one ('' or None), never a path relative to the current directory
+            places.append(os.path.join(archive, name, f"seed{seed}.json"))
+        for f in places:
             if os.path.exists(f):
                 got[seed] = json.load(open(f))
                 break
@@ -342,7 +344,8 @@ def main():
                          "is compared with the group too")
     ap.add_argument("--looks", type=int, default=1,
                     help="how many times this comparison has been looked at, this look included: "
-                         "the tables' intervals become 1 - 0.10/N (Bonferroni), the figure keeps 90 %%")
+                         "the --pool tables' intervals become 1 - 0.10/N (Bonferroni); the tables against the "
+                         "reference thickness and the figure keep 90 %%")
     ap.add_argument("--power", default="",
                     help="sample sizes n (e.g. 23,40,60): the chance that a fresh study of n a side, "
                          "against the --pool group, shows each metric within 10 %% (a bootstrap "

@@ -492,28 +492,48 @@ def pooled_table(label, pairs):
         per_box = ", ".join(f"{r:+.1%}" for _, r, _, _ in got)
         ok = rel - half > -0.10 and rel + half < 0.10
         print(f"| {name} | {per_box} | {rel:+.1%} | {rel - half:+.1%} … {rel + half:+.1%} | {'yes' if ok else 'no'} | {r1 - r0:+.1%} ({r1 - r0 - hd:+.1%} … {r1 - r0 + hd:+.1%}) |")
-        out[key] = (rel, math.sqrt(var), df)
+        out[key] = (rel, math.sqrt(var), df, {size: float(ci) for ci, (size, *_) in zip(c, got)})
     return out
 
 
-def combined_table(label, box, thickness):
+def shared_covariance(shared, ref_box, ref_thick, key, per_area, size, larger, weight):
+    """The covariance of a box effect (m_s / m_box − 1) and a pooled thickness effect whose
+    box `size` term (m_s / m_thick − 1, weight `weight`) has the same numerator: both are
+    measured on the one set of summaries `shared`, so they err together. Delta method:
+    weight · Var(m̄_s) / (m̄_box · m̄_thick)."""
+    s = np.array([value(x, key, per_area, size) for x in shared])
+    b = np.array([value(x, key, per_area, larger) for x in ref_box])
+    t = np.array([value(x, key, per_area, size) for x in ref_thick])
+    s, b, t = s[np.isfinite(s)], b[np.isfinite(b)], t[np.isfinite(t)]
+    return weight * (s.var(ddof=1) / len(s)) / (b.mean() * t.mean())
+
+
+def combined_table(label, box, thickness, cov):
     """Prints the error of a scene against one larger in both box and thickness, if the two
     relative effects multiply: (1 + e_box)(1 + e_thickness) − 1, with the delta method's
     standard error and Satterthwaite's degrees of freedom. `box` and `thickness` map a
-    metric key to (relative difference, standard error, degrees of freedom)."""
+    metric key to (relative difference, standard error, degrees of freedom, …); `cov` maps it
+    to the two effects' covariance (`shared_covariance`: both are measured on the same
+    samples of the smaller scene, so the effects are positively correlated). Returns metric
+    key → (combined value, its standard error, degrees of freedom)."""
     print(f"\n| metric ({label}, box and thickness effects multiplied) | box | thickness | combined | 90 % interval | within 10 % |")
     print("|---|---|---|---|---|---|")
+    out = {}
     for key, name, _ in METRICS:
         if key not in box or key not in thickness:
             continue
-        (rb, sb, db), (rt, st, dt) = box[key], thickness[key]
+        (rb, sb, db, *_), (rt, st, dt, *_) = box[key], thickness[key]
         rel = (1 + rb) * (1 + rt) - 1
         cb, ct = (1 + rt) * sb, (1 + rb) * st
-        se = math.hypot(cb, ct)
-        df = se**4 / (cb**4 / db + ct**4 / dt)
+        se = math.sqrt(cb**2 + ct**2 + 2 * (1 + rt) * (1 + rb) * cov[key])
+        # Satterthwaite over the two independent components (the covariance has no degrees
+        # of freedom of its own; it only widens the interval)
+        df = (cb**2 + ct**2) ** 2 / (cb**4 / db + ct**4 / dt)
         half = stats.t.ppf(0.95, df) * se
         ok = rel - half > -0.10 and rel + half < 0.10
         print(f"| {name} | {rb:+.1%} | {rt:+.1%} | {rel:+.1%} | {rel - half:+.1%} … {rel + half:+.1%} | {'yes' if ok else 'no'} |")
+        out[key] = (rel, se, df)
+    return out
 
 
 def main():
@@ -663,7 +683,13 @@ def main():
             if larger > size:
                 ra, rb = list(bonded_boxes[size].values()), list(bonded_boxes[larger].values())
                 box = {key: r for key, _, per_area in METRICS if (r := relative_of(ra, rb, key, per_area, size, larger))}
-                combined_table(f"{size} × {size} × 30 against {larger} × {larger} × {t}", box, pooled)
+                thick_ref = list(got.values())
+                cov = {
+                    key: shared_covariance(ra, rb, thick_ref, key, per_area, size, larger, pooled[key][3][size])
+                    for key, _, per_area in METRICS
+                    if key in pooled and key in box
+                }
+                combined_table(f"{size} × {size} × 30 against {larger} × {larger} × {t}", box, pooled, cov)
     if len(bonded_boxes) > 1:
         print("\nMean depth of the broken joints below a threshold (R), bodies bonded at one pressure:")
         excess_table([(f"{size} × {size}", list(got.values())) for size, got in sorted(bonded_boxes.items())])

@@ -383,3 +383,14 @@ fn paper_verdicts_follow_their_criteria() {
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success() && text.contains(": ok"), "{text}");
 }
+
+/// The study scripts' intervals against simulation: `domain_study.py`'s Welch intervals cover
+/// at their level, and its box-and-thickness combination counts the covariance of two
+/// effects measured on the same samples (tests/py/test_study_stats.py).
+#[test]
+fn study_intervals_match_their_scatter() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py/test_study_stats.py");
+    let out = std::process::Command::new(python()).arg(path).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && text.matches(": ok").count() == 3, "{text}");
+}
