@@ -31,6 +31,8 @@ for _ in $(seq "$rounds"); do
     out=$("$bin" bench --scene "$scene" --threads "$t" --steps "$steps" ${extra[@]+"${extra[@]}"})
     rate=$(sed -n 's/^particle-steps\/s: //p' <<<"$out")
     digest=$(sed -n 's/^state digest: //p' <<<"$out")
+    # --terms and --scale print lines of their own, which this script does not compare
+    [ -n "$rate" ] && [ -n "$digest" ] || { echo "bench_compare: $bin printed no 'particle-steps/s:' or 'state digest:' line (--terms and --scale are not compared here)" >&2; exit 1; }
     echo "$b $rate $digest"
   done
 done | python3 -c '

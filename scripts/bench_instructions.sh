@@ -24,7 +24,7 @@ scene=${SSDEM_BENCH_SCENE:-$(dirname "$0")/../../shared/bench/scene8k.txt.gz}
 command -v valgrind >/dev/null || { echo "bench_instructions: valgrind not found (apt-get install valgrind)" >&2; exit 1; }
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-valgrind --tool=callgrind --callgrind-out-file="$out/cg" "$bin" bench --scene "$scene" --threads 1 --steps "$steps" "${extra[@]}" >"$out/bench" 2>"$out/vg"
+valgrind --tool=callgrind --callgrind-out-file="$out/cg" "$bin" bench --scene "$scene" --threads 1 --steps "$steps" ${extra[@]+"${extra[@]}"} >"$out/bench" 2>"$out/vg"
 callgrind_annotate --inclusive=yes "$out/cg" >"$out/ann" 2>/dev/null
 # the inclusive count of the first line naming a function
 count() { grep -m1 -E "[: ]$1( \[|$)" "$out/ann" | awk '{gsub(",", "", $1); print $1}'; }
@@ -33,11 +33,16 @@ step=$(count 'ssdem::engine::Engine::step')
 eval=$(count 'ssdem::engine::Engine::evaluate')
 jk=$(count 'ssdem::engine::forces::joints_kernel')
 kd=$(count 'ssdem::integrate::kick_drift')
+# a function the compiler inlined has no line of its own: say so rather than print nonsense
+for v in n joints step eval jk kd; do
+  [ -n "${!v}" ] || { echo "bench_instructions: no count for $v (inlined, or the bench printed no scene line)" >&2; exit 1; }
+done
 grep -E "digest" "$out/bench"
+# the force evaluation runs once per step and once more before the timed loop (Engine::prime)
 awk -v n="$n" -v j="$joints" -v s="$steps" -v step="$step" -v ev="$eval" -v jk="$jk" -v kd="$kd" 'BEGIN {
   ps = n * s
   printf "instructions per sphere and step: %.0f\n", step / ps
-  printf "joint kernel, per joint: %.0f\n", jk / (j * s)
-  printf "contacts, gather and closing half kick, per sphere: %.0f\n", (ev - jk) / ps
+  printf "joint kernel, per joint: %.0f\n", jk / (j * (s + 1))
+  printf "contacts, gather and closing half kick, per sphere: %.0f\n", (ev - jk) / (n * (s + 1))
   printf "kick and drift, per sphere: %.0f\n", kd / ps
 }'

@@ -169,7 +169,9 @@ fn skin_does_not_change_a_bit() {
 /// The processor's instruction set does not enter: the AVX2 lanes and the scalar path give
 /// the same bits. Neither does the thread count: 3,000 spheres and 8,000 joints split into
 /// several chunks and segments, on one thread and on three. A change that moves bits on
-/// purpose updates the digest and says so.
+/// purpose updates the digest and says so. (2026-12-22: the block is made as the shared scene
+/// was, with overlapping joined pairs and unjoined neighbours, and breaks at the paper's
+/// F̄_y = 1.38e-3, 3,094 of its 16,009 joints; the kernels were unchanged.)
 #[test]
 fn the_kernels_keep_their_bits_across_versions() {
     use ssdem::engine::sums::Mode;
@@ -184,7 +186,7 @@ fn the_kernels_keep_their_bits_across_versions() {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let (sys, drive) = bench::build(&bench::fcc_block(3_000, 2));
         let laws = Laws {
-            fy: 2e-4,
+            fy: 1.38e-3,
             ..Laws::from_scene(&Scene::default())
         };
         let chunk = ssdem::engine::forces::CHUNK;
@@ -205,7 +207,7 @@ fn the_kernels_keep_their_bits_across_versions() {
         assert!(e.n_broken > 20, "{} joints broke", e.n_broken);
         assert_eq!(
             (bench::state_digest(&e.sys.particles).as_str(), e.n_broken),
-            ("5d6b1a149b19617c973543291c6b2fbb8f166145341dfd2036bd6345177793b0", 2744),
+            ("941f06e8eae1c17c1b5d019fccb1e47b833f88ab37f00fb9120ebfe1f96803eb", 3094),
             "the kernels' bits moved (prefetch {prefetch:?}, sums {sums:?}, {threads} threads)"
         );
     }

@@ -8,7 +8,8 @@
 //!   joints stress-free at the given rest lengths, unbreakable for the measurement; K = 1,
 //!   dt = 0.1, α = 0.3. Only the stepping loop is timed.
 //! - `ssdem bench --scale` does the same on generated bonded FCC blocks of 1e4, 1e5 and 1e6
-//!   spheres (radii 0.95–1, all nearest neighbours joined), one line each, and on 1e7 where
+//!   spheres ([`fcc_block`]: made as the shared scene was, with its slight overlaps of joined
+//!   spheres and its unjoined neighbours), one line each, and on 1e7 where
 //!   the memory available holds it, judged from the 1e6 block's peak (else a line says why not).
 //! - `ssdem bench --scene FILE --tile N` steps the scene repeated N × N times in x and y
 //!   (N = 11 makes the 8k scene 968,000 spheres): the same structure, so the rate per sphere
@@ -33,6 +34,10 @@ pub struct Rate {
     pub particles: usize,
     /// Joints.
     pub joints: usize,
+    /// Joints between two spheres of the rigid layer (type 3): the engine skips them, since
+    /// their forces are internal to one rigid body and cancel. Codes that move type 3 sphere
+    /// by sphere evaluate them.
+    pub layer_joints: usize,
     /// Steps timed.
     pub steps: u64,
     /// Wall seconds of the timed loop.
@@ -136,7 +141,31 @@ pub fn scene_of(sys: &System) -> BenchScene {
     }
 }
 
-/// A bonded FCC block of about `n` spheres, 12 thick, as a benchmark scene.
+/// How far (each component, either way) `fcc_block` moves each sphere off its lattice site.
+pub const FCC_JITTER: f64 = 0.002;
+
+/// How much larger than 1 `fcc_block` draws a radius, at most: 1 … 1 + `FCC_RADIUS_SPREAD`.
+/// With the jitter, joined pairs overlap by up to about 0.005, as the shared scene's do
+/// (median 6e-4, at most 4e-3).
+pub const FCC_RADIUS_SPREAD: f64 = 0.001;
+
+/// The share of the pairs within [`FCC_BOND_GAP`] that `fcc_block` leaves unjoined (drawn
+/// with the seed): a lattice has no near neighbours outside its nearest ones, so these are
+/// its contact candidates, as the shared scene's unjoined neighbours are.
+pub const FCC_UNJOINED: f64 = 0.07;
+
+/// The surface gap below which `fcc_block` joins two spheres, as the shared scene was made
+/// (`../shared/bench/README.md`: every pair whose gap was under 0.02).
+pub const FCC_BOND_GAP: f64 = 0.02;
+
+/// A bonded FCC block of about `n` spheres, 12 thick, as a benchmark scene made the way the
+/// shared 8k scene was: the spheres sit on an FCC lattice of nearest-neighbour distance 2,
+/// each moved off its site by up to [`FCC_JITTER`] in every component, with radii
+/// 1 … 1 + [`FCC_RADIUS_SPREAD`]; every pair whose surface gap is under [`FCC_BOND_GAP`] is
+/// joined, stress-free at its length, but for a share [`FCC_UNJOINED`] drawn at random. Like
+/// the shared scene's, most joined pairs overlap a little (so the joint kernel evaluates
+/// their contact too), and the neighbours left unjoined are contact candidates. Type 2 below
+/// z = 2, type 3 in the top layer.
 pub fn fcc_block(n: usize, seed: u64) -> BenchScene {
     let a = 2.0 * 2f64.sqrt();
     let nz = 4usize;
@@ -153,19 +182,23 @@ pub fn fcc_block(n: usize, seed: u64) -> BenchScene {
         for j in 0..nxy {
             for i in 0..nxy {
                 for b in &basis {
-                    let pos = [
+                    let site = [
                         (i as f64 + b[0] + 0.25) * a,
                         (j as f64 + b[1] + 0.25) * a,
                         (k as f64 + b[2]) * a + 1.0,
                     ];
-                    let r: f64 = 1.0 - 0.05 * rng.gen::<f64>();
-                    let kind = if pos[2] < 2.0 {
+                    let kind = if site[2] < 2.0 {
                         2
-                    } else if pos[2] > (nz as f64 - 0.5) * a {
+                    } else if site[2] > (nz as f64 - 0.5) * a {
                         3
                     } else {
                         1
                     };
+                    let mut pos = site;
+                    for x in &mut pos {
+                        *x += FCC_JITTER * (2.0 * rng.gen::<f64>() - 1.0);
+                    }
+                    let r = 1.0 + FCC_RADIUS_SPREAD * rng.gen::<f64>();
                     s.particles.push(BenchParticle {
                         kind,
                         radius: r,
@@ -176,15 +209,19 @@ pub fn fcc_block(n: usize, seed: u64) -> BenchScene {
             }
         }
     }
-    // nearest neighbours: every pair at lattice distance 2 (found through the cell search)
+    // every pair closer than the bond gap, surface to surface (found through the cell search)
     let pos: Vec<[f64; 3]> = s.particles.iter().map(|p| p.pos).collect();
-    let rad: Vec<f64> = vec![1.0; pos.len()];
+    let rad: Vec<f64> = s.particles.iter().map(|p| p.radius).collect();
     let excl = crate::neighbors::Exclusions::new(vec![0; pos.len()], &[]);
-    let mut nl = crate::neighbors::VerletList::new(0.1);
+    let mut nl = crate::neighbors::VerletList::new(FCC_BOND_GAP);
     nl.build(&pos, &rad, &vec![true; pos.len()], &excl, &[], l, l);
     for &[i, j] in &nl.pairs {
-        let d = separation(&pos[i as usize], &pos[j as usize], l, l).norm();
-        s.bonds.push((i as usize, j as usize, d));
+        let (i, j) = (i as usize, j as usize);
+        let d = separation(&pos[i], &pos[j], l, l).norm();
+        let unjoined = rng.gen::<f64>() < FCC_UNJOINED;
+        if d - rad[i] - rad[j] < FCC_BOND_GAP && !unjoined {
+            s.bonds.push((i, j, d));
+        }
     }
     s
 }
@@ -218,6 +255,14 @@ pub fn measure(b: BenchScene, steps: u64, scene: &Scene, joint_sums: Option<crat
         ..Laws::from_scene(scene)
     };
     let (n, nj) = (sys.particles.len(), sys.joints.len());
+    let layer = Status::Layer as u8;
+    let st = &sys.particles.status;
+    let layer_joints = sys
+        .joints
+        .pairs
+        .iter()
+        .filter(|&&[i, j]| st[i as usize] == layer && st[j as usize] == layer)
+        .count();
     let mut e = Engine::new(sys, laws, scene.integration.dt, scene.integration.skin, drive, u64::MAX);
     e.scheme = crate::engine::Scheme::from_name(&scene.integration.scheme).unwrap_or(crate::engine::Scheme::Verlet);
     e.rotation = scene.integration.rotation;
@@ -241,6 +286,7 @@ pub fn measure(b: BenchScene, steps: u64, scene: &Scene, joint_sums: Option<crat
         shared_fraction: e.joint_routing().shared_fraction(),
         particles: n,
         joints: nj,
+        layer_joints,
         steps,
         seconds,
         bytes_per_particle: setup_peak.max(peak_rss()) / n as f64,
@@ -273,7 +319,8 @@ pub struct Options {
 /// The scene renumbered along the Morton curve of `generate` (cells one diameter of the
 /// largest sphere wide), bonds listed in the new order: the numbering a sample made by
 /// ssdem's own stages has. LAMMPS sorts its atoms spatially by default, too.
-pub fn morton_numbered(b: &BenchScene) -> BenchScene {
+/// It consumes the scene, so that the unnumbered one is not kept while stepping.
+pub fn morton_numbered(b: BenchScene) -> BenchScene {
     let pos: Vec<[f64; 3]> = b.particles.iter().map(|p| p.pos).collect();
     let cell = 2.0 * b.particles.iter().map(|p| p.radius).fold(0.0, f64::max);
     b.renumbered(&super::generate::morton_order(&pos, cell))
@@ -322,6 +369,12 @@ fn print_rate(label: &str, r: &Rate, threads: usize) {
         r.seconds
     );
     crate::tell!("particle-steps/s: {:.4e}", r.particle_steps_per_s());
+    crate::tell!(
+        "joints evaluated: {} of {} ({} join two spheres of the rigid type-3 layer, whose forces cancel)",
+        r.joints - r.layer_joints,
+        r.joints,
+        r.layer_joints
+    );
     crate::tell!("peak bytes per particle: {:.0}", r.bytes_per_particle);
     crate::tell!("peak bytes per particle while stepping: {:.0}", r.stepping_bytes_per_particle);
     crate::tell!("joint sums: {}", sums_label(r));
@@ -375,8 +428,15 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
             } else {
                 bench_scene::read(path)?
             };
-            let b = if o.tile > 1 { b.tiled(o.tile, o.tile) } else { b };
-            let b = if o.morton { morton_numbered(&b) } else { b };
+            // each step consumes the scene before, so that only the one stepped is kept
+            let b = if o.tile > 1 {
+                let tiled = b.tiled(o.tile, o.tile);
+                drop(b);
+                tiled
+            } else {
+                b
+            };
+            let b = if o.morton { morton_numbered(b) } else { b };
             // 5,000 steps of the scene itself; as many particle-steps, at least 20 steps, tiled
             let copies = o.tile.max(1).pow(2) as u64;
             let steps = o.steps.unwrap_or((5000 / copies).max(20));
@@ -398,7 +458,7 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
         if o.scale {
             let block = |n: usize| -> Rate {
                 let b = fcc_block(n, 1);
-                let b = if o.morton { morton_numbered(&b) } else { b };
+                let b = if o.morton { morton_numbered(b) } else { b };
                 let s = o.steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
                 let r = measure(b, s, &base, o.joint_sums);
                 crate::tell!(
@@ -447,6 +507,43 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The generated block is made as the shared scene was, so that it measures the same work:
+    /// most joined pairs overlap (the joint kernel evaluates their contact too), every joint
+    /// is at rest at its length, and nearest neighbours left unjoined are contact candidates
+    /// within the skin.
+    #[test]
+    fn the_fcc_block_overlaps_at_its_joints_and_leaves_candidates() {
+        let b = fcc_block(3_000, 1);
+        let (sys, _) = build(&b);
+        let p = &sys.particles;
+        let n = p.len();
+        let gap = |i: usize, j: usize| separation(&p.pos[i], &p.pos[j], sys.lx, sys.ly).norm() - p.radius[i] - p.radius[j];
+        let mut overlapping = 0;
+        for (k, &[i, j]) in sys.joints.pairs.iter().enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let d = separation(&p.pos[i], &p.pos[j], sys.lx, sys.ly).norm();
+            assert_eq!(d, sys.joints.rest_length[k], "stress-free at its length");
+            assert!(gap(i, j) < FCC_BOND_GAP);
+            overlapping += usize::from(gap(i, j) < 0.0);
+        }
+        let nj = sys.joints.len();
+        let per_sphere = nj as f64 / n as f64;
+        assert!((4.5..6.0).contains(&per_sphere), "{per_sphere} joints per sphere");
+        assert!(overlapping as f64 > 0.5 * nj as f64, "{overlapping} of {nj} joined pairs overlap");
+        // unjoined nearest neighbours within the default skin (0.3): contact candidates
+        let mut excl_pairs = sys.joints.pairs.clone();
+        excl_pairs.sort_unstable();
+        let mut candidates = 0;
+        for i in 0..n {
+            for j in i + 1..n {
+                if gap(i, j) < 0.3 && excl_pairs.binary_search(&[i as u32, j as u32]).is_err() {
+                    candidates += 1;
+                }
+            }
+        }
+        assert!(candidates as f64 > 0.02 * nj as f64, "{candidates} unjoined candidates");
+    }
 
     /// The 1e7 block is judged by the memory available: on Linux it is read, positive and
     /// no more than the machine's total.
