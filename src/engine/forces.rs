@@ -131,9 +131,8 @@ pub unsafe fn joints_kernel(
         pre: pre.filter(|c| c.fits(laws, j.len(), n)),
     };
     let kind = &j.kind;
-    // the lanes have the frictionless contact law only: with friction every joint takes the
-    // scalar path ([`joint_one`])
-    let lanes = lanes && crate::lanes_available() && laws.mu == 0.0;
+    // with friction the lanes add each overlapping pair's frictional contact lane by lane
+    let lanes = lanes && crate::lanes_available();
     let (seg, side, first) = (sums.seg, &sums.side, &sums.first);
     let pr: &Particles = p;
     let breaks = newly

@@ -1,6 +1,7 @@
 //! The joint kernel four joints at a time, in AVX2 registers, bit for bit the same as the
 //! scalar path of [`super::forces`] (the joint law [`crate::physics::joint::evaluate_at`]
-//! followed by the contact law [`crate::physics::contact::overlapping_on_i`]).
+//! followed by the contact law [`crate::physics::contact::overlapping_on_i`], or with
+//! Coulomb friction, μ > 0, by [`crate::physics::contact::frictional_on_i`]).
 //!
 //! Every lane performs exactly the scalar sequence of IEEE-754 operations: additions,
 //! products, quotients and square roots, each correctly rounded, in the same order with the
@@ -52,9 +53,16 @@ pub fn block(
 ) -> Option<[bool; W]> {
     let pr: &[[u32; 2]; W] = j.pairs[b0..b0 + W].try_into().unwrap();
     let n_p = p.len();
-    let short = [p.quat.len(), p.vel.len(), p.radius.len(), p.mass.len(), p.status.len()]
-        .iter()
-        .any(|&l| l < n_p);
+    let short = [
+        p.quat.len(),
+        p.vel.len(),
+        p.omega.len(),
+        p.radius.len(),
+        p.mass.len(),
+        p.status.len(),
+    ]
+    .iter()
+    .any(|&l| l < n_p);
     if short || !in_range(pr, n_p) {
         return None;
     }
@@ -158,16 +166,42 @@ pub fn block(
         _mm256_cmp_pd::<_CMP_LT_OQ>(d2, mul(sum, sum)),
         _mm256_cmp_pd::<_CMP_NEQ_OQ>(dist, zero),
     );
+    let frictional = laws.mu > 0.0;
     if _mm256_movemask_pd(touching) != 0 {
         let delta = sub(sum, dist);
         let mut fc = add(mul(neg(splat(laws.k)), delta), splat(laws.gamma));
-        if laws.alpha != 0.0 {
-            // SAFETY: as above
-            let (vi, vj) = unsafe { (load3(&p.vel, &ii), load3(&p.vel, &mm)) };
-            let vn = vj.sub(vi).dot(n);
+        // SAFETY: as above
+        let vrel = (laws.alpha != 0.0 || frictional).then(|| unsafe { load3(&p.vel, &mm).sub(load3(&p.vel, &ii)) });
+        if let (true, Some(vrel)) = (laws.alpha != 0.0, vrel) {
+            let vn = vrel.dot(n);
             fc = add(fc, mul(damping.unwrap_or(zero), vn));
         }
-        f = V::select(touching, f.add(n.scale(fc)), f);
+        let normal = n.scale(fc);
+        match vrel {
+            Some(vrel) if frictional => {
+                // Coulomb friction (physics::contact::frictional_on_i), term for term: the
+                // contact point lies a = R − δ/2 from each centre; the load is K·δ
+                // SAFETY: as above
+                let (ri, rj) = unsafe { (gather(rad, &ii, 0), gather(rad, &mm, 0)) };
+                // SAFETY: as above (omega has one [f64; 3] per particle)
+                let (wi, wj) = unsafe { (load3(&p.omega, &ii), load3(&p.omega, &mm)) };
+                let half = mul(splat(0.5), delta);
+                let (ai, aj) = (sub(ri, half), sub(rj, half));
+                let vc = vrel.add(wj.cross(n.neg().scale(aj))).sub(wi.cross(n.scale(ai)));
+                let vt = vc.sub(n.scale(vc.dot(n)));
+                let load = mul(mul(splat(laws.k), splat(2.0)), half);
+                let speed = _mm256_sqrt_pd(add(zero, vt.dot(vt)));
+                let ft = vt.scale(div(mul(splat(laws.mu), load), _mm256_max_pd(speed, splat(laws.v_reg))));
+                let n_cross_ft = n.cross(ft);
+                f = V::select(touching, f.add(normal.add(ft)), f);
+                // the scalar path adds the arms' torques to the joint's (zero when the joint
+                // gave none), for a live pair only
+                let on = _mm256_and_pd(touching, bit_mask(live));
+                t_i = V::select(on, t_i.add(n_cross_ft.scale(ai)), t_i);
+                t_j = V::select(on, t_j.add(n_cross_ft.scale(aj)), t_j);
+            }
+            _ => f = V::select(touching, f.add(normal), f),
+        }
     }
     let f = V::select(bit_mask(live), f, V::zero());
     // each joint's three rows [x, y, z, 0], stored whole (the block is 32-byte aligned)
@@ -226,6 +260,7 @@ mod tests {
                 let (a, b, c) = (r.gen_range(-3.0..3.0), r.gen_range(-1.5..1.5), r.gen_range(-3.0..3.0));
                 p.quat[i] = q_store(&UnitQuaternion::from_euler_angles(a, b, c));
                 p.vel[i] = [r.gen_range(-0.01..0.01), r.gen_range(-0.01..0.01), r.gen_range(-0.01..0.01)];
+                p.omega[i] = [r.gen_range(-0.01..0.01), r.gen_range(-0.01..0.01), r.gen_range(-0.01..0.01)];
                 p.mass[i] *= r.gen_range(0.5..2.0);
             }
             if k % 13 == 5 {
@@ -331,11 +366,23 @@ mod tests {
             abrasive_midpoint: true,
             ..laws(0.3, 0.0, true)
         };
+        // Coulomb friction: the lanes' joint law, then each overlapping pair's frictional
+        // contact lane by lane (v_reg small enough that most pairs slide, large enough that
+        // some stick)
+        let friction = |alpha, gamma| Laws {
+            mu: 0.3,
+            v_reg: 3e-3,
+            // K ≠ 1, so that a product by K reassociated would show
+            k: 1.3,
+            ..laws(alpha, gamma, true)
+        };
         for (seed, l) in [
             (1, laws(0.3, 0.0, true)),
             (2, laws(0.0, 1e-4, true)),
             (3, laws(0.3, 0.0, false)),
             (4, midpoint),
+            (5, friction(0.3, 0.0)),
+            (6, friction(0.0, 1e-4)),
         ] {
             let (p, j0) = scene(seed, 2_001);
             let n = p.len();
