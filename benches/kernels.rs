@@ -91,15 +91,20 @@ fn kernels(c: &mut Criterion) {
     let pre = forces::PairConstants::new(&l, &parts, &joints.pairs);
     let n_joints = joints.len();
     g.throughput(Throughput::Elements(n_joints as u64));
-    let mut joints_pass = |b: &mut criterion::Bencher, lanes: bool| {
-        let pre = lanes.then_some(&pre);
+    // the same pass with Coulomb friction (the lanes add the frictional contact of the
+    // overlapping joined pairs); its own pair constants, made for its laws
+    let lf = Laws { mu: 0.3, ..l };
+    let pre_f = forces::PairConstants::new(&lf, &parts, &joints.pairs);
+    let mut joints_pass = |b: &mut criterion::Bencher, lanes: bool, friction: bool| {
+        let (l, pre) = if friction { (&lf, &pre_f) } else { (&l, &pre) };
+        let pre = lanes.then_some(pre);
         b.iter(|| {
             one_thread(|| {
                 // SAFETY: `sums` was built from these joints' pairs, which the pass leaves as
                 // they are
                 unsafe {
                     forces::joints_kernel(
-                        &l,
+                        l,
                         &mut parts,
                         &mut joints,
                         0,
@@ -115,8 +120,13 @@ fn kernels(c: &mut Criterion) {
             })
         })
     };
-    g.bench_function(format!("joints ({n_joints} joints)"), |b| joints_pass(b, true));
-    g.bench_function(format!("joints, scalar path only ({n_joints} joints)"), |b| joints_pass(b, false));
+    g.bench_function(format!("joints ({n_joints} joints)"), |b| joints_pass(b, true, false));
+    g.bench_function(format!("joints, scalar path only ({n_joints} joints)"), |b| {
+        joints_pass(b, false, false)
+    });
+    g.bench_function(format!("joints, friction on, μ 0.3 ({n_joints} joints)"), |b| {
+        joints_pass(b, true, true)
+    });
 
     // neighbour list
     let p = &sys.particles;

@@ -29,6 +29,9 @@ callgrind_annotate --inclusive=yes "$out/cg" >"$out/ann" 2>/dev/null
 # the inclusive count of the first line naming a function
 count() { grep -m1 -E "[: ]$1( \[|$)" "$out/ann" | awk '{gsub(",", "", $1); print $1}'; }
 read -r n joints < <(sed -n 's/.*: \([0-9]*\) particles, \([0-9]*\) joints.*/\1 \2/p' "$out/bench")
+# the joints the engine evaluates: those inside the rigid type-3 layer are skipped
+evaluated=$(sed -n 's/^joints evaluated: \([0-9]*\) of .*/\1/p' "$out/bench")
+joints=${evaluated:-$joints}
 step=$(count 'ssdem::engine::Engine::step')
 eval=$(count 'ssdem::engine::Engine::evaluate')
 jk=$(count 'ssdem::engine::forces::joints_kernel')
@@ -42,7 +45,7 @@ grep -E "digest" "$out/bench"
 awk -v n="$n" -v j="$joints" -v s="$steps" -v step="$step" -v ev="$eval" -v jk="$jk" -v kd="$kd" 'BEGIN {
   ps = n * s
   printf "instructions per sphere and step: %.0f\n", step / ps
-  printf "joint kernel, per joint: %.0f\n", jk / (j * (s + 1))
+  printf "joint kernel, per joint evaluated: %.0f\n", jk / (j * (s + 1))
   printf "contacts, gather and closing half kick, per sphere: %.0f\n", (ev - jk) / (n * (s + 1))
   printf "kick and drift, per sphere: %.0f\n", kd / ps
 }'

@@ -234,11 +234,12 @@ enum Dest<'a> {
 
 impl Dest<'_> {
     /// Asks the processor to fetch what evaluating a joint with far sphere `m` will read of
-    /// it (its position, orientation, velocity, mass, radius and status) and, routed, the
-    /// sums its share will be added to. A hint only: nothing is read, and no bit changes.
+    /// it (its position, orientation, velocity, mass, radius and status, and its angular
+    /// velocity with `friction`) and, routed, the sums its share will be added to. A hint
+    /// only: nothing is read, and no bit changes.
     #[inline(always)]
     #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
-    fn prefetch_far_end(&self, p: &Particles, m: usize) {
+    fn prefetch_far_end(&self, p: &Particles, m: usize, friction: bool) {
         #[cfg(target_arch = "x86_64")]
         {
             use crate::simd::prefetch;
@@ -251,6 +252,9 @@ impl Dest<'_> {
             prefetch(&p.mass, m);
             prefetch(&p.radius, m);
             prefetch(&p.status, m);
+            if friction {
+                prefetch(&p.omega, m);
+            }
             if let Dest::Routed(o) = self {
                 if m < o.n {
                     // SAFETY: m < n, the length of both sums; the pointers are only hinted
@@ -514,7 +518,7 @@ fn joint_chunk(laws: &Laws, p: &Particles, t: Table, kind: &[u8], step: i64, lx:
         #[cfg(target_arch = "x86_64")]
         if ch.ahead {
             for a in b + AHEAD..(b + AHEAD + lanes::W).min(ch.b0 + len) {
-                ch.out.prefetch_far_end(p, t.pairs[a][1] as usize);
+                ch.out.prefetch_far_end(p, t.pairs[a][1] as usize, laws.mu > 0.0);
             }
         }
         #[cfg(target_arch = "x86_64")]

@@ -325,6 +325,21 @@ mod tests {
         mode: Mode,
         seg: usize,
     ) -> (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>) {
+        run_with(l, p, j0, lanes, mode, seg, lanes)
+    }
+
+    /// [`run`], with the pairs' constants (`pre`) or without them (the lanes then gather
+    /// the radii and masses themselves, as for a table too large to keep them).
+    #[allow(clippy::type_complexity)]
+    fn run_with(
+        l: &Laws,
+        p: &Particles,
+        j0: &joints::Joints,
+        lanes: bool,
+        mode: Mode,
+        seg: usize,
+        pre: bool,
+    ) -> (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>) {
         let (mut p, mut j) = (p.clone(), j0.clone());
         let mut sums = match mode {
             Mode::PerJoint => JointSums::with_mode(&j.pairs, p.len(), mode),
@@ -334,8 +349,9 @@ mod tests {
         p.force.fill([7.0, -3.0, 1e300]);
         p.torque.fill([-2.0, 5.0, 1e-300]);
         let mut newly = vec![0u8; j.len()];
-        // the lanes with their pairs' constants per joint, the scalar path without
-        let pre = lanes.then(|| forces::PairConstants::new(l, &p, &j.pairs));
+        // the lanes with their pairs' constants per joint (unless told not to), the scalar
+        // path without
+        let pre = pre.then(|| forces::PairConstants::new(l, &p, &j.pairs));
         // SAFETY: the sums were built from j's pairs just above
         let breaks = unsafe { forces::joints_kernel(l, &mut p, &mut j, 9, 10.0, 10.0, &mut sums, &mut newly, lanes, false, pre.as_ref()) };
         (breaks, p, sums, newly, j.broken, j.broken_step)
@@ -400,6 +416,11 @@ mod tests {
                 assert_eq!(bits(&fa), bits(&fb), "seed {seed}, {mode:?}");
                 assert_eq!(bits(&ta), bits(&tb), "seed {seed}, {mode:?}");
                 assert_eq!((&a.3, &a.4, &a.5), (&b.3, &b.4, &b.5));
+                // the lanes without the pairs' constants gather reach and damping themselves
+                let c = run_with(&l, &p, &j0, true, mode, seg, false);
+                let (fc, tc) = finished(&c, true);
+                assert_eq!(bits(&fa), bits(&fc), "seed {seed}, {mode:?}, without the pairs' constants");
+                assert_eq!(bits(&ta), bits(&tc), "seed {seed}, {mode:?}, without the pairs' constants");
             }
         }
     }

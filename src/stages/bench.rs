@@ -145,8 +145,8 @@ pub fn scene_of(sys: &System) -> BenchScene {
 pub const FCC_JITTER: f64 = 0.002;
 
 /// How much larger than 1 `fcc_block` draws a radius, at most: 1 … 1 + `FCC_RADIUS_SPREAD`.
-/// With the jitter, joined pairs overlap by up to about 0.005, as the shared scene's do
-/// (median 6e-4, at most 4e-3).
+/// With the jitter, joined pairs overlap by up to about 0.008 (0.002 from the radii, 0.004·√2
+/// from the jitter), as the shared scene's do (median 6e-4, at most 4e-3).
 pub const FCC_RADIUS_SPREAD: f64 = 0.001;
 
 /// The share of the pairs within [`FCC_BOND_GAP`] that `fcc_block` leaves unjoined (drawn
@@ -421,6 +421,8 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
     c.in_pool(|| {
         let threads = rayon::current_num_threads();
         if let Some(path) = &o.scene {
+            // the peak counts this run's set-up from its start (reading the scene included)
+            reset_peak_rss();
             // an HDF5 snapshot (signature \x89HDF) or the text benchmark scene
             let hdf5 = std::fs::read(path).map(|b| b.starts_with(b"\x89HDF")).unwrap_or(false);
             let b = if hdf5 {
@@ -457,6 +459,8 @@ pub fn run(o: &Options, c: &Common) -> Result<()> {
         }
         if o.scale {
             let block = |n: usize| -> Rate {
+                // this block's own peak, set-up included, not an earlier (larger) run's
+                reset_peak_rss();
                 let b = fcc_block(n, 1);
                 let b = if o.morton { morton_numbered(b) } else { b };
                 let s = o.steps.unwrap_or(((5e7 / n as f64) as u64).clamp(20, 5000));
