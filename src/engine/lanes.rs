@@ -314,32 +314,19 @@ mod tests {
         v.into_iter().flat_map(|x| x.map(f64::to_bits)).collect()
     }
 
+    /// What a kernel run leaves: its breaks, the spheres, the sums and slots, and the joint
+    /// table's flags after it (newly broken, broken, broken_step).
+    type Run = (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>);
+
     /// The kernel's sums and slots, its breaks and the joint table's flags after it; routed
-    /// sums with segments of `seg` joints.
-    #[allow(clippy::type_complexity)]
-    fn run(
-        l: &Laws,
-        p: &Particles,
-        j0: &joints::Joints,
-        lanes: bool,
-        mode: Mode,
-        seg: usize,
-    ) -> (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>) {
+    /// sums with segments of `seg` joints; the lanes with their pairs' constants.
+    fn run(l: &Laws, p: &Particles, j0: &joints::Joints, lanes: bool, mode: Mode, seg: usize) -> Run {
         run_with(l, p, j0, lanes, mode, seg, lanes)
     }
 
     /// [`run`], with the pairs' constants (`pre`) or without them (the lanes then gather
     /// the radii and masses themselves, as for a table too large to keep them).
-    #[allow(clippy::type_complexity)]
-    fn run_with(
-        l: &Laws,
-        p: &Particles,
-        j0: &joints::Joints,
-        lanes: bool,
-        mode: Mode,
-        seg: usize,
-        pre: bool,
-    ) -> (usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>) {
+    fn run_with(l: &Laws, p: &Particles, j0: &joints::Joints, lanes: bool, mode: Mode, seg: usize, pre: bool) -> Run {
         let (mut p, mut j) = (p.clone(), j0.clone());
         let mut sums = match mode {
             Mode::PerJoint => JointSums::with_mode(&j.pairs, p.len(), mode),
@@ -358,7 +345,7 @@ mod tests {
     }
 
     /// Each sphere's joint sums after a kernel run, in either mode.
-    fn finished(out: &(usize, Particles, JointSums, Vec<u8>, Vec<u8>, Vec<i64>), lanes: bool) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    fn finished(out: &Run, lanes: bool) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
         let (p, sums) = (&out.1, &out.2);
         let (mut f, mut t) = (p.force.clone(), p.torque.clone());
         for q in 0..p.len() {
