@@ -370,8 +370,8 @@ mod tests {
             ..laws(0.3, 0.0, true)
         };
         // Coulomb friction: the lanes' joint law, then each overlapping pair's frictional
-        // contact lane by lane (v_reg small enough that most pairs slide, large enough that
-        // some stick)
+        // contact in the same registers (v_reg small enough that most pairs slide, large
+        // enough that some stick)
         let friction = |alpha, gamma| Laws {
             mu: 0.3,
             v_reg: 3e-3,
