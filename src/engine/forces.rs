@@ -131,7 +131,7 @@ pub unsafe fn joints_kernel(
         pre: pre.filter(|c| c.fits(laws, j.len(), n)),
     };
     let kind = &j.kind;
-    // with friction the lanes add each overlapping pair's frictional contact lane by lane
+    // the lanes evaluate the frictionless and the frictional contact law alike (lanes.rs)
     let lanes = lanes && crate::lanes_available();
     let (seg, side, first) = (sums.seg, &sums.side, &sums.first);
     let pr: &Particles = p;
