@@ -396,13 +396,13 @@ fn study_intervals_match_their_scatter() {
 }
 
 /// The fresh thickness study stays one look: `scripts/fresh_study.py` prints no metric before
-/// its 120 samples are archived, runs and archives them in its fixed order, refuses summaries
-/// of another state or seed, and looks with abraded_study's intervals
-/// (tests/py/test_fresh_study.py).
+/// its 140 samples are archived, runs them in its fixed order and archives each once,
+/// replaces a failed sample by rule, refuses summaries of another state or scene, and looks
+/// with abraded_study's intervals (tests/py/test_fresh_study.py).
 #[test]
 fn the_fresh_study_prints_no_metric_before_its_one_look() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py/test_fresh_study.py");
     let out = std::process::Command::new(python()).arg(path).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && text.matches(": ok").count() == 4, "{text}");
+    assert!(out.status.success() && text.matches(": ok").count() == 5, "{text}");
 }
