@@ -34,6 +34,9 @@ Commands:
       running are interrupted (they write their checkpoints) and none is counted as failed;
   status
       archives the summaries already in the work directories, and prints the counts only;
+  timings
+      each archived sample's stages: steps and particle-steps/s, read from its run.log
+      (the closing lines hold metrics too; only those two numbers are printed);
   verdict
       the one look (refused before all 140 samples are archived).
 
@@ -49,6 +52,7 @@ import hashlib
 import itertools
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -217,6 +221,30 @@ def verdict(archive, got):
     return "\n".join(out)
 
 
+# a stage's closing line: "NAME: STEPS steps ..." and, for a stepping stage, "RATE particle-steps/s"
+STAGE_LINE = re.compile(r"^(sinter|compact|abrade): (\d+) steps\b")
+RATE = re.compile(r"(\d[\d.]*(?:e[+-]?\d+)?) particle-steps/s")
+
+
+def timings(work, got):
+    """Each archived sample's stage step counts and rates from its run.log, and nothing else
+    of those lines (they hold metrics)."""
+    out = ["| sample | " + " | ".join(f"{k} steps | {k} particle-steps/s" for k in ("sinter", "compact", "abrade")) + " |",
+           "|---|" + "---|---|" * 3]
+    for t in sorted(got):
+        for seed in sorted(got[t]):
+            log = log_path(work, t, seed)
+            cells = {}
+            if os.path.exists(log):
+                for line in open(log):
+                    m = STAGE_LINE.match(line)
+                    if m:
+                        r = RATE.search(line)
+                        cells[m.group(1)] = f"{m.group(2)} | {r.group(1) if r else '–'}"
+            out.append(f"| {t}:{seed} | " + " | ".join(cells.get(k, "– | –") for k in ("sinter", "compact", "abrade")) + " |")
+    return "\n".join(out)
+
+
 def sha256(path):
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -302,7 +330,7 @@ def run(work, archive, ssdem, jobs, limit):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("command", choices=["run", "status", "verdict"])
+    ap.add_argument("command", choices=["run", "status", "timings", "verdict"])
     ap.add_argument("--work", default=os.path.join(ROOT, "work"))
     ap.add_argument("--archive", default=os.path.join(ROOT, "data", "accuracy", "fresh_summaries"))
     ap.add_argument("--ssdem", default=os.path.join(ROOT, "target", "release", "ssdem"))
@@ -321,6 +349,8 @@ def main():
             run(work, archive, ssdem, a.jobs, a.max)
         elif a.command == "status":
             print(status(archive, collect(work, archive)))
+        elif a.command == "timings":
+            print(timings(work, collect(work, archive)))
         else:
             print(verdict(archive, collect(work, archive)))
     except ValueError as e:

@@ -378,10 +378,8 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
 /// (tests/py/test_paper_verdicts.py).
 #[test]
 fn paper_verdicts_follow_their_criteria() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py/test_paper_verdicts.py");
-    let out = std::process::Command::new(python()).arg(path).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && text.contains(": ok"), "{text}");
+    let text = py_test("test_paper_verdicts.py");
+    assert!(text.contains(": ok"), "{text}");
 }
 
 /// The study scripts' intervals against simulation: `domain_study.py`'s Welch intervals cover
@@ -389,10 +387,8 @@ fn paper_verdicts_follow_their_criteria() {
 /// effects measured on the same samples (tests/py/test_study_stats.py).
 #[test]
 fn study_intervals_match_their_scatter() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py/test_study_stats.py");
-    let out = std::process::Command::new(python()).arg(path).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && text.matches(": ok").count() == 3, "{text}");
+    let text = py_test("test_study_stats.py");
+    assert_eq!(text.matches(": ok").count(), 3, "{text}");
 }
 
 /// The fresh thickness study stays one look: `scripts/fresh_study.py` prints no metric before
@@ -401,8 +397,16 @@ fn study_intervals_match_their_scatter() {
 /// with abraded_study's intervals (tests/py/test_fresh_study.py).
 #[test]
 fn the_fresh_study_prints_no_metric_before_its_one_look() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py/test_fresh_study.py");
-    let out = std::process::Command::new(python()).arg(path).output().unwrap();
+    let text = py_test("test_fresh_study.py");
+    assert_eq!(text.matches(": ok").count(), 6, "{text}");
+}
+
+/// Runs the script test `tests/py/NAME` with [`python`]; asserts that it succeeded and
+/// returns its output (each of its tests prints "NAME: ok").
+fn py_test(name: &str) -> String {
+    let path = format!("{}/tests/py/{name}", env!("CARGO_MANIFEST_DIR"));
+    let out = std::process::Command::new(python()).arg(&path).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && text.matches(": ok").count() == 5, "{text}");
+    assert!(out.status.success(), "{path}: {text}");
+    text
 }

@@ -127,6 +127,26 @@ def test_an_archived_summary_is_written_once():
         assert rc != 0 and "differs from a new run's" in out, out
 
 
+def test_timings_print_steps_and_rates_only():
+    """`timings` reads each archived sample's stage lines for their steps and rates, and
+    prints nothing else of them (the abrasion's line holds the sample's metrics)."""
+    rng = np.random.default_rng(5)
+    with tempfile.TemporaryDirectory() as d:
+        archive, work = os.path.join(d, "archive"), os.path.join(d, "work")
+        fill(archive, {30: [101]}, rng)
+        log = fs.log_path(work, 30, 101)
+        os.makedirs(os.path.dirname(log))
+        open(log, "w").write(
+            "sinter: 230500 steps (jammed ...); 29120 joints, 5.59 joints per particle; 6.1e6 particle-steps/s (this run's 36340 steps) -> s.h5\n"
+            "compact: 100000 steps, NOT at rest ...; 3 joints broke; 5.766e6 particle-steps/s -> c.h5\n"
+            "abrade: 18689 steps to abrasion time 1868.9 (tool travel 18.69); detached 221 (+168; 168 by the abrasion), "
+            "broken joints 1698 (+1698); 5.389e6 particle-steps/s -> a.h5\n"
+            "analyze: N_bj 1698, cracks 1103, decay length 2.47\n")
+        rc, out = cli("timings", "--archive", archive, "--work", work)
+        assert rc == 0 and "| 30:101 | 230500 | 6.1e6 | 100000 | 5.766e6 | 18689 | 5.389e6 |" in out, out
+        assert "1698" not in out and "1103" not in out and "2.47" not in out, out
+
+
 FAKE = """#!{python}
 import json, os, sys
 a = sys.argv[1:]
