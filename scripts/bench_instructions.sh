@@ -27,14 +27,16 @@ trap 'rm -rf "$out"' EXIT
 valgrind --tool=callgrind --callgrind-out-file="$out/cg" "$bin" bench --scene "$scene" --threads 1 --steps "$steps" ${extra[@]+"${extra[@]}"} >"$out/bench" 2>"$out/vg"
 callgrind_annotate --inclusive=yes "$out/cg" >"$out/ann" 2>/dev/null
 # the inclusive count of the first line naming a function
-count() { grep -m1 -E "[: ]$1( \[|$)" "$out/ann" | awk '{gsub(",", "", $1); print $1}'; }
+# (empty when none does, for the check below)
+count() { { grep -m1 -E "[: ]$1( \[|$)" "$out/ann" || true; } | awk '{gsub(",", "", $1); print $1}'; }
 read -r n joints < <(sed -n 's/.*: \([0-9]*\) particles, \([0-9]*\) joints.*/\1 \2/p' "$out/bench")
 # the joints the engine evaluates: those inside the rigid type-3 layer are skipped
 evaluated=$(sed -n 's/^joints evaluated: \([0-9]*\) of .*/\1/p' "$out/bench")
 joints=${evaluated:-$joints}
 step=$(count 'ssdem::engine::Engine::step')
 eval=$(count 'ssdem::engine::Engine::evaluate')
-jk=$(count 'ssdem::engine::forces::joints_kernel')
+# (forces::joint_pass since the passes have a file each; the older path for older binaries)
+jk=$(count 'ssdem::engine::forces::(joint_pass::)?joints_kernel')
 kd=$(count 'ssdem::integrate::kick_drift')
 # a function the compiler inlined has no line of its own: say so rather than print nonsense
 for v in n joints step eval jk kd; do
