@@ -148,6 +148,10 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
         line.split("); ").take(2).collect::<Vec<_>>().join("); ")
     };
     assert_eq!(report(&again), report(&said));
+    // the rate is this process's, over the steps it ran; an uninterrupted run says no more
+    let ran = ssdem::io::read(&d.join("i.h5")).unwrap().sys.step - at_step;
+    assert!(again.contains(&format!("particle-steps/s (this run's {ran} steps)")), "{again}");
+    assert!(!said.contains("this run's"), "{said}");
     assert!(report(&said).starts_with(&format!("abrade: {STEPS} steps")), "{said}");
     // --force discards this command's checkpoint and starts from the input
     std::fs::write(&ckpt, &bytes).unwrap();
@@ -305,6 +309,9 @@ fn kill_and_resume(stage: &str, input: &str, dir: &Path, kills: usize, seed: u64
         if at_step >= 0 {
             let from = format!("{stage}: resuming from {} at step {at_step}", ckpt.display());
             assert!(said.contains(&from), "{said}");
+            // its rate is over the steps it ran, not the whole command's
+            let ran = ssdem::io::read(Path::new(&out)).unwrap().sys.step - at_step;
+            assert!(said.contains(&format!("particle-steps/s (this run's {ran} steps)")), "{said}");
         }
     }
     assert_same_state(Path::new(&reference), Path::new(&out));

@@ -93,9 +93,11 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let mut start_step = snap.sys.step;
     // where the command started (N_d, N_bj, time), for its closing report: a checkpoint keeps it
     let mut began: Option<(usize, usize, f64)> = None;
+    let mut resumed = false;
     if let Some((ck, s0, state)) = checkpoint::try_resume("abrade", out, &key, c)? {
         snap.sys = ck.sys;
         start_step = s0;
+        resumed = true;
         began = serde_json::from_value(state["began"].clone()).ok();
     }
     let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
@@ -135,6 +137,8 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         let mut steps = 0u64;
         // spheres removed from the domain take no part: the rate counts the active ones
         let mut particle_steps = 0f64;
+        // the steps this process runs (a resumed run's count starts at the checkpoint's)
+        let run_from = e.sys.step;
         let half_dt = 0.5 * s.integration.dt;
         let wanted = Wanted {
             detached: &s.output.milestones_detached,
@@ -229,7 +233,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             e.sys.abraded(e.n_detached),
             e.n_broken,
             e.n_broken - b0,
-            super::rate(particle_steps, wall),
+            super::run_rate(particle_steps, wall, e.sys.step - run_from, resumed),
             out.display()
         );
         Ok(())

@@ -234,6 +234,8 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         if !resumed && !continuing {
             e.prime();
         }
+        // the steps this process runs (a resumed run's count starts at the checkpoint's)
+        let run_from = e.sys.step;
         let area = e.sys.lx * e.sys.ly;
         let load = pressure * area;
         let n_mobile = (0..e.sys.particles.len()).filter(|&i| e.sys.particles.is_free(i)).count().max(1);
@@ -305,7 +307,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             s.compact.check_every,
             e.sys.walls.upper_z,
             e.n_broken - broken0,
-            super::rate(steps as f64 * n as f64, wall),
+            super::run_rate(((e.sys.step - run_from) * n as i64) as f64, wall, e.sys.step - run_from, resumed),
             out.display()
         );
         Ok(())

@@ -382,6 +382,16 @@ pub fn beside(out: &Path, suffix: &str) -> PathBuf {
     out.with_file_name(format!("{stem}.{suffix}"))
 }
 
+/// A stepping stage's closing rate: the particle-steps this process ran over its wall time.
+/// A resumed run's step count is the whole command's, so its rate says how many steps this
+/// process ran (`steps_run`), which are the ones it timed.
+pub fn run_rate(particle_steps: f64, seconds: f64, steps_run: i64, resumed: bool) -> String {
+    match resumed {
+        true => format!("{} (this run's {steps_run} steps)", rate(particle_steps, seconds)),
+        false => rate(particle_steps, seconds),
+    }
+}
+
 /// Formats a rate.
 pub fn rate(particle_steps: f64, seconds: f64) -> String {
     if seconds > 0.0 {

@@ -171,6 +171,8 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             e.prime();
         }
         let n = e.sys.particles.len();
+        // the steps this process runs (a resumed run's count starts at the checkpoint's)
+        let run_from = e.sys.step;
         let area = e.sys.lx * e.sys.ly;
         let bar = Progress::new("sinter", Some(s.sinter.max_steps), c.quiet);
         let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
@@ -267,7 +269,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         crate::say!(
             "sinter: {steps} steps ({reason}); bulk packing {packing:.4}, slab {:.2} thick; bonded at wall pressure {bonded_at:.2e}; {made} joints, {jpp:.2} joints per particle; {} -> {}",
             pl.hi - pl.lo,
-            super::rate((steps as f64) * n as f64, wall),
+            super::run_rate(((e.sys.step - run_from) * n as i64) as f64, wall, e.sys.step - run_from, resumed),
             out.display()
         );
         Ok(())
