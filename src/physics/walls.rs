@@ -1,5 +1,7 @@
 //! Plane walls, used by sintering to compress the loose sample (§2.5, Fig. 4b): the contact
-//! law of §2.3.1 against a rigid, infinitely massive plane (M_ij = M_i).
+//! law of §2.3.1 against a rigid, infinitely massive plane (M_ij = M_i), repulsion and
+//! damping only. A plane is a mould, not silica, so it takes no adhesion γ (MODEL.md's γ is
+//! between spheres; its default, 0, makes the two laws the same).
 
 use super::Laws;
 
