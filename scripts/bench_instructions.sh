@@ -24,12 +24,16 @@ scene=${SSDEM_BENCH_SCENE:-$(dirname "$0")/../../shared/bench/scene8k.txt.gz}
 command -v valgrind >/dev/null || { echo "bench_instructions: valgrind not found (apt-get install valgrind)" >&2; exit 1; }
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-valgrind --tool=callgrind --callgrind-out-file="$out/cg" "$bin" bench --scene "$scene" --threads 1 --steps "$steps" ${extra[@]+"${extra[@]}"} >"$out/bench" 2>"$out/vg"
+valgrind --tool=callgrind --callgrind-out-file="$out/cg" "$bin" bench --scene "$scene" --threads 1 --steps "$steps" ${extra[@]+"${extra[@]}"} >"$out/bench" 2>"$out/vg" || {
+  echo "bench_instructions: the bench failed under valgrind:" >&2
+  { cat "$out/bench"; grep -v '^==' "$out/vg"; } | tail -n 5 >&2
+  exit 1
+}
 callgrind_annotate --inclusive=yes "$out/cg" >"$out/ann" 2>/dev/null
 # the inclusive count of the first line naming a function
 # (empty when none does, for the check below)
 count() { { grep -m1 -E "[: ]$1( \[|$)" "$out/ann" || true; } | awk '{gsub(",", "", $1); print $1}'; }
-read -r n joints < <(sed -n 's/.*: \([0-9]*\) particles, \([0-9]*\) joints.*/\1 \2/p' "$out/bench")
+read -r n joints < <(sed -n 's/.*: \([0-9]*\) particles, \([0-9]*\) joints.*/\1 \2/p' "$out/bench") || true
 # the joints the engine evaluates: those inside the rigid type-3 layer are skipped
 evaluated=$(sed -n 's/^joints evaluated: \([0-9]*\) of .*/\1/p' "$out/bench")
 joints=${evaluated:-$joints}

@@ -117,5 +117,35 @@ mod tests {
             touching += (want != [0.0; 3]) as usize;
         }
         assert!(touching > 300 && touching < pairs.len() / 2, "{touching} in reach");
+        // with Coulomb friction, the force and the torque slots alike (spinning spheres)
+        for w in p.omega.iter_mut() {
+            *w = std::array::from_fn(|_| r.gen_range(-0.02..0.02));
+        }
+        let laws = Laws { mu: 0.3, ..laws };
+        let c = Candidates {
+            laws: &laws,
+            p: &p,
+            pairs: &pairs,
+            lx,
+            ly,
+            prefetch: true,
+        };
+        let mut slots = vec![[f64::NAN; 3]; pairs.len()];
+        let mut tslots = vec![[f64::NAN; 4]; pairs.len()];
+        contacts_kernel(c, &mut slots, &mut tslots);
+        let mut rubbing = 0;
+        for k in 0..pairs.len() {
+            let (mut want, mut twant) = ([f64::NAN; 3], [f64::NAN; 4]);
+            c.one_frictional(k, &mut want, &mut twant);
+            assert_eq!(slots[k].map(f64::to_bits), want.map(f64::to_bits), "candidate {k}: {:?}", pairs[k]);
+            assert_eq!(
+                tslots[k].map(f64::to_bits),
+                twant.map(f64::to_bits),
+                "candidate {k}: {:?}",
+                pairs[k]
+            );
+            rubbing += (twant[..3] != [0.0; 3]) as usize;
+        }
+        assert!(rubbing > 300, "{rubbing} with a friction torque");
     }
 }

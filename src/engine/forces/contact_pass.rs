@@ -71,14 +71,8 @@ pub fn contacts_kernel(c: Candidates, slots: &mut [V3], tslots: &mut [TorqueSlot
     }
     let lanes = crate::lanes_available();
     slots.par_chunks_mut(CHUNK).enumerate().for_each(|(k0, slot)| {
-        #[cfg(target_arch = "x86_64")]
-        if lanes {
-            // SAFETY: the processor has AVX2
-            return unsafe { c.chunk_avx2(k0 * CHUNK, slot) };
-        }
-        for k in 0..slot.len() {
-            c.one(k0 * CHUNK + k, &mut slot[k]);
-        }
+        let c0 = k0 * CHUNK;
+        c.each(c0, lanes, &mut PlainSlots(slot));
     });
 }
 
@@ -95,11 +89,44 @@ impl Candidates<'_> {
         }
     }
 
-    /// The candidates from `c0` into `slots`, four at a time where the lanes find them all
-    /// out of reach ([`crate::engine::contact_lanes`]); the others one by one. The same bits.
+    /// Candidate `c`'s slots with Coulomb friction: its force on i and its torque terms, or +0.
+    #[inline(always)]
+    pub(in crate::engine) fn one_frictional(&self, c: usize, slot: &mut V3, tslot: &mut TorqueSlot) {
+        let (laws, p) = (self.laws, self.p);
+        *slot = [0.0; 3];
+        *tslot = [0.0; 4];
+        let Some(g) = self.geometry(c) else { return };
+        let (i, m) = (g.i, g.m);
+        let (wi, wm) = (v(&p.omega[i]), v(&p.omega[m]));
+        let (ri, rm) = (p.radius[i], p.radius[m]);
+        if let Some(f) = contact::frictional_on_i(laws, &g.d, ri, rm, &g.vrel, &wi, &wm, p.mass[i], p.mass[m]) {
+            *slot = a(&f.f);
+            *tslot = [f.n_cross_ft[0], f.n_cross_ft[1], f.n_cross_ft[2], f.half_overlap];
+        }
+    }
+
+    /// Fills the chunk `slots` of the candidates from `c0`, in order. With `lanes` (a
+    /// processor with AVX2), four at a time go through the lanes' reach test
+    /// ([`crate::engine::contact_lanes`]): those out of reach, where the contact law adds
+    /// nothing, get +0 without it; the others, and all without `lanes`, are evaluated by the
+    /// scalar law, which gives those +0 too: the same bits.
+    #[inline(always)]
+    fn each(&self, c0: usize, lanes: bool, slots: &mut impl ChunkSlots) {
+        #[cfg(target_arch = "x86_64")]
+        if lanes {
+            // SAFETY: `lanes` only where the processor has AVX2
+            return unsafe { self.each_avx2(c0, slots) };
+        }
+        let _ = lanes;
+        for k in 0..slots.len() {
+            slots.near(self, c0 + k, k);
+        }
+    }
+
+    /// [`Candidates::each`] with the lanes.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn chunk_avx2(&self, c0: usize, slots: &mut [V3]) {
+    fn each_avx2(&self, c0: usize, slots: &mut impl ChunkSlots) {
         let len = slots.len();
         let mut k = 0;
         const W: usize = lanes::W;
@@ -113,15 +140,15 @@ impl Candidates<'_> {
             let far = crate::engine::contact_lanes::out_of_reach(self.p, pairs, self.lx, self.ly).unwrap_or(0);
             for l in 0..W {
                 if far >> l & 1 != 0 {
-                    slots[k + l] = [0.0; 3];
+                    slots.far(k + l);
                 } else {
-                    self.one(c0 + k + l, &mut slots[k + l]);
+                    slots.near(self, c0 + k + l, k + l);
                 }
             }
             k += W;
         }
         for k in k..len {
-            self.one(c0 + k, &mut slots[k]);
+            slots.near(self, c0 + k, k);
         }
     }
 }
@@ -141,29 +168,67 @@ fn prefetch_candidate(p: &Particles, pairs: &[[u32; 2]], c: usize) {
     }
 }
 
+/// A chunk of a contact pass's slots: what a candidate out of reach gets (+0), and how one
+/// in reach is evaluated into them.
+trait ChunkSlots {
+    /// The chunk's length.
+    fn len(&self) -> usize;
+    /// Slot `k` of a candidate out of reach: +0.
+    fn far(&mut self, k: usize);
+    /// Slot `k` of candidate `c`, by the scalar law.
+    fn near(&mut self, cand: &Candidates, c: usize, k: usize);
+}
+
+/// The force slots of the frictionless law.
+struct PlainSlots<'a>(&'a mut [V3]);
+
+impl ChunkSlots for PlainSlots<'_> {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    #[inline(always)]
+    fn far(&mut self, k: usize) {
+        self.0[k] = [0.0; 3];
+    }
+    #[inline(always)]
+    fn near(&mut self, cand: &Candidates, c: usize, k: usize) {
+        cand.one(c, &mut self.0[k]);
+    }
+}
+
+/// The force and torque slots of the frictional law.
+struct FrictionalSlots<'a>(&'a mut [V3], &'a mut [TorqueSlot]);
+
+impl ChunkSlots for FrictionalSlots<'_> {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    #[inline(always)]
+    fn far(&mut self, k: usize) {
+        (self.0[k], self.1[k]) = ([0.0; 3], [0.0; 4]);
+    }
+    #[inline(always)]
+    fn near(&mut self, cand: &Candidates, c: usize, k: usize) {
+        cand.one_frictional(c, &mut self.0[k], &mut self.1[k]);
+    }
+}
+
 /// Per-contact torque slot of the frictional law: n × F_t and δ/2 (see
 /// [`contact::Frictional`]); each sphere's torque is (R − δ/2)·(n × F_t).
 pub type TorqueSlot = [f64; 4];
 
-/// [`contacts_kernel`] with Coulomb friction: the force slots and the torque slots.
+/// [`contacts_kernel`] with Coulomb friction: the force slots and the torque slots, the
+/// candidates out of reach found four at a time by the lanes, as without friction.
 fn frictional_kernel(c: Candidates, slots: &mut [V3], tslots: &mut [TorqueSlot]) {
-    let (laws, p) = (c.laws, c.p);
+    let lanes = crate::lanes_available();
     slots
         .par_chunks_mut(CHUNK)
         .zip(tslots.par_chunks_mut(CHUNK))
         .enumerate()
         .for_each(|(k0, (slot, tslot))| {
-            for k in 0..slot.len() {
-                slot[k] = [0.0; 3];
-                tslot[k] = [0.0; 4];
-                let Some(g) = c.geometry(k0 * CHUNK + k) else { continue };
-                let (i, m) = (g.i, g.m);
-                let (wi, wm) = (v(&p.omega[i]), v(&p.omega[m]));
-                let (ri, rm) = (p.radius[i], p.radius[m]);
-                if let Some(f) = contact::frictional_on_i(laws, &g.d, ri, rm, &g.vrel, &wi, &wm, p.mass[i], p.mass[m]) {
-                    slot[k] = a(&f.f);
-                    tslot[k] = [f.n_cross_ft[0], f.n_cross_ft[1], f.n_cross_ft[2], f.half_overlap];
-                }
-            }
+            let c0 = k0 * CHUNK;
+            c.each(c0, lanes, &mut FrictionalSlots(slot, tslot));
         });
 }
