@@ -14,7 +14,7 @@
 //! A contact pair out of reach contributes nothing (an exact +0), so a longer list changes
 //! no bit.
 //!
-//! One file per pass: [`joint_pass`] (1), [`contact_pass`] (2) and [`gather_pass`] (3).
+//! One file per pass: `forces/joint_pass.rs` (1), `contact_pass.rs` (2) and `gather_pass.rs` (3).
 
 #[cfg(target_arch = "x86_64")]
 use super::lanes;
@@ -23,9 +23,9 @@ use super::sums::BLOCK;
 use crate::math::V3;
 use crate::model::{Particles, Status};
 
-pub mod contact_pass;
-pub mod gather_pass;
-pub mod joint_pass;
+mod contact_pass;
+mod gather_pass;
+mod joint_pass;
 
 pub use contact_pass::{contacts_kernel, Candidates, TorqueSlot};
 pub use gather_pass::{gather, External};

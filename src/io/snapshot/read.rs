@@ -24,6 +24,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     let scene = read_scene(&r, &particles, last)?;
     let provenance = read_provenance(&r)?;
     let analysis = read_analysis(&r)?;
+    check_state_stage(&r.path, &provenance)?;
     let (abrade_start, abrade_start_detached) = read_abrade_start(&r, bare, &provenance, (step, time), &series)?;
     let compact_calm = read_compact_calm(&r)?;
     let sys = System {
@@ -50,8 +51,9 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     })
 }
 
-/// The file's format: `bare` for a file written to FORMAT.md's layout alone (see
-/// [`read`]), checked to be format [`FORMAT_VERSION`]; and the state's step and time.
+/// The file's format, checked to be format [`FORMAT_VERSION`]: `bare` for a file written to
+/// FORMAT.md's layout alone, without the names ssdem adds (read with defaults for what it
+/// lacks); and the state's step and time.
 fn read_header(r: &Reader) -> Result<(bool, i64, f64)> {
     let fp = &r.path;
     if !r.has("/ssdem") {
@@ -331,9 +333,8 @@ fn read_scene(r: &Reader, particles: &Particles, last: [f64; 3]) -> Result<Scene
     Ok(scene)
 }
 
-/// `/ssdem/provenance`, with `state_stage` checked against the stage.
+/// `/ssdem/provenance` (its `state_stage` checked by [`check_state_stage`]).
 fn read_provenance(r: &Reader) -> Result<Provenance> {
-    let fp = &r.path;
     let pv = "/ssdem/provenance";
     let provenance = Provenance {
         stage: r.attr_str(pv, "stage")?,
@@ -352,6 +353,13 @@ fn read_provenance(r: &Reader) -> Result<Provenance> {
         resume_start_step: r.attr::<i64>(pv, "resume_start_step").unwrap_or(-1),
         resume_state: r.attr_str(pv, "resume_state").unwrap_or_default(),
     };
+    Ok(provenance)
+}
+
+/// Checks `/ssdem/provenance`'s `state_stage` against the file's stage: its own, or for an
+/// `analyze` output the stage of the state it analysed.
+fn check_state_stage(fp: &str, provenance: &Provenance) -> Result<()> {
+    let pv = "/ssdem/provenance";
     // the stage whose state this is: the writer's own, or for analyze the state it analysed
     let state_ok = match provenance.stage.as_str() {
         "analyze" => provenance.state_stage.is_empty() || STATE_STAGES.contains(&provenance.state_stage.as_str()),
@@ -369,7 +377,7 @@ fn read_provenance(r: &Reader) -> Result<Provenance> {
             provenance.state_stage
         );
     }
-    Ok(provenance)
+    Ok(())
 }
 
 /// `/ssdem/analysis`, in `analyze` outputs.
