@@ -8,10 +8,12 @@ This study is fixed before it runs, on samples no look has seen:
   - pipelines/fresh48t30.json and fresh48t70.json: 70 bodies 48 x 48 x 30 and 70 bodies
     48 x 48 x 70, bonded at one pressure, the scenes of domain48t30u1 and domain48t70u1 to
     the key, each abraded until it has itself detached 168 spheres;
-  - the seeds of each thickness: the first 70 of 101, 102, ... that have not failed. A
+  - the seeds of each thickness: the first 70 of 101, 102, ... 200 that have not failed. A
     sample fails when `ssdem run` exits with an error twice, the second time resuming from
-    its checkpoint, without having been interrupted; it is recorded as failed
-    (ARCHIVE/NAME/failed/seedS.json) and the next seed takes its place;
+    its checkpoint (counted across invocations in ARCHIVE/NAME/tries/), or when it ends
+    without the state the study compares (its summary refused). An interrupted run, or one
+    refused because another ssdem is writing its output, is not a failure. A failed sample
+    is recorded (ARCHIVE/NAME/failed/seedS.json) and the next seed takes its place;
   - the four metrics of §6h's verdict at N_d - N_d0 = 168: broken joints per R², cracks per R²,
     the ML decay length and the crack depth p90 below h_s;
   - one look, once all 140 samples are in: the relative difference of 30 thick against 70,
@@ -29,14 +31,18 @@ Commands:
   run [--jobs N] [--ssdem BIN] [--max K]
       runs the samples not yet archived, in the fixed order (the first seed at 70 then at
       30, the second seed, ...), N at a time on one thread each (`ssdem run PIPELINE --seed
-      S`, which resumes a sample from its checkpoint), and archives each as it ends. One
-      `run` at a time (a lock in the work directory). SIGINT or SIGTERM stop it: the samples
-      running are interrupted (they write their checkpoints) and none is counted as failed;
+      S`, which resumes a sample from its checkpoint), and archives each as it ends. The
+      samples run a copy of BIN kept in the work directory, so a rebuild does not change the
+      binary under them. One `run` at a time (a lock in the work directory). SIGINT, SIGTERM
+      or SIGHUP stop it: the samples running are interrupted (they write their checkpoints)
+      and none is counted as failed. A sample that does not reproduce its archived summary,
+      or a thickness out of seeds, stops the whole study with an error;
   status
       archives the summaries already in the work directories, and prints the counts only;
   timings
       each archived sample's stages: steps and particle-steps/s, read from its run.log
-      (the closing lines hold metrics too; only those two numbers are printed);
+      (the closing lines hold metrics too; only those numbers are printed, and not the
+      abrasion's steps);
   verdict
       the one look (refused before all 140 samples are archived).
 
@@ -49,10 +55,10 @@ import collections
 import fcntl
 import glob
 import hashlib
-import itertools
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -71,6 +77,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PIPELINES = {30: "fresh48t30", 70: "fresh48t70"}
 FIRST_SEED = 101
 N = 70
+# the last seed the pipelines list: the study runs out of replacements past it
+LAST_SEED = 200
 SIDE = 48
 ABRADED = 168
 REFERENCE = 70
@@ -82,6 +90,17 @@ SCENE = {"velocity": 0.01, "pressure": 7e-06}
 BINARY = "study_binary_sha256"
 # what `ssdem run` says when a signal stopped it (a checkpoint was written; not a failure)
 INTERRUPTED = "interrupted at step"
+# what it says when another ssdem is writing the output (an earlier run's child): busy, not
+# a failure
+BUSY = "is writing this output"
+
+
+class Refused(ValueError):
+    """A summary that is not the state and scene the study compares."""
+
+
+class Differs(ValueError):
+    """A new run of an archived sample that gave another summary."""
 
 
 def summary_path(work, t, seed):
@@ -99,18 +118,31 @@ def failed_path(archive, t, seed):
     return os.path.join(archive, PIPELINES[t], "failed", f"seed{seed}.json")
 
 
+def tries_path(archive, t, seed):
+    """Where the study counts a sample's failed runs (so that "twice" spans invocations)."""
+    return os.path.join(archive, PIPELINES[t], "tries", f"seed{seed}.json")
+
+
 def log_path(work, t, seed):
     """Where `run` keeps a sample's output (it holds the sample's metrics)."""
     return os.path.join(work, PIPELINES[t], f"seed{seed}", "run.log")
 
 
-def write_json(path, value):
-    """Writes `value` to `path` as sorted JSON through a temporary file of its own."""
+def write_json(path, value, once=False):
+    """Writes `value` to `path` as sorted JSON through a temporary file of its own; with
+    `once`, only if `path` does not exist (FileExistsError otherwise, nothing written)."""
     os.makedirs(os.path.dirname(path), exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=os.path.basename(path) + ".", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(json.dumps(value, indent=1, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(json.dumps(value, indent=1, sort_keys=True) + "\n")
+        if once:
+            os.link(tmp, path)
+        else:
+            os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
 
 
 def checked(path):
@@ -119,16 +151,16 @@ def checked(path):
     try:
         s = json.load(open(path))
     except (OSError, ValueError) as e:
-        raise ValueError(f"{path}: cannot be read as a summary ({e})")
+        raise Refused(f"{path}: cannot be read as a summary ({e})")
     at = s.get("at") or {}
     for k, want in STATE.items():
         if at.get(k) != want:
-            raise ValueError(f"{path}: at.{k} is {at.get(k)!r}, expected {want!r} (the state §6i compares)")
+            raise Refused(f"{path}: at.{k} is {at.get(k)!r}, expected {want!r} (the state §6i compares)")
     if not isinstance(s.get("n_abraded"), int) or s["n_abraded"] < ABRADED:
-        raise ValueError(f"{path}: n_abraded is {s.get('n_abraded')!r}, expected at least {ABRADED}")
+        raise Refused(f"{path}: n_abraded is {s.get('n_abraded')!r}, expected at least {ABRADED}")
     for k, want in SCENE.items():
         if s.get(k) != want:
-            raise ValueError(f"{path}: {k} is {s.get(k)!r}, expected {want!r} (the study's scene)")
+            raise Refused(f"{path}: {k} is {s.get(k)!r}, expected {want!r} (the study's scene)")
     return s
 
 
@@ -139,9 +171,12 @@ def keep_once(path, summary):
         old = {k: v for k, v in checked(path).items() if k != BINARY}
         new = {k: v for k, v in summary.items() if k != BINARY}
         if old != new:
-            raise ValueError(f"{path}: the archived summary differs from a new run's; the study expects the same bits")
+            raise Differs(f"{path}: the archived summary differs from a new run's; the study expects the same bits")
         return
-    write_json(path, summary)
+    try:
+        write_json(path, summary, once=True)
+    except FileExistsError:
+        keep_once(path, summary)  # written meanwhile by another process: compare with it
 
 
 def failed(archive, t):
@@ -153,7 +188,11 @@ def seeds(archive, t):
     """The study's seeds of thickness t: the first N of FIRST_SEED, FIRST_SEED + 1, ... that
     have not failed."""
     bad = failed(archive, t)
-    return list(itertools.islice((s for s in itertools.count(FIRST_SEED) if s not in bad), N))
+    got = [s for s in range(FIRST_SEED, LAST_SEED + 1) if s not in bad][:N]
+    if len(got) < N:
+        raise ValueError(f"{t} thick: {len(bad)} seeds failed, and the pipeline lists seeds up to {LAST_SEED} only: "
+                         f"{N - len(got)} samples have no seed to replace them (§6i)")
+    return got
 
 
 def order(archive):
@@ -221,27 +260,32 @@ def verdict(archive, got):
     return "\n".join(out)
 
 
-# a stage's closing line: "NAME: STEPS steps ..." and, for a stepping stage, "RATE particle-steps/s"
+# a stage's closing line: "NAME: STEPS steps ...", "RATE particle-steps/s" and, resumed,
+# "(this run's K steps)", the steps the rate is over
 STAGE_LINE = re.compile(r"^(sinter|compact|abrade): (\d+) steps\b")
-RATE = re.compile(r"(\d[\d.]*(?:e[+-]?\d+)?) particle-steps/s")
+RATE = re.compile(r"(\d[\d.]*(?:e[+-]?\d+)?) particle-steps/s(?: \(this run's (\d+) steps\))?")
+STAGES = ("sinter", "compact", "abrade")
 
 
 def timings(work, got):
     """Each archived sample's stage step counts and rates from its run.log, and nothing else
-    of those lines (they hold metrics)."""
-    out = ["| sample | " + " | ".join(f"{k} steps | {k} particle-steps/s" for k in ("sinter", "compact", "abrade")) + " |",
-           "|---|" + "---|---|" * 3]
+    of those lines (they hold metrics). The abrasion's step count is left out too: the steps
+    to 168 abraded measure how fast the sample was damaged."""
+    out = ["| sample | sinter steps | sinter particle-steps/s | compact steps | compact particle-steps/s | "
+           "abrade particle-steps/s |", "|---|---|---|---|---|---|"]
     for t in sorted(got):
         for seed in sorted(got[t]):
             log = log_path(work, t, seed)
-            cells = {}
+            cells = {k: ("–", "–") for k in STAGES}
             if os.path.exists(log):
                 for line in open(log):
                     m = STAGE_LINE.match(line)
+                    r = RATE.search(line)
                     if m:
-                        r = RATE.search(line)
-                        cells[m.group(1)] = f"{m.group(2)} | {r.group(1) if r else '–'}"
-            out.append(f"| {t}:{seed} | " + " | ".join(cells.get(k, "– | –") for k in ("sinter", "compact", "abrade")) + " |")
+                        rate = (r.group(1) + (f" (this run's {r.group(2)} steps)" if r.group(2) else "")) if r else "–"
+                        cells[m.group(1)] = (m.group(2), rate)
+            row = [*cells["sinter"], *cells["compact"], cells["abrade"][1]]
+            out.append(f"| {t}:{seed} | " + " | ".join(row) + " |")
     return "\n".join(out)
 
 
@@ -254,9 +298,11 @@ def sha256(path):
 
 
 def start(ssdem, digest, work, t, seed):
-    """Starts one sample through its pipeline on one thread, its output into its log."""
+    """Starts one sample through its pipeline on one thread, its output appended to its log;
+    returns the process, the log and where this run's output begins in it."""
     log = log_path(work, t, seed)
     os.makedirs(os.path.dirname(log), exist_ok=True)
+    offset = os.path.getsize(log) if os.path.exists(log) else 0
     with open(os.path.join(os.path.dirname(log), "study_binary.txt"), "a") as fh:
         fh.write(digest + "\n")
     pipeline = os.path.join(ROOT, "pipelines", f"{PIPELINES[t]}.json")
@@ -264,11 +310,25 @@ def start(ssdem, digest, work, t, seed):
            "--workdir", os.path.join(work, PIPELINES[t])]
     out = open(log, "a")
     # its own process group: a Ctrl-C reaches the children through this script only
-    return subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True), out
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    return proc, out, offset
+
+
+def study_binary(ssdem, work):
+    """A copy of `ssdem` in the work directory, which the samples run: a rebuild of the
+    original does not change the binary under a running study. Returns it and its SHA-256."""
+    copy = os.path.join(work, "fresh_study_ssdem")
+    fd, tmp = tempfile.mkstemp(dir=work, prefix="fresh_study_ssdem.", suffix=".tmp")
+    with os.fdopen(fd, "wb") as fh, open(ssdem, "rb") as src:
+        shutil.copyfileobj(src, fh)
+    os.chmod(tmp, 0o755)
+    os.replace(tmp, copy)  # a child still running the old copy keeps its file
+    return copy, sha256(copy)
 
 
 def run(work, archive, ssdem, jobs, limit):
-    """Runs the samples not yet archived, `jobs` at a time, archiving each as it ends."""
+    """Runs the samples not yet archived, `jobs` at a time, archiving each as it ends; at most
+    `limit` new samples (None: all), retries aside."""
     os.makedirs(work, exist_ok=True)
     lock = open(os.path.join(work, "fresh_study.lock"), "w")
     try:
@@ -276,27 +336,46 @@ def run(work, archive, ssdem, jobs, limit):
     except BlockingIOError:
         raise SystemExit(f"{lock.name}: another fresh_study.py run holds the study")
     stop = []
+    running = {}  # (t, seed) -> (process, log, offset)
 
     def on_signal(sig, _frame):
+        # the first signal interrupts the samples, which write their checkpoints; a second
+        # one sent on to ssdem would end it without one
+        if not stop:
+            for proc, _, _ in running.values():
+                proc.send_signal(signal.SIGINT)
         stop.append(sig)
-        for proc, _, _ in running.values():
-            proc.send_signal(signal.SIGINT)
 
-    running = {}  # (t, seed) -> (process, log, try)
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    digest = sha256(ssdem)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, on_signal)
+    ssdem, digest = study_binary(ssdem, work)
     got = collect(work, archive)
-    queue = collections.deque((t, s, 1) for t, s in order(archive) if s not in got[t])
+    queue = collections.deque((t, s) for t, s in order(archive) if s not in got[t])
+    retry = collections.deque()  # samples that failed once, resumed next, whatever the limit
     started = 0
     ended = set()  # the samples this run has seen end, archived or not
-    while running or (queue and not stop and started < limit):
-        while queue and not stop and started < limit and len(running) < jobs:
-            t, s, n = queue.popleft()
-            running[(t, s)] = (*start(ssdem, digest, work, t, s), n)
-            started += n == 1
+    error = None
+
+    def replace(t):
+        # the seed that takes a failed one's place: the one of its thickness nothing has run
+        queue.extend((t2, s2) for t2, s2 in order(archive) if t2 == t and s2 not in got[t]
+                     and (t2, s2) not in ended and (t2, s2) not in running and (t2, s2) not in queue)
+
+    def fresh():
+        return queue and (limit is None or started < limit)
+
+    while running or (not stop and (retry or fresh())):
+        while not stop and len(running) < jobs and (retry or fresh()):
+            if retry:
+                t, s = retry.popleft()
+            else:
+                t, s = queue.popleft()
+                started += 1
+            running[(t, s)] = start(ssdem, digest, work, t, s)
+            if stop:  # a signal between the start and the line above
+                running[(t, s)][0].send_signal(signal.SIGINT)
         time.sleep(0.2)
-        for (t, s), (proc, out, n) in list(running.items()):
+        for (t, s), (proc, out, offset) in list(running.items()):
             rc = proc.poll()
             if rc is None:
                 continue
@@ -304,26 +383,47 @@ def run(work, archive, ssdem, jobs, limit):
             del running[(t, s)]
             ended.add((t, s))
             log = log_path(work, t, s)
-            if rc == 0:
-                try:
-                    archive_from(work, archive, t, s)
-                    print(f"{t}:{s} archived", flush=True)
-                except ValueError as e:
-                    print(f"{t}:{s} not archived: {e}", flush=True)
-            elif stop or INTERRUPTED in open(log).read():
-                print(f"{t}:{s} interrupted (exit status {rc}; its checkpoint continues it; {log})", flush=True)
-            elif n == 1:
-                print(f"{t}:{s} failed (exit status {rc}; {log}); trying once more from its checkpoint", flush=True)
-                queue.appendleft((t, s, 2))
-            else:
-                write_json(failed_path(archive, t, s), {"exit_status": rc, "log": log, BINARY: digest})
-                print(f"{t}:{s} failed twice (exit status {rc}; {log}): recorded as failed, replaced by the next seed",
-                      flush=True)
-                # the seed that takes its place: the one of its thickness nothing has run
-                queue.extend((t2, s2, 1) for t2, s2 in order(archive) if t2 == t and s2 not in got[t]
-                             and (t2, s2) not in ended and (t2, s2) not in running
-                             and all(q[:2] != (t2, s2) for q in queue))
+            with open(log) as fh:
+                fh.seek(offset)
+                said = fh.read()
+            try:
+                if rc == 0:
+                    try:
+                        archive_from(work, archive, t, s)
+                        got[t][s] = True
+                        print(f"{t}:{s} archived", flush=True)
+                    except Refused as e:
+                        write_json(failed_path(archive, t, s), {"refused": str(e), "log": log, BINARY: digest}, once=True)
+                        print(f"{t}:{s} ended without the state the study compares ({e}): recorded as failed, "
+                              "replaced by the next seed", flush=True)
+                        replace(t)
+                elif stop or INTERRUPTED in said:
+                    print(f"{t}:{s} interrupted (exit status {rc}; its checkpoint continues it; {log})", flush=True)
+                elif BUSY in said:
+                    print(f"{t}:{s} busy: another ssdem is writing its output, not counted as a failure ({log})",
+                          flush=True)
+                else:
+                    tries = tries_path(archive, t, s)
+                    n = (json.load(open(tries))["failures"] if os.path.exists(tries) else 0) + 1
+                    write_json(tries, {"failures": n, "exit_status": rc, "log": log, BINARY: digest})
+                    if n < 2:
+                        print(f"{t}:{s} failed (exit status {rc}; {log}); trying once more from its checkpoint",
+                              flush=True)
+                        retry.append((t, s))
+                    else:
+                        write_json(failed_path(archive, t, s), {"exit_status": rc, "log": log, BINARY: digest},
+                                   once=True)
+                        print(f"{t}:{s} failed twice (exit status {rc}; {log}): recorded as failed, replaced by the "
+                              "next seed", flush=True)
+                        replace(t)
+            except (Differs, ValueError) as e:
+                # a sample that did not reproduce, or no seed left: the study stops as a whole
+                error = error or str(e)
+                print(f"{t}:{s}: {e}; stopping the study", flush=True)
+                on_signal(signal.SIGTERM, None)
     print(status(archive, collect(work, archive)))
+    if error:
+        raise SystemExit(f"fresh_study.py: {error}")
     if stop:
         sys.exit(1)
 
@@ -335,11 +435,11 @@ def main():
     ap.add_argument("--archive", default=os.path.join(ROOT, "data", "accuracy", "fresh_summaries"))
     ap.add_argument("--ssdem", default=os.path.join(ROOT, "target", "release", "ssdem"))
     ap.add_argument("--jobs", type=int, default=1, help="samples run at once, one thread each")
-    ap.add_argument("--max", type=int, default=2 * N, help="start at most this many samples")
+    ap.add_argument("--max", type=int, default=None, help="start at most this many new samples (retries aside)")
     a = ap.parse_args()
     if a.jobs < 1:
         ap.error(f"--jobs: expected at least 1, got {a.jobs}")
-    if a.max < 0:
+    if a.max is not None and a.max < 0:
         ap.error(f"--max: expected at least 0, got {a.max}")
     work, archive, ssdem = (os.path.abspath(p) for p in (a.work, a.archive, a.ssdem))
     try:

@@ -398,7 +398,7 @@ fn study_intervals_match_their_scatter() {
 #[test]
 fn the_fresh_study_prints_no_metric_before_its_one_look() {
     let text = py_test("test_fresh_study.py");
-    assert_eq!(text.matches(": ok").count(), 6, "{text}");
+    assert_eq!(text.matches(": ok").count(), 7, "{text}");
 }
 
 /// Runs the script test `tests/py/NAME` with [`python`]; asserts that it succeeded and

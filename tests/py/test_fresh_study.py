@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """scripts/fresh_study.py keeps its study a single look (docs/accuracy.md §6i).
 
-It must print no metric before all 120 samples are archived, must archive exactly the
+It must print no metric before all 140 samples are archived, must archive exactly the
 samples that ran, in the fixed order, must refuse a summary of another state or seed, and
 at the one look must give each metric's interval by abraded_study's arithmetic. `run` is
 driven here by a stand-in for ssdem that writes a sample's summary where `ssdem run` would.
@@ -137,14 +137,14 @@ def test_timings_print_steps_and_rates_only():
         log = fs.log_path(work, 30, 101)
         os.makedirs(os.path.dirname(log))
         open(log, "w").write(
-            "sinter: 230500 steps (jammed ...); 29120 joints, 5.59 joints per particle; 6.1e6 particle-steps/s (this run's 36340 steps) -> s.h5\n"
-            "compact: 100000 steps, NOT at rest ...; 3 joints broke; 5.766e6 particle-steps/s -> c.h5\n"
-            "abrade: 18689 steps to abrasion time 1868.9 (tool travel 18.69); detached 221 (+168; 168 by the abrasion), "
-            "broken joints 1698 (+1698); 5.389e6 particle-steps/s -> a.h5\n"
-            "analyze: N_bj 1698, cracks 1103, decay length 2.47\n")
+            "sinter: 200000 steps (jammed ...); 20000 joints, 5.5 joints per particle; 6.1e6 particle-steps/s (this run's 36000 steps) -> s.h5\n"
+            "compact: 100000 steps, NOT at rest ...; 3 joints broke; 5.7e6 particle-steps/s -> c.h5\n"
+            "abrade: 17777 steps to abrasion time 1777.7 (tool travel 17.78); detached 222 (+168; 168 by the abrasion), "
+            "broken joints 1234 (+1234); 5.3e6 particle-steps/s -> a.h5\n"
+            "analyze: N_bj 1234, cracks 987, decay length 2.46\n")
         rc, out = cli("timings", "--archive", archive, "--work", work)
-        assert rc == 0 and "| 30:101 | 230500 | 6.1e6 | 100000 | 5.766e6 | 18689 | 5.389e6 |" in out, out
-        assert "1698" not in out and "1103" not in out and "2.47" not in out, out
+        assert rc == 0 and "| 30:101 | 200000 | 6.1e6 (this run's 36000 steps) | 100000 | 5.7e6 | 5.3e6 |" in out, out
+        assert all(x not in out for x in ("1234", "987", "2.46", "17777", "1777")), out
 
 
 FAKE = """#!{python}
@@ -152,55 +152,94 @@ import json, os, sys
 a = sys.argv[1:]
 seed, wd = int(a[a.index("--seed") + 1]), a[a.index("--workdir") + 1]
 t = int(wd[-2:])
-open({log!r}, "a").write(f"{{t}} {{seed}} " + " ".join(a[1:]) + "\\n")
+open({log!r}, "a").write(f"{{t}} {{seed}} {{os.path.basename(sys.argv[0])}} " + " ".join(a[1:]) + "\\n")
+# what this sample does at its k-th call: ok, fail, interrupt, busy or short (no state 168)
+plan = json.load(open({plan!r})).get(f"{{t}}:{{seed}}", ["ok"])
+calls = os.path.join({calls!r}, f"{{t}}-{{seed}}")
+k = int(open(calls).read()) if os.path.exists(calls) else 0
+open(calls, "w").write(str(k + 1))
+what = plan[min(k, len(plan) - 1)]
 print("broken joints per R2: 0.6789")  # what ssdem run prints: the driver must not repeat it
-if (t, seed) == (30, 102):
+if what == "fail":
     sys.exit(1)
-if (t, seed) == (30, 103):
+if what == "interrupt":
     print("ssdem: error: sinter: interrupted at step 5; checkpoint written")
+    sys.exit(1)
+if what == "busy":
+    print("ssdem: error: x.h5: another ssdem (pid 7) is writing this output")
     sys.exit(1)
 d = os.path.join(wd, f"seed{{seed}}")
 os.makedirs(d, exist_ok=True)
-s = {{"n_abraded": 168, "at": {{"point": "abraded_168", "exact": True}}, "velocity": 0.01, "pressure": 7e-06}}
+s = {{"n_abraded": 100 if what == "short" else 168, "at": {{"point": "abraded_168", "exact": True}},
+      "velocity": 0.01, "pressure": 7e-06}}
 json.dump(s, open(os.path.join(d, "at_abraded_168.json"), "w"))
 """
 
 
-def fake_ssdem(d):
-    log = os.path.join(d, "calls")
+def fake_ssdem(d, plan):
+    """A stand-in for ssdem that follows `plan` ({"T:SEED": [what at call 1, 2, ...]}) and
+    logs its calls (thickness, seed, binary name, arguments) to d/calls."""
+    log, counts = os.path.join(d, "calls"), os.path.join(d, "counts")
+    os.makedirs(counts, exist_ok=True)
+    json.dump(plan, open(os.path.join(d, "plan.json"), "w"))
     fake = os.path.join(d, "ssdem")
-    open(fake, "w").write(FAKE.format(python=sys.executable, log=log))
+    open(fake, "w").write(FAKE.format(python=sys.executable, log=log, plan=os.path.join(d, "plan.json"), calls=counts))
     os.chmod(fake, os.stat(fake).st_mode | stat.S_IEXEC)
     return fake, log
 
 
+def calls(log):
+    return [(int(c.split()[0]), int(c.split()[1])) for c in open(log).read().split("\n")[:-1]]
+
+
 def test_run_takes_the_fixed_order_and_archives_what_ran():
     """`run --max 6 --jobs 2` starts the first six unarchived samples of the fixed order with
-    one thread each, from a relative work directory, and archives those that end well; it
-    never repeats what ssdem printed; a sample that fails twice is recorded and the next
-    seed takes its place; an interrupted one is not counted as failed; a second run is
-    refused while one holds the study."""
+    one thread each, from a copy of the binary, from a relative work directory, and archives
+    those that end well; it never repeats what ssdem printed; a sample that fails twice, or
+    ends without the state, is recorded and the next seed takes its place; an interrupted or
+    busy one is not counted as failed; a second run is refused while one holds the study."""
     with tempfile.TemporaryDirectory() as d:
         archive = os.path.join(d, "archive")
-        fake, log = fake_ssdem(d)
+        fake, log = fake_ssdem(d, {"30:102": ["fail"], "30:103": ["interrupt"], "70:103": ["short"],
+                                    "70:102": ["busy"]})
         rc, out = cli("run", "--max", "6", "--jobs", "2", "--ssdem", fake, "--archive", archive, "--work", "w", cwd=d)
         assert rc == 0, out
         assert "0.6789" not in out, out
-        calls = [c.split() for c in open(log).read().split("\n")[:-1]]
-        assert all("--threads 1" in " ".join(c) for c in calls), calls
-        ran = sorted((int(c[0]), int(c[1])) for c in calls)
-        want = [(30, 101), (30, 102), (30, 102), (30, 103), (70, 101), (70, 102), (70, 103)]
-        assert ran == want, ran
-        assert "30:102 failed twice" in out and "30:103 interrupted" in out, out
+        lines = open(log).read().split("\n")[:-1]
+        assert all("--threads 1" in c and " fresh_study_ssdem " in c for c in lines), lines
+        assert sorted(calls(log)) == [(30, 101), (30, 102), (30, 102), (30, 103), (70, 101), (70, 102), (70, 103)]
+        assert "30:102 failed twice" in out and "30:103 interrupted" in out and "70:102 busy" in out, out
+        assert "70:103 ended without the state" in out, out
         assert "30 thick (fresh48t30): 1 of 70 samples archived, 1 failed" in out, out
-        assert "70 thick (fresh48t70): 3 of 70 samples archived, 0 failed" in out, out
+        assert "70 thick (fresh48t70): 1 of 70 samples archived, 1 failed" in out, out
         assert fs.seeds(archive, 30) == [s for s in range(101, 172) if s != 102]
+        assert fs.seeds(archive, 70) == [s for s in range(101, 172) if s != 103]
+        assert not os.path.exists(fs.tries_path(archive, 30, 103)) and not os.path.exists(fs.tries_path(archive, 70, 102))
         assert os.path.exists(os.path.join(d, "w", "fresh48t70", "seed101", "run.log"))
         with open(os.path.join(d, "w", "fresh_study.lock"), "w") as held:
             import fcntl
             fcntl.flock(held, fcntl.LOCK_EX)
             rc, out = cli("run", "--max", "1", "--ssdem", fake, "--archive", archive, "--work", "w", cwd=d)
             assert rc != 0 and "another fresh_study.py run holds the study" in out, out
+
+
+def test_failures_count_across_runs_and_only_this_runs_output():
+    """A sample interrupted once, then failing, is a failure although its log still says
+    "interrupted" from before; one failure in each of two invocations makes it fail twice;
+    a retry is made whatever --max."""
+    with tempfile.TemporaryDirectory() as d:
+        archive, work = os.path.join(d, "archive"), os.path.join(d, "work")
+        fake, log = fake_ssdem(d, {"70:101": ["interrupt", "fail", "ok"], "30:101": ["fail", "interrupt", "fail"]})
+        # 70:101 interrupted; 30:101 fails, is retried (--max 2 does not count it) and interrupted
+        out = cli("run", "--max", "2", "--jobs", "1", "--ssdem", fake, "--archive", archive, "--work", work)[1]
+        assert "70:101 interrupted" in out and "30:101 failed (exit status 1" in out and "30:101 interrupted" in out, out
+        assert json.load(open(fs.tries_path(archive, 30, 101)))["failures"] == 1
+        # now 70:101 fails (its log holds the earlier "interrupted") and is retried, and 30:101's
+        # second failure, in another invocation, records it as failed
+        out = cli("run", "--max", "2", "--jobs", "1", "--ssdem", fake, "--archive", archive, "--work", work)[1]
+        assert "70:101 failed (exit status 1" in out and "70:101 archived" in out, out
+        assert "30:101 failed twice" in out, out
+        assert 101 not in fs.seeds(archive, 30) and fs.seeds(archive, 30)[-1] == 171
 
 
 if __name__ == "__main__":
