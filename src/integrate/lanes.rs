@@ -32,13 +32,20 @@ pub fn kick_factors(h: f64, m: &[f64; W], r: &[f64; W]) -> ([f64; W], [f64; W]) 
 #[target_feature(enable = "avx2")]
 #[inline]
 pub fn rotate_by(q: &[[f64; 4]; W], w: &[V3; W], dt: f64) -> ([[f64; 4]; W], [bool; W]) {
+    let V { x: wx, y: wy, z: wz } = load3_rows(w);
+    let w2 = add(add(mul(wx, wx), mul(wy, wy)), mul(wz, wz));
+    // ω = 0 keeps the orientation, as the scalar code returns it unchanged
+    let still = _mm256_cmp_pd::<_CMP_EQ_OQ>(w2, _mm256_setzero_pd());
+    if _mm256_movemask_pd(still) == 0b1111 {
+        // four spheres that do not spin (all of them while the sintering's central forces
+        // act): nothing to turn
+        return (*q, [true; W]);
+    }
     // SAFETY: q holds W orientations
     let [qw, qx, qy, qz] = unsafe { load4(q, &[0, 1, 2, 3]) };
-    let V { x: wx, y: wy, z: wz } = load3_rows(w);
     let one = splat(1.0);
     // 1 − a/b·rest: one term of the nested Taylor series
     let term = |a: F, b: f64, rest: F| sub(one, mul(div(a, splat(b)), rest));
-    let w2 = add(add(mul(wx, wx), mul(wy, wy)), mul(wz, wz));
     let norm = _mm256_sqrt_pd(w2);
     let half = mul(mul(splat(0.5), norm), splat(dt));
     let h2 = mul(half, half);
@@ -53,8 +60,6 @@ pub fn rotate_by(q: &[[f64; 4]; W], w: &[V3; W], dt: f64) -> ([[f64; 4]; W], [bo
     let rz = add(sub(add(mul(dw, qz), mul(dx, qy)), mul(dy, qx)), mul(dz, qw));
     let n2 = add(add(add(mul(rw, rw), mul(rx, rx)), mul(ry, ry)), mul(rz, rz));
     let inv = div(one, _mm256_sqrt_pd(n2));
-    // ω = 0 keeps the orientation, as the scalar code returns it unchanged
-    let still = _mm256_cmp_pd::<_CMP_EQ_OQ>(w2, _mm256_setzero_pd());
     // back to one orientation per sphere
     let out = transpose([
         select(still, qw, mul(rw, inv)),
@@ -171,8 +176,8 @@ mod tests {
             return;
         }
         let mut r = ChaCha8Rng::seed_from_u64(7);
-        let (mut taylor, mut other) = (0, 0);
-        for _ in 0..2000 {
+        let (mut taylor, mut other, mut still) = (0, 0, 0);
+        for round in 0..2000 {
             let m: [f64; W] = std::array::from_fn(|_| r.gen_range(0.3..3.0));
             let rad: [f64; W] = std::array::from_fn(|_| r.gen_range(0.5..1.5));
             let h = 0.5 * r.gen_range(0.01..0.3);
@@ -186,15 +191,19 @@ mod tests {
                 let u = nalgebra::UnitQuaternion::from_euler_angles(r.gen_range(-3.0..3.0), r.gen_range(-1.5..1.5), r.gen_range(-3.0..3.0));
                 math::q_store(&u)
             });
-            // spins from still to fast (beyond the Taylor branch), some exactly zero
+            // spins from still to fast (beyond the Taylor branch), some exactly zero, and
+            // every tenth block not spinning at all (signed zeros among its components)
             let w: [V3; W] = std::array::from_fn(|l| {
                 let s = [0.0, 1e-6, 1e-3, 0.1, 0.5, 3.0][r.gen_range(0..6)];
-                if l == 3 && r.gen_bool(0.2) {
+                if round % 10 == 0 {
+                    std::array::from_fn(|_| if r.gen_bool(0.5) { -0.0 } else { 0.0 })
+                } else if l == 3 && r.gen_bool(0.2) {
                     [0.0; 3]
                 } else {
                     [r.gen_range(-s..=s), r.gen_range(-s..=s), r.gen_range(-s..=s)]
                 }
             });
+            still += w.iter().all(|x| x.iter().all(|&c| c == 0.0)) as usize;
             let dt = r.gen_range(0.01..0.3);
             // SAFETY: AVX2 checked above
             let (out, exact) = unsafe { rotate_by(&q, &w, dt) };
@@ -215,6 +224,9 @@ mod tests {
             }
         }
         // both branches were exercised
-        assert!(taylor > 1000 && other > 100, "{taylor} Taylor lanes, {other} others");
+        assert!(
+            taylor > 1000 && other > 100 && still >= 200,
+            "{taylor} Taylor lanes, {other} others, {still} still blocks"
+        );
     }
 }
