@@ -9,7 +9,7 @@
 //! interrupted run resumable with `--resume`, with the same final bits.
 
 use super::checkpoint::{self, Checkpointer};
-use super::{check_output, engine_for, load, require_stage, save, Common};
+use super::{check_output, engine_for, inputs_of, load, require_stage, save, Common};
 use crate::engine::Drive;
 use crate::error::{bail, Result};
 use crate::model::milestones::{Now, Wanted};
@@ -69,7 +69,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let inp = load(input, "abrade", c)?;
-    require_stage(input, &inp, "abrade", &["compact", "abrade"])?;
+    require_stage(input, &inp, "abrade", inputs_of("abrade").unwrap_or_default())?;
     let s = inp.snap.scene.clone();
     super::regime::check("abrade", &s, &inp.snap.sys, c)?;
     c.say(format!(

@@ -24,7 +24,7 @@
 //!   `compact.check_every`.
 
 use super::checkpoint::{self, Checkpointer};
-use super::{check_output, engine_for, load, require_stage, save, Common};
+use super::{check_output, engine_for, inputs_of, load, require_stage, save, Common};
 use crate::engine::Drive;
 use crate::error::{bail, Result};
 use crate::math::{a, q_store, Quaternion, UnitQuaternion, Vector3};
@@ -192,7 +192,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "compact", c)?;
-    require_stage(input, &inp, "compact", &["sinter", "compact"])?;
+    require_stage(input, &inp, "compact", inputs_of("compact").unwrap_or_default())?;
     // a compact output goes on settling: its grains are in, its forces are those it stored,
     // and the quiet checks it had in a row carry on
     let continuing = inp.parent_stage == "compact";

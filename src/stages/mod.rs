@@ -310,6 +310,17 @@ pub fn save(out: &Path, e: &Engine, scene: &Scene, provenance: Provenance) -> Re
     )
 }
 
+/// The stages whose state each stepping stage takes as its input (MODEL.md's order; a
+/// compact or abrade output continues), for [`require_stage`] and `run`'s checks.
+pub fn inputs_of(stage: &str) -> Option<&'static [&'static str]> {
+    match stage {
+        "sinter" => Some(&["generate"]),
+        "compact" => Some(&["sinter", "compact"]),
+        "abrade" => Some(&["compact", "abrade"]),
+        _ => None,
+    }
+}
+
 /// Requires the input to come from one of `allowed` stages.
 pub fn require_stage(path: &Path, inp: &Input, stage: &str, allowed: &[&str]) -> Result<()> {
     let got = &inp.parent_stage;

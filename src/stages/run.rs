@@ -581,6 +581,33 @@ mod tests {
     }
 
     #[test]
+    fn a_stage_whose_input_holds_the_wrong_state_is_refused_before_any_runs() {
+        let g = serde_json::json!({"stage": "generate", "out": "g.h5"});
+        let s = serde_json::json!({"stage": "sinter", "in": "g.h5", "out": "s.h5"});
+        let c = serde_json::json!({"stage": "compact", "in": "s.h5", "out": "c.h5"});
+        let e = error(serde_json::json!({"stages": [g, s, {"stage": "abrade", "in": "s.h5", "out": "a.h5"}]}));
+        assert!(
+            e.contains("stage 2 (abrade): \"in\": s.h5 is made by stage 1 (sinter), which holds the state of a sinter output; abrade needs the output of compact or abrade"),
+            "{e}"
+        );
+        let e = error(serde_json::json!({"stages": [g, {"stage": "compact", "in": "g.h5", "out": "c.h5"}]}));
+        assert!(e.contains("compact needs the output of sinter or compact"), "{e}");
+        // an analyze output holds its input's state: abrade takes an analysed compact output,
+        // and sinter refuses it
+        let a = serde_json::json!({"stage": "analyze", "in": "c.h5", "out": "x.h5"});
+        let ok = serde_json::json!({"stages": [g, s, c, a, {"stage": "abrade", "in": "x.h5", "out": "a.h5"}]});
+        check_stages(Path::new("p.json"), &pipeline(ok)).unwrap();
+        let e = error(serde_json::json!({"stages": [g, s, c, a, {"stage": "sinter", "in": "x.h5", "out": "s2.h5"}]}));
+        assert!(
+            e.contains("x.h5 is made by stage 3 (analyze), which holds the state of a compact output"),
+            "{e}"
+        );
+        // an input from outside the pipeline is the stage's own to check when it runs
+        let outside = serde_json::json!({"stages": [{"stage": "abrade", "in": "elsewhere.h5", "out": "a.h5"}]});
+        check_stages(Path::new("p.json"), &pipeline(outside)).unwrap();
+    }
+
+    #[test]
     fn a_seed_listed_twice_is_refused() {
         let stages = serde_json::json!([{"stage": "generate", "out": "g.h5"}]);
         let twice = pipeline(serde_json::json!({"seeds": [1, 2, 1], "stages": stages}));
@@ -637,7 +664,8 @@ mod tests {
         let e = error(serde_json::json!({"stages": [gen, {"stage": "sinter", "in": "g.h5", "out": "g.h5"}]}));
         assert!(e.contains("\"out\": g.h5 is made by an earlier stage too"), "{e}");
         // the values the command line refuses
-        let ab = |field: &str, v: serde_json::Value| serde_json::json!({"stage": "abrade", "in": "g.h5", "out": "a.h5", field: v});
+        // (abrade's input from outside the pipeline: a generate output is no input of abrade)
+        let ab = |field: &str, v: serde_json::Value| serde_json::json!({"stage": "abrade", "in": "c.h5", "out": "a.h5", field: v});
         let an_at = |field: &str, v: serde_json::Value| serde_json::json!({"stage": "analyze", "in": "g.h5", "out": "z.h5", field: v});
         for (stage, message) in [
             (

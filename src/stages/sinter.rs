@@ -18,7 +18,7 @@
 //! contact forces stay of order max_pressure·(2R)², well under the yield force.
 
 use super::checkpoint::{self, Checkpointer};
-use super::{check_output, engine_for, load, require_stage, save, Common};
+use super::{check_output, engine_for, inputs_of, load, require_stage, save, Common};
 use crate::engine::{Drive, External, Planes};
 use crate::error::{bail, Result};
 use crate::math::separation;
@@ -125,7 +125,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             super::parent_described(&inp)
         );
     }
-    require_stage(input, &inp, "sinter", &["generate"])?;
+    require_stage(input, &inp, "sinter", inputs_of("sinter").unwrap_or_default())?;
     let s = inp.snap.scene.clone();
     super::regime::check("sinter", &s, &inp.snap.sys, c)?;
     let key = checkpoint::command_key("sinter", &inp.snap.provenance.parent_sha256, "", &s);

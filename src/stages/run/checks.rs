@@ -88,6 +88,17 @@ pub(super) fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
         if pl.stages[..k].iter().any(|e| e.out == s.out) {
             bad(format!("\"out\": {} is made by an earlier stage too", s.out));
         }
+        // an input made by an earlier stage must hold a state this stage takes
+        if let (Some(allowed), Some(up)) = (crate::stages::inputs_of(name), producer(pl, k)) {
+            if let Some(state) = state_made(pl, up).filter(|st| !allowed.contains(st)) {
+                bad(format!(
+                    "\"in\": {} is made by stage {up} ({}), which holds the state of a {state} output; {name} needs the output of {}",
+                    pl.stages[up].out,
+                    pl.stages[up].stage,
+                    allowed.join(" or ")
+                ));
+            }
+        }
         // run writes the sample's scene there
         for (field, name) in [("out", Some(&s.out)), ("json", s.json.as_ref())] {
             if name.is_some_and(|n| n == "scene.json") {
@@ -182,4 +193,21 @@ pub(super) fn upstream(pl: &Pipeline, k: usize) -> Vec<usize> {
     }
     chain.reverse();
     chain
+}
+
+/// The earlier stage that makes stage `k`'s input, if one does.
+fn producer(pl: &Pipeline, k: usize) -> Option<usize> {
+    let input = pl.stages[k].input.as_ref()?;
+    pl.stages[..k].iter().rposition(|e| &e.out == input)
+}
+
+/// The stage whose state stage `k`'s output holds: its own, but for analyze, which keeps its
+/// input's (`None` when that input comes from outside the pipeline or the stage is unknown).
+fn state_made(pl: &Pipeline, k: usize) -> Option<&str> {
+    let stage = pl.stages[k].stage.as_str();
+    match stage {
+        "analyze" => producer(pl, k).and_then(|up| state_made(pl, up)),
+        _ if STAGES.contains(&stage) => Some(stage),
+        _ => None,
+    }
 }
