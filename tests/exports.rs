@@ -147,7 +147,19 @@ fn lammps_data_round_trip() {
     let i = at(d, "i.h5");
     let msg = ssdem(&["import", "lammps", &data, "-o", &i]);
     assert!(msg.contains("a compact snapshot"), "{msg}");
+    // the data holds no physics: the import says so, and names the scene the export wrote
+    let kept = at(d, "c.scene.json");
+    assert!(
+        msg.contains("warning: import:") && msg.contains("holds no scene") && msg.contains(&format!("{kept} lies beside it")),
+        "{msg}"
+    );
     let (x, y) = (ssdem::io::read(Path::new(&c)).unwrap(), ssdem::io::read(Path::new(&i)).unwrap());
+    // with it, the round trip keeps the scene too (the defaults differ from the tiny chain's)
+    assert_ne!(x.scene.to_value(), y.scene.to_value());
+    let ik = at(d, "ik.h5");
+    let msg = ssdem(&["import", "lammps", &data, "-o", &ik, "--config", &kept]);
+    assert!(!msg.contains("warning"), "{msg}");
+    assert_eq!(ssdem::io::read(Path::new(&ik)).unwrap().scene.to_value(), x.scene.to_value());
     let (p, q) = (&x.sys.particles, &y.sys.particles);
     assert_eq!(p.len(), q.len());
     let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();

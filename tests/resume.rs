@@ -210,6 +210,9 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
         "{e}"
     );
     assert!(Path::new(&input).exists());
+    // a command that writes no checkpoint has no such rule: an export beside it is fine
+    ssdem(&["export", "mcap", &input, "-o", &at(d, "k.mcap"), "--quiet"]);
+    assert!(d.join("k.mcap").exists() && Path::new(&input).exists());
 }
 
 #[test]

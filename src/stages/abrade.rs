@@ -9,7 +9,7 @@
 //! interrupted run resumable with `--resume`, with the same final bits.
 
 use super::checkpoint::{self, Checkpointer};
-use super::{check_output, engine_for, inputs_of, load, require_stage, save, Common};
+use super::{check_stepping_output, engine_for, inputs_of, load, require_stage, save, Common};
 use crate::engine::Drive;
 use crate::error::{bail, Result};
 use crate::model::milestones::{Now, Wanted};
@@ -66,7 +66,7 @@ impl Stop {
 /// `ssdem abrade IN.h5 -o OUT.h5 [--steps N] [--until-time T] [--until-detached N]
 /// [--until-abraded N] [--until-all]`.
 pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
-    let _lock = check_output(out, Some(input), c)?;
+    let _lock = check_stepping_output(out, input, c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let inp = load(input, "abrade", c)?;
     require_stage(input, &inp, "abrade", inputs_of("abrade").unwrap_or_default())?;

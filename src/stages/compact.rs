@@ -24,7 +24,7 @@
 //!   `compact.check_every`.
 
 use super::checkpoint::{self, Checkpointer};
-use super::{check_output, engine_for, inputs_of, load, require_stage, save, Common};
+use super::{check_stepping_output, engine_for, inputs_of, load, require_stage, save, Common};
 use crate::engine::Drive;
 use crate::error::{bail, Result};
 use crate::math::{a, q_store, Quaternion, UnitQuaternion, Vector3};
@@ -189,7 +189,7 @@ pub fn insert(sys: &mut System, s: &Scene) -> Result<()> {
 
 /// `ssdem compact IN.h5 -o OUT.h5`: compacts a sinter output, or continues a compact one.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
-    let _lock = check_output(out, Some(input), c)?;
+    let _lock = check_stepping_output(out, input, c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "compact", c)?;
     require_stage(input, &inp, "compact", inputs_of("compact").unwrap_or_default())?;

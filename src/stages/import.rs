@@ -279,6 +279,21 @@ pub fn lammps(data: &Path, out: &Path, c: &Common) -> Result<()> {
     }
     let scene = crate::scene::resolve(Some(base), &configs, &c.set)
         .map_err(|e| anyhow!("{fp}: the scene for this sample ({e}); adjust it with --set or --config"))?;
+    if configs.is_empty() {
+        // a data file carries spheres and bonds, not the physics: say what the snapshot takes
+        let kept = super::beside(data, "scene.json");
+        let hint = match kept.exists() {
+            true => format!("{} lies beside it (export lammps wrote it): give it with --config", kept.display()),
+            false => "export lammps writes the scene it came from beside its output (NAME.scene.json): give that with --config".into(),
+        };
+        crate::say!(
+            "warning: import: {fp} holds no scene, so the physics is ssdem's defaults with the file's box and grains{}: abrade.pressure = {:e}, abrade.velocity = {:e}, joint.yield_force = {:e}, and so on; {hint}",
+            if c.set.is_empty() { "" } else { " and --set" },
+            scene.abrade.pressure,
+            scene.abrade.velocity,
+            scene.joint.yield_force
+        );
+    }
     if let (Some(m), true) = (scene.upper.mass, sys.walls.has_upper()) {
         sys.walls.upper_mass = m;
     }
@@ -310,9 +325,13 @@ pub fn lammps(data: &Path, out: &Path, c: &Common) -> Result<()> {
     Ok(())
 }
 
-/// `ssdem export lammps IN.h5 -o OUT.data`.
+/// `ssdem export lammps IN.h5 -o OUT.data`, and the snapshot's scene beside it as
+/// `OUT.scene.json`, which LAMMPS data cannot hold: `import lammps OUT.data --config
+/// OUT.scene.json` gives the snapshot back with its physics.
 pub fn export(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_output(out, Some(input), c)?;
+    let scene_out = super::beside(out, "scene.json");
+    let _scene_lock = check_output(&scene_out, Some(input), c)?;
     let snap = io::read(input)?;
     let title = format!(
         "ssdem {} {} snapshot {} at step {}",
@@ -325,11 +344,16 @@ pub fn export(input: &Path, out: &Path, c: &Common) -> Result<()> {
     io::atomic::write_atomically(out, |tmp| {
         std::fs::write(tmp, lammps::write(&d)).map_err(|e| anyhow!("{}: cannot write: {e}", out.display()))
     })?;
+    let scene = serde_json::to_string_pretty(&snap.scene.to_value())? + "\n";
+    io::atomic::write_atomically(&scene_out, |tmp| {
+        std::fs::write(tmp, scene).map_err(|e| anyhow!("{}: cannot write: {e}", scene_out.display()))
+    })?;
     c.say(format!(
-        "export: {} atoms, {} bonds -> {}",
+        "export: {} atoms, {} bonds -> {} (and its scene -> {})",
         d.atoms.len(),
         d.bonds.len(),
-        out.display()
+        out.display(),
+        scene_out.display()
     ));
     Ok(())
 }

@@ -189,6 +189,20 @@ fn restart_frames(path: &Path, stage: &str, snap: &mut Snapshot, scene: &Scene) 
     }
 }
 
+/// [`check_output`] for a stepping stage (sinter, compact, abrade), whose checkpoints go
+/// beside its output: they must not be the input either, which the run would move, continue
+/// or write over.
+pub fn check_stepping_output(out: &Path, input: &Path, c: &Common) -> Result<crate::io::atomic::OutputLock> {
+    if crate::io::atomic::same_file(input, &checkpoint::path_for(out)) {
+        bail!(
+            "{}: the input {} is where this output's checkpoints go; choose another -o",
+            out.display(),
+            input.display()
+        );
+    }
+    check_output(out, Some(input), c)
+}
+
 /// Refuses to overwrite an existing output without `--force`, an output that is the input or
 /// a `--config` file (compared as resolved paths, see [`crate::io::atomic::same_file`]), and an output another
 /// process is writing; returns the output's lock, held until the stage
@@ -201,14 +215,6 @@ pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crat
         if crate::io::atomic::same_file(i, out) {
             bail!(
                 "{}: the output would replace the input {}; choose another -o",
-                out.display(),
-                i.display()
-            );
-        }
-        // the run's checkpoints would move, continue or write over the input
-        if crate::io::atomic::same_file(i, &checkpoint::path_for(out)) {
-            bail!(
-                "{}: the input {} is where this output's checkpoints go; choose another -o",
                 out.display(),
                 i.display()
             );

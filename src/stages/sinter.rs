@@ -18,7 +18,7 @@
 //! contact forces stay of order max_pressure·(2R)², well under the yield force.
 
 use super::checkpoint::{self, Checkpointer};
-use super::{check_output, engine_for, inputs_of, load, require_stage, save, Common};
+use super::{check_stepping_output, engine_for, inputs_of, load, require_stage, save, Common};
 use crate::engine::{Drive, External, Planes};
 use crate::error::{bail, Result};
 use crate::math::separation;
@@ -112,7 +112,7 @@ fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
 
 /// `ssdem sinter IN.h5 -o OUT.h5`.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
-    let _lock = check_output(out, Some(input), c)?;
+    let _lock = check_stepping_output(out, input, c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "sinter", c)?;
     if inp.parent_stage == "sinter" {
