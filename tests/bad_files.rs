@@ -193,7 +193,14 @@ fn stage_order_violations_are_refused() {
     assert!(e.contains("abrade needs the output of compact or abrade"), "{e}");
     // an analyze output holds its input's state: the stages take it as they take the input,
     // and refuse it as they refuse the input
-    ssdem(&["analyze", &at(d, "s.h5"), "-o", &at(d, "s_an.h5"), "--quiet"]);
+    let said = ssdem(&["analyze", &at(d, "s.h5"), "-o", &at(d, "s_an.h5"), "--quiet"]);
+    assert!(said.contains("warning: analyze:") && said.contains("before any abrasion"), "{said}");
+    // a generate output has nothing bonded to analyse
+    let e = ssdem_fails(&["analyze", &at(d, "g.h5"), "-o", &at(d, "g_an.h5"), "--quiet"]);
+    assert!(
+        e.contains("analyze needs a bonded body, the output of sinter, compact or abrade (this file is the output of generate"),
+        "{e}"
+    );
     let e = ssdem_fails(&["abrade", &at(d, "s_an.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
     assert!(
         e.contains("abrade needs the output of compact or abrade (this file is an analyze output that holds the state of a sinter output)"),

@@ -9,7 +9,7 @@
 //! or else, with a warning giving the lag, from the first trajectory frame at or after that
 //! point. The summary says which (`at`).
 
-use super::{check_output, load, Common};
+use super::{check_output, load, parent_described, Common};
 use crate::analysis::{detach, profiles};
 use crate::error::bail;
 use crate::error::{Context, Result};
@@ -198,6 +198,22 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
     }
     let _json_lock = json_out.map(|j| check_output(j, Some(input), c)).transpose()?;
     let inp = load(input, "analyze", c)?;
+    // a generate output has no joints: nothing is attached, so there is no damage to measure
+    if inp.parent_stage == "generate" {
+        bail!(
+            "{}: analyze needs a bonded body, the output of sinter, compact or abrade (this file {}: loose spheres, with no joints to break)",
+            input.display(),
+            parent_described(&inp)
+        );
+    }
+    if ["sinter", "compact"].contains(&inp.parent_stage.as_str()) {
+        crate::say!(
+            "warning: analyze: {} holds the state of a {} output, before any abrasion: the profiles describe the body as {} left it (abrasion time 0, no N_d − N_d0)",
+            input.display(),
+            inp.parent_stage,
+            inp.parent_stage
+        );
+    }
     let mut snap = inp.snap;
     // the state is the input's, unchanged: a later stage continues from it as from the input
     // (an analysis of an analyze output written before state_stage: unknown, left empty)
