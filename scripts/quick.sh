@@ -6,4 +6,13 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 export SSDEM_PYTHON="$PWD/.venv/bin/python"
 ./target/release/ssdem run pipelines/quick.json "$@"
-.venv/bin/python scripts/plot_run.py work/quick
+# the figures of the work directory the run used (--workdir, if given)
+workdir=work/quick
+args=("$@")
+for ((k = 0; k < ${#args[@]}; k++)); do
+  case "${args[k]}" in
+    --workdir) workdir="${args[k + 1]:-$workdir}" ;;
+    --workdir=*) workdir="${args[k]#--workdir=}" ;;
+  esac
+done
+.venv/bin/python scripts/plot_run.py "$workdir"

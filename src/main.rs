@@ -292,7 +292,7 @@ enum Cmd {
         #[command(flatten)]
         o: StudyArgs,
     },
-    /// Write a snapshot for other tools (Foxglove, ParaView)
+    /// Write a snapshot for other tools (Foxglove, ParaView, LAMMPS)
     Export {
         #[command(subcommand)]
         what: ExportCmd,

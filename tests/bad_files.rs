@@ -215,6 +215,11 @@ fn stage_order_violations_are_refused() {
         info.contains("stage        analyze") && info.contains("holds the state of a sinter output"),
         "{info}"
     );
+    // its results, in one line, the summary's metrics named
+    assert!(
+        info.contains("at the final state: abrasion time") && info.contains("SSD thickness") && info.contains("ML decay length"),
+        "{info}"
+    );
 }
 
 #[test]

@@ -16,9 +16,10 @@ pub fn mcap(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let interrupt = super::interrupt::Interrupt::catch()?;
     let snap = io::read(input)?;
     io::mcap::export(&snap.sys, out, move |step| interrupt.at(step))?;
+    let frames = snap.sys.frames.len() + (snap.sys.frames.step.last() != Some(&snap.sys.step)) as usize;
     c.say(format!(
-        "export: {} frames, {} joint breaks, {} series rows -> {}",
-        snap.sys.frames.len() + (snap.sys.frames.step.last() != Some(&snap.sys.step)) as usize,
+        "export: {frames} frame{}, {} joint breaks, {} series rows -> {}",
+        if frames == 1 { "" } else { "s" },
         snap.sys.events.len(),
         snap.sys.series.len(),
         out.display()

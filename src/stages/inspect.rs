@@ -105,7 +105,11 @@ pub fn run(path: &Path) -> Result<()> {
         pv.version,
         if pv.branched { ", branched" } else { "" },
         if pv.state_of() != pv.stage {
-            format!("; holds the state of a {} output, which later stages take as such", pv.state_of())
+            format!(
+                "; holds the state of {} {} output, which later stages take as such",
+                super::article(pv.state_of()),
+                pv.state_of()
+            )
         } else {
             String::new()
         }
@@ -229,15 +233,41 @@ pub fn run(path: &Path) -> Result<()> {
         u.time_unit_s().map(|t| format!(", T = {t:.3e} s")).unwrap_or_default()
     );
     if let Some(a) = &snap.analysis {
-        say!(
-            "  analysis     {} bins; summary: {}",
-            a.h.len(),
-            a.summary.lines().take(12).collect::<Vec<_>>().join(" ")
-        );
+        say!("  analysis     {} bins; {}", a.h.len(), analysis_line(&a.summary));
     }
     use std::io::Write as _;
     match std::io::stdout().lock().write_all(o.as_bytes()) {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         r => r.context("cannot write the report to stdout"),
     }
+}
+
+/// The analysis summary's results in one line: where it was taken and the SSD metrics
+/// (FORMAT.md's summary keys; `analyze --json` writes them all).
+fn analysis_line(summary: &str) -> String {
+    let Ok(s) = serde_json::from_str::<serde_json::Value>(summary) else {
+        return "summary: not readable as JSON".into();
+    };
+    let num = |k: &str, digits: usize| s[k].as_f64().map_or("–".to_string(), |x| format!("{x:.digits$}"));
+    let at = match (s["at"]["point"].as_str(), s["at"]["source"].as_str()) {
+        (None | Some("final"), _) => "at the final state".into(),
+        (Some(p), Some(src)) => format!("at {p} ({src})"),
+        (Some(p), None) => format!("at {p}"),
+    };
+    let abraded = match s["n_abraded"].as_u64() {
+        Some(k) => format!(" ({k} by the abrasion)"),
+        None => String::new(),
+    };
+    format!(
+        "{at}: abrasion time {}; N_d {}{abraded}; N_bj {}; cracks {}; SSD thickness {} R; crack depth p90 {} R below the mean surface; ML decay length {} ± {} R; bulk density {}",
+        num("abrasion_time", 1),
+        s["n_detached"],
+        s["n_broken"],
+        s["n_cracks"],
+        num("ssd_thickness", 2),
+        num("crack_depth_p90", 2),
+        num("decay_length_ml", 2),
+        num("decay_length_ml_se", 2),
+        num("bulk_density", 4)
+    )
 }

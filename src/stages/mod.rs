@@ -348,9 +348,20 @@ pub fn parent_described(inp: &Input) -> String {
         format!("is the output of {}", inp.parent_stage)
     } else {
         format!(
-            "is an {} output that holds the state of a {} output",
-            inp.parent_writer, inp.parent_stage
+            "is {} {} output that holds the state of {} {} output",
+            article(&inp.parent_writer),
+            inp.parent_writer,
+            article(&inp.parent_stage),
+            inp.parent_stage
         )
+    }
+}
+
+/// "a" or "an" before a stage's name in a message ("an abrade output").
+pub fn article(word: &str) -> &'static str {
+    match word.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        true => "an",
+        false => "a",
     }
 }
 

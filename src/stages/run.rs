@@ -167,6 +167,12 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
         .or_else(|| pl.workdir.as_ref().map(PathBuf::from))
         .unwrap_or_else(|| PathBuf::from("work").join(pipeline.file_stem().unwrap_or_default()));
     if let Some(k) = opts.seeds.iter().find(|k| !pl.seeds.contains(k)) {
+        if pl.seeds.is_empty() {
+            bail!(
+                "{}: --seed {k}: this pipeline lists no \"seeds\" (it runs one sample, of its scene's seed); list them to run several",
+                pipeline.display()
+            );
+        }
         bail!(
             "{}: --seed {k}: expected one of the pipeline's seeds {:?}",
             pipeline.display(),

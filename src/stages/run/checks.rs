@@ -92,9 +92,10 @@ pub(super) fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
         if let (Some(allowed), Some(up)) = (crate::stages::inputs_of(name), producer(pl, k)) {
             if let Some(state) = state_made(pl, up).filter(|st| !allowed.contains(st)) {
                 bad(format!(
-                    "\"in\": {} is made by stage {up} ({}), which holds the state of a {state} output; {name} needs the output of {}",
+                    "\"in\": {} is made by stage {up} ({}), which holds the state of {} {state} output; {name} needs the output of {}",
                     pl.stages[up].out,
                     pl.stages[up].stage,
+                    crate::stages::article(state),
                     allowed.join(" or ")
                 ));
             }
