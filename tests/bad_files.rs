@@ -562,3 +562,39 @@ fn stops_and_analysis_points_that_never_hold_are_refused() {
     let e = ssdem_fails(&["analyze", "in.h5", "-o", "o.h5", "--at-detached", "3", "--at-time", "1"]);
     assert!(e.starts_with("ssdem: error: the argument") && e.trim().lines().count() == 1, "{e}");
 }
+
+#[test]
+fn a_directory_a_byte_order_mark_and_a_pipeline_given_as_a_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // a directory where a snapshot is expected: said so, not HDF5's own text
+    let e = ssdem_fails(&["inspect", &d.display().to_string()]);
+    assert!(e.contains("is a directory; expected an ssdem snapshot"), "{e}");
+    // a scene file that starts with a UTF-8 byte-order mark reads as the same file without
+    let bom = d.join("bom.json");
+    std::fs::write(
+        &bom,
+        "\u{feff}{\"domain\": {\"lx\": 12, \"ly\": 12}, \"silica\": {\"thickness\": 4}}",
+    )
+    .unwrap();
+    let b = bom.display().to_string();
+    ssdem(&[
+        "generate",
+        "-o",
+        &at(d, "g.h5"),
+        "--config",
+        &b,
+        "--set",
+        "abrasive.grains=1",
+        "--quiet",
+    ]);
+    assert_eq!(ssdem::io::read(&d.join("g.h5")).unwrap().scene.domain.lx, 12.0);
+    // a pipeline given as a scene: pointed to `ssdem run`
+    let pipeline = concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines/quick.json");
+    let e = ssdem_fails(&["generate", "-o", &at(d, "p.h5"), "--config", pipeline]);
+    assert!(
+        e.contains("a pipeline document (it has \"stages\"), not a scene; run it with `ssdem run"),
+        "{e}"
+    );
+    assert!(!d.join("p.h5").exists());
+}

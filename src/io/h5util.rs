@@ -57,6 +57,9 @@ impl Reader {
         if !path.exists() {
             bail!("{p}: no such file");
         }
+        if path.is_dir() {
+            bail!("{p}: is a directory; expected an ssdem snapshot (.h5)");
+        }
         let file = hdf5::File::open(path).map_err(|e| anyhow!("{p}: not a readable HDF5 file ({e})"))?;
         Ok(Reader { file, path: p })
     }

@@ -93,9 +93,18 @@ pub fn from_value(doc: Value, origin: &str) -> Result<Scene> {
 /// Reads a JSON document from a file, with an error that names the file.
 pub fn read_doc(path: &Path) -> Result<Value> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let v: Value = super::json::parse(&text).map_err(|e| anyhow::anyhow!("{}: malformed JSON: {e}", path.display()))?;
+    // a byte-order mark, which some editors write, is no part of the JSON
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    let v: Value = super::json::parse(text).map_err(|e| anyhow::anyhow!("{}: malformed JSON: {e}", path.display()))?;
     if !v.is_object() {
         bail!("{}: expected a JSON object (a scene document)", path.display());
+    }
+    if v.get("stages").is_some() {
+        bail!(
+            "{}: a pipeline document (it has \"stages\"), not a scene; run it with `ssdem run {}`, or give its \"scene\" in a file of its own",
+            path.display(),
+            path.display()
+        );
     }
     Ok(v)
 }
