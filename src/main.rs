@@ -180,7 +180,8 @@ enum Cmd {
         /// Output snapshot
         #[arg(short = 'o')]
         out: PathBuf,
-        /// Number of steps (with --until-all: the most steps)
+        /// Number of steps (with --until-all: the most steps). Without it, a run stops at the
+        /// scene's abrade.steps (default 300,000), --until-* or not, warning of a target unmet
         #[arg(long)]
         steps: Option<u64>,
         /// Stop at this abrasion time
