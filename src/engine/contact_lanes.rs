@@ -50,6 +50,18 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    /// The contact pass over `pairs` in the test's 12 × 12 box, prefetching.
+    fn candidates<'a>(laws: &'a Laws, p: &'a Particles, pairs: &'a [[u32; 2]]) -> Candidates<'a> {
+        Candidates {
+            laws,
+            p,
+            pairs,
+            lx: 12.0,
+            ly: 12.0,
+            prefetch: true,
+        }
+    }
+
     #[test]
     fn the_pass_by_lanes_gives_each_candidate_the_scalar_slot() {
         let mut r = ChaCha8Rng::seed_from_u64(9);
@@ -99,14 +111,7 @@ mod tests {
             v_reg: 1e-4,
             abrasive_midpoint: false,
         };
-        let c = Candidates {
-            laws: &laws,
-            p: &p,
-            pairs: &pairs,
-            lx,
-            ly,
-            prefetch: true,
-        };
+        let c = candidates(&laws, &p, &pairs);
         let mut slots = vec![[f64::NAN; 3]; pairs.len()];
         contacts_kernel(c, &mut slots, &mut []);
         let mut touching = 0;
@@ -122,14 +127,7 @@ mod tests {
             *w = std::array::from_fn(|_| r.gen_range(-0.02..0.02));
         }
         let laws = Laws { mu: 0.3, ..laws };
-        let c = Candidates {
-            laws: &laws,
-            p: &p,
-            pairs: &pairs,
-            lx,
-            ly,
-            prefetch: true,
-        };
+        let c = candidates(&laws, &p, &pairs);
         let mut slots = vec![[f64::NAN; 3]; pairs.len()];
         let mut tslots = vec![[f64::NAN; 4]; pairs.len()];
         contacts_kernel(c, &mut slots, &mut tslots);
