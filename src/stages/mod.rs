@@ -316,13 +316,15 @@ pub fn save(out: &Path, e: &Engine, scene: &Scene, provenance: Provenance) -> Re
     )
 }
 
-/// The stages whose state each stepping stage takes as its input (MODEL.md's order; a
-/// compact or abrade output continues), for [`require_stage`] and `run`'s checks.
+/// The stages whose state each stage takes as its input (MODEL.md's order; a compact or
+/// abrade output continues; analyze takes any bonded body), for [`require_stage`], analyze's
+/// own check and `run`'s checks.
 pub fn inputs_of(stage: &str) -> Option<&'static [&'static str]> {
     match stage {
         "sinter" => Some(&["generate"]),
         "compact" => Some(&["sinter", "compact"]),
         "abrade" => Some(&["compact", "abrade"]),
+        "analyze" => Some(&["sinter", "compact", "abrade"]),
         _ => None,
     }
 }

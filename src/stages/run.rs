@@ -608,6 +608,9 @@ mod tests {
             e.contains("x.h5 is made by stage 3 (analyze), which holds the state of a compact output"),
             "{e}"
         );
+        // nor does analyze take the loose spheres of a generate output
+        let e = error(serde_json::json!({"stages": [g, {"stage": "analyze", "in": "g.h5", "out": "x.h5"}]}));
+        assert!(e.contains("analyze needs the output of sinter or compact or abrade"), "{e}");
         // an input from outside the pipeline is the stage's own to check when it runs
         let outside = serde_json::json!({"stages": [{"stage": "abrade", "in": "elsewhere.h5", "out": "a.h5"}]});
         check_stages(Path::new("p.json"), &pipeline(outside)).unwrap();

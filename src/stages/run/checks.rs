@@ -184,11 +184,7 @@ pub(super) fn check_scenes(pipeline: &Path, pl: &Pipeline) -> Result<()> {
 pub(super) fn upstream(pl: &Pipeline, k: usize) -> Vec<usize> {
     let mut chain = vec![k];
     let mut at = k;
-    while let Some(up) = pl.stages[at]
-        .input
-        .as_ref()
-        .and_then(|i| pl.stages[..at].iter().rposition(|e| &e.out == i))
-    {
+    while let Some(up) = producer(pl, at) {
         chain.push(up);
         at = up;
     }
