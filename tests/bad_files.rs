@@ -191,6 +191,22 @@ fn stage_order_violations_are_refused() {
     );
     let e = ssdem_fails(&["abrade", &at(d, "g.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
     assert!(e.contains("abrade needs the output of compact or abrade"), "{e}");
+    // a target the input had reached already: no step, and said so
+    ssdem(&[
+        "abrade",
+        &c.display().to_string(),
+        "-o",
+        &at(d, "a1.h5"),
+        "--steps",
+        "30",
+        "--quiet",
+    ]);
+    let said = ssdem(&["abrade", &at(d, "a1.h5"), "-o", &at(d, "a2.h5"), "--until-time", "1", "--quiet"]);
+    assert!(said.contains("had reached abrasion time 1 already: no step was taken"), "{said}");
+    assert_eq!(
+        ssdem::io::read(&d.join("a2.h5")).unwrap().sys.step,
+        ssdem::io::read(&d.join("a1.h5")).unwrap().sys.step
+    );
     // an analyze output holds its input's state: the stages take it as they take the input,
     // and refuse it as they refuse the input
     let said = ssdem(&["analyze", &at(d, "s.h5"), "-o", &at(d, "s_an.h5"), "--quiet"]);

@@ -201,6 +201,14 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             }
         }
         let wall = bar.finish();
+        if asked && !resumed && e.sys.step == run_from {
+            crate::say!(
+                "warning: abrade: {} had reached {} already: no step was taken, and {} holds its state",
+                input.display(),
+                stop.targets(),
+                out.display()
+            );
+        }
         // the last steps since the last check (a stop condition or --steps ends the loop anywhere)
         super::check_blow_up("abrade", out, &e, &s, &prov)?;
         e.record_series();
