@@ -301,8 +301,14 @@ fn an_unreachable_target_stops_at_the_step_cap_or_at_steps_and_says_so() {
     let start = ssdem::io::read(&d.join("a.h5")).unwrap().sys;
     assert_eq!(start.step - start.abrade_start.0, 40);
     // a target met before the cap: no warning
-    let out = ssdem(&["abrade", &a, "-o", &at(d, "b.h5"), "--until-time", "1", "--quiet"]);
+    let out = ssdem(&["abrade", &a, "-o", &at(d, "b.h5"), "--until-time", "6", "--quiet"]);
     assert!(!out.contains("step cap") && !out.contains("warning"), "{out}");
+    // one the input had met already: no step, and said so, but no cap
+    let out = ssdem(&["abrade", &a, "-o", &at(d, "b1.h5"), "--until-time", "1", "--quiet"]);
+    assert!(
+        !out.contains("step cap") && out.contains("had reached abrasion time 1 already"),
+        "{out}"
+    );
     // --steps caps a target too, and says so
     let out = ssdem(&[
         "abrade",
