@@ -18,13 +18,13 @@ struct Cli {
 #[derive(Args, Clone, Default)]
 struct CommonArgs {
     /// Partial scene document(s) merged in order into the input's scene (generate: into the defaults)
-    #[arg(long)]
+    #[arg(value_name = "FILE", long)]
     config: Vec<PathBuf>,
     /// KEY=VALUE (dotted key, JSON value), applied after --config
-    #[arg(long)]
+    #[arg(value_name = "KEY=VALUE", long)]
     set: Vec<String>,
-    /// Worker threads (default: all cores); results do not depend on it
-    #[arg(long, default_value_t = 0, value_parser = thread_count)]
+    /// Worker threads (0, the default: all cores); results do not depend on it
+    #[arg(long, value_name = "N", default_value_t = 0, hide_default_value = true, value_parser = thread_count)]
     threads: usize,
     /// No progress bars
     #[arg(long)]
@@ -42,8 +42,8 @@ struct CheckpointArgs {
     /// Continue from the checkpoint (OUT.ckpt.h5) of an interrupted stepping stage, if there is one (`run` always does; other commands write no checkpoint and warn that it has no effect)
     #[arg(long)]
     resume: bool,
-    /// Steps between checkpoints of a stepping stage (default: every 5 minutes of wall time; no effect on other commands)
-    #[arg(long)]
+    /// Steps between checkpoints of a stepping stage (default: every 5 minutes of wall time; 0: none but the one SIGINT or SIGTERM writes; no effect on other commands)
+    #[arg(long, value_name = "STEPS")]
     checkpoint_every: Option<u64>,
 }
 
@@ -51,8 +51,8 @@ struct CheckpointArgs {
 /// accuracy, stability): every command takes them, and ignores those it has no use for.
 #[derive(Args, Clone, Default)]
 struct BasicArgs {
-    /// Worker threads (default: all cores; no effect where the command does not step)
-    #[arg(long, default_value_t = 0, value_parser = thread_count)]
+    /// Worker threads (0, the default: all cores; no effect where the command does not step)
+    #[arg(long, value_name = "N", default_value_t = 0, hide_default_value = true, value_parser = thread_count)]
     threads: usize,
     /// No progress messages (the command's own report is still printed)
     #[arg(long)]
@@ -65,10 +65,10 @@ struct BasicArgs {
 #[derive(Args, Clone, Default)]
 struct StepArgs {
     /// Record a trajectory frame every this many steps (same as --set output.frame_every=N; 0: none)
-    #[arg(long)]
+    #[arg(value_name = "N", long)]
     frame_every: Option<u64>,
     /// Also stream the trajectory to this MCAP file while running (Foxglove)
-    #[arg(long)]
+    #[arg(value_name = "OUT.mcap", long)]
     mcap: Option<PathBuf>,
 }
 
@@ -76,7 +76,7 @@ struct StepArgs {
 #[derive(Args, Clone)]
 struct StudyArgs {
     /// Output CSV
-    #[arg(short = 'o')]
+    #[arg(value_name = "OUT", short = 'o')]
     out: PathBuf,
     #[command(flatten)]
     b: BasicArgs,
@@ -98,9 +98,10 @@ enum ExportCmd {
     /// MCAP for Foxglove: point clouds, grains, walls, joint breaks, time series
     Mcap {
         /// Input snapshot
+        #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output MCAP file
-        #[arg(short = 'o')]
+        #[arg(value_name = "OUT", short = 'o')]
         out: PathBuf,
         #[command(flatten)]
         o: ExportArgs,
@@ -108,6 +109,7 @@ enum ExportCmd {
     /// XDMF beside the snapshot (IN.xdmf), for ParaView
     Xdmf {
         /// Input snapshot
+        #[arg(value_name = "IN.h5")]
         input: PathBuf,
         #[command(flatten)]
         o: ExportArgs,
@@ -115,9 +117,10 @@ enum ExportCmd {
     /// A LAMMPS data file (atom_style bpm/sphere, intact joints as bonds)
     Lammps {
         /// Input snapshot
+        #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output data file
-        #[arg(short = 'o')]
+        #[arg(value_name = "OUT", short = 'o')]
         out: PathBuf,
         #[command(flatten)]
         o: ExportArgs,
@@ -132,7 +135,7 @@ enum ImportCmd {
         /// LAMMPS data file (plain or gzipped)
         data: PathBuf,
         /// Output snapshot
-        #[arg(short = 'o')]
+        #[arg(value_name = "OUT", short = 'o')]
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
@@ -144,7 +147,7 @@ enum Cmd {
     /// Random loose spheres in the periodic box (§2.5, Fig. 4a)
     Generate {
         /// Output snapshot
-        #[arg(short = 'o')]
+        #[arg(value_name = "OUT", short = 'o')]
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
@@ -152,9 +155,10 @@ enum Cmd {
     /// Compress to the target packing and bond every contact (Fig. 4b)
     Sinter {
         /// Input snapshot
+        #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output snapshot
-        #[arg(short = 'o')]
+        #[arg(value_name = "OUT", short = 'o')]
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
@@ -164,9 +168,10 @@ enum Cmd {
     /// Insert tool and grains, compact under the pressure until at rest (Fig. 4c-d)
     Compact {
         /// Input snapshot
+        #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output snapshot
-        #[arg(short = 'o')]
+        #[arg(value_name = "OUT", short = 'o')]
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
@@ -176,23 +181,24 @@ enum Cmd {
     /// Move the tool under the pressure: joints break, particles detach (§3)
     Abrade {
         /// Input snapshot
+        #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output snapshot
-        #[arg(short = 'o')]
+        #[arg(value_name = "OUT", short = 'o')]
         out: PathBuf,
         /// Number of steps (with --until-all: the most steps). Without it, a run stops at the
         /// scene's abrade.steps (default 300,000), --until-* or not, warning of a target unmet
-        #[arg(long)]
+        #[arg(value_name = "N", long)]
         steps: Option<u64>,
         /// Stop at this abrasion time
-        #[arg(long, value_parser = finite_time)]
+        #[arg(value_name = "T", long, value_parser = finite_time)]
         until_time: Option<f64>,
         /// Stop when this many particles are detached (N_d)
-        #[arg(long)]
+        #[arg(value_name = "N", long)]
         until_detached: Option<usize>,
         /// Stop when the abrasion itself has detached this many (N_d − N_d0, N_d0: detached
         /// when the tool started)
-        #[arg(long)]
+        #[arg(value_name = "N", long)]
         until_abraded: Option<usize>,
         /// Stop only when every --until-* condition holds (otherwise: at the first one met)
         #[arg(long)]
@@ -205,22 +211,23 @@ enum Cmd {
     /// Depth profiles, roughness, SSD thickness, decay length (§3.2)
     Analyze {
         /// Input snapshot
+        #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output snapshot (the input plus /ssdem/analysis)
-        #[arg(short = 'o')]
+        #[arg(value_name = "OUT", short = 'o')]
         out: PathBuf,
         /// Also write the summary JSON here
-        #[arg(long)]
+        #[arg(value_name = "SUMMARY.json", long)]
         json: Option<PathBuf>,
         /// Analyze the state where the abrasion first had this many detached particles
-        #[arg(long, conflicts_with_all = ["at_time", "at_abraded"], value_parser = positive_count)]
+        #[arg(value_name = "N", long, conflicts_with_all = ["at_time", "at_abraded"], value_parser = positive_count)]
         at_detached: Option<usize>,
         /// Analyze the state where the abrasion itself had first detached this many
         /// (N_d − N_d0)
-        #[arg(long, conflicts_with = "at_time", value_parser = positive_count)]
+        #[arg(value_name = "N", long, conflicts_with = "at_time", value_parser = positive_count)]
         at_abraded: Option<usize>,
         /// Analyze the state where the abrasion time first reached this value
-        #[arg(long, value_parser = finite_time)]
+        #[arg(value_name = "T", long, value_parser = finite_time)]
         at_time: Option<f64>,
         #[command(flatten)]
         c: CommonArgs,
@@ -228,21 +235,22 @@ enum Cmd {
     /// Run a pipeline document through its stages, skipping those up to date
     Run {
         /// Pipeline JSON
+        #[arg(value_name = "PIPELINE.json")]
         pipeline: PathBuf,
         /// Work directory (default: the pipeline's, or work/NAME)
-        #[arg(long)]
+        #[arg(value_name = "DIR", long)]
         workdir: Option<PathBuf>,
-        /// Worker threads for every stage (default: the pipeline's, else all cores)
-        #[arg(long, default_value_t = 0, value_parser = thread_count)]
+        /// Worker threads for every stage (0, the default: the pipeline's, else all cores)
+        #[arg(long, value_name = "N", default_value_t = 0, hide_default_value = true, value_parser = thread_count)]
         threads: usize,
         /// No progress bars
         #[arg(long)]
         quiet: bool,
         /// Run only this seed of the pipeline's "seeds" (repeatable)
-        #[arg(long = "seed")]
+        #[arg(value_name = "K", long = "seed")]
         seeds: Vec<u64>,
         /// Samples (seeds) run at once, sharing the threads (default 1: one after another)
-        #[arg(long, default_value_t = 1, value_parser = job_count)]
+        #[arg(value_name = "J", long, default_value_t = 1, value_parser = job_count)]
         jobs: usize,
         /// Run stages whose time step exceeds the stability limit (refused without it)
         #[arg(long)]
@@ -253,13 +261,13 @@ enum Cmd {
     /// Measure the step loop's speed on the shared benchmark scene or generated blocks
     Bench {
         /// Benchmark scene (text, optionally gzipped, e.g. ../shared/bench/scene8k.txt.gz) or a snapshot
-        #[arg(long)]
+        #[arg(value_name = "FILE", long)]
         scene: Option<PathBuf>,
         /// Also run generated bonded blocks of 1e4, 1e5 and 1e6 spheres, and 1e7 if the memory available holds it
         #[arg(long)]
         scale: bool,
         /// Steps to time (default 5000 for the scene; about 5e7 particle-steps per block)
-        #[arg(long)]
+        #[arg(value_name = "N", long)]
         steps: Option<u64>,
         #[command(flatten)]
         b: BasicArgs,
@@ -267,7 +275,7 @@ enum Cmd {
         #[arg(long)]
         terms: bool,
         /// KEY=VALUE scene settings of the laws, time step, scheme and switches
-        #[arg(long)]
+        #[arg(value_name = "KEY=VALUE", long)]
         set: Vec<String>,
         /// Sphere numbering: "morton" renumbers along a Morton curve first, as `generate` does
         /// (LAMMPS sorts its atoms spatially too); "file" keeps the scene's own numbering
@@ -306,6 +314,7 @@ enum Cmd {
     /// Print a readable summary of a snapshot
     Inspect {
         /// Snapshot
+        #[arg(value_name = "FILE.h5")]
         file: PathBuf,
         #[command(flatten)]
         b: BasicArgs,
@@ -387,9 +396,7 @@ fn job_count(s: &str) -> Result<usize, String> {
     let most = stages::most_threads();
     match s.parse::<usize>() {
         Ok(n) if (1..=most).contains(&n) => Ok(n),
-        Ok(_) => Err(format!(
-            "expected 1 to {most} samples at once (four per core here, and at least 256)"
-        )),
+        Ok(_) => Err(format!("expected 1 to {most} samples at once ({})", stages::most_rule())),
         Err(e) => Err(format!("expected a whole number of samples: {e}")),
     }
 }

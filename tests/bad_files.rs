@@ -613,4 +613,11 @@ fn a_directory_a_byte_order_mark_and_a_pipeline_given_as_a_scene() {
         "{e}"
     );
     assert!(!d.join("p.h5").exists());
+    // a missing input is named before an existing output: --force would only lead to it
+    std::fs::write(d.join("old.h5"), "kept").unwrap();
+    for cmd in ["sinter", "analyze"] {
+        let e = ssdem_fails(&[cmd, &at(d, "nope.h5"), "-o", &at(d, "old.h5")]);
+        assert!(e.contains("nope.h5: no such file"), "{cmd}: {e}");
+    }
+    assert_eq!(std::fs::read_to_string(d.join("old.h5")).unwrap(), "kept");
 }

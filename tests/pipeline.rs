@@ -233,7 +233,7 @@ fn bad_input_gets_a_clear_error_and_no_output() {
     assert!(e.contains("adir: is a directory; expected the name of a file"), "{e}");
     // thread counts far beyond the cores are refused, not started
     let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--threads", "100000"]);
-    assert!(e.contains("'--threads <THREADS>': expected 0 (all cores) to"), "{e}");
+    assert!(e.contains("'--threads <N>': expected 0 (all cores) to"), "{e}");
     // a negative number is no option's value; clap's tip to pass it after "--" is left out
     let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--threads", "-5"]);
     assert!(

@@ -85,9 +85,63 @@ pub fn apply_set(doc: &mut Value, assignment: &str) -> Result<()> {
 pub fn from_value(doc: Value, origin: &str) -> Result<Scene> {
     let scene: Scene = serde_path_to_error::deserialize(doc).map_err(|e| {
         let path = e.path().to_string();
-        anyhow::anyhow!("{origin}: key {path:?}: {}", e.into_inner())
+        anyhow::anyhow!("{origin}: key {path:?}: {}", plain_types(&e.into_inner().to_string()))
     })?;
     Ok(scene)
+}
+
+/// Rewrites a serde message in JSON's words: "invalid type: floating point `1.5`, expected
+/// u64" becomes "invalid type: number 1.5, expected a whole number ≥ 0". The Rust type names
+/// (`f64`, `u64`, `struct Silica`, `sequence`, `map`) mean nothing to a scene's author.
+pub fn plain_types(msg: &str) -> String {
+    let (head, expected) = match msg.rsplit_once(", expected ") {
+        Some((h, e)) => (h, Some(e)),
+        None => (msg, None),
+    };
+    let head = match head.split_once(": ") {
+        Some((kind @ ("invalid type" | "invalid value"), got)) => format!("{kind}: {}", plain_got(got)),
+        _ => head.to_string(),
+    };
+    match expected {
+        // serde_json ends its own messages with the place: " at line 1 column 13"
+        Some(e) => match e.split_once(" at line ") {
+            Some((e, place)) => format!("{head}, expected {} at line {place}", plain_expected(e)),
+            None => format!("{head}, expected {}", plain_expected(e)),
+        },
+        None => head,
+    }
+}
+
+/// The value a document gave, in JSON's words (serde's `Unexpected`).
+fn plain_got(got: &str) -> String {
+    let ticked = |prefix: &str| got.strip_prefix(prefix).map(|v| v.trim_matches('`').to_string());
+    if let Some(v) = ticked("floating point ").or_else(|| ticked("integer ")) {
+        return format!("number {v}");
+    }
+    if let Some(v) = ticked("boolean ") {
+        return v;
+    }
+    match got {
+        "sequence" => "an array".into(),
+        "map" => "an object".into(),
+        "unit" => "null".into(),
+        _ => got.to_string(),
+    }
+}
+
+/// What a key expects, in JSON's words (the visitor's `expecting`).
+fn plain_expected(e: &str) -> String {
+    if e.starts_with("struct ") || e == "map" || e == "a map" {
+        return "an object".into();
+    }
+    match e {
+        "f64" | "f32" => "a number".into(),
+        "u64" | "u32" | "u16" | "u8" | "usize" => "a whole number ≥ 0".into(),
+        "i64" | "i32" | "i16" | "i8" | "isize" => "a whole number".into(),
+        "a boolean" => "true or false".into(),
+        "a sequence" => "an array".into(),
+        _ => e.to_string(),
+    }
 }
 
 /// Reads a JSON document from a file, with an error that names the file.
@@ -316,5 +370,34 @@ mod tests {
         apply_set(&mut doc, "integration.dt=fast").unwrap();
         let e = from_value(doc, "scene").unwrap_err().to_string();
         assert!(e.contains("integration.dt"), "{e}");
+        assert!(e.contains(r#"string "fast", expected a number"#), "{e}");
+    }
+
+    #[test]
+    fn type_errors_speak_json_not_rust() {
+        let cases = [
+            ("seed=1.5", "invalid type: number 1.5, expected a whole number ≥ 0"),
+            ("seed=-1", "invalid value: number -1, expected a whole number ≥ 0"),
+            ("silica={\"thickness\":[1]}", "invalid type: an array, expected a number"),
+            ("silica=3", "invalid type: number 3, expected an object"),
+            ("integration.dt=true", "invalid type: true, expected a number"),
+            ("silica.thickness=null", "invalid type: null, expected a number"),
+            ("joint.shear=3", "invalid type: number 3, expected true or false"),
+        ];
+        for (set, want) in cases {
+            let mut doc = Scene::default().to_value();
+            apply_set(&mut doc, set).unwrap();
+            let e = from_value(doc, "scene").unwrap_err().to_string();
+            assert!(e.ends_with(want), "--set {set}: {e}");
+            for rust in ["f64", "u64", "struct ", "sequence", "`"] {
+                assert!(!e.contains(rust), "--set {set}: {e}");
+            }
+        }
+        // messages with no type in them pass unchanged
+        assert_eq!(plain_types("missing field `x`"), "missing field `x`");
+        assert_eq!(
+            plain_types("invalid type: floating point `1.5`, expected u64 at line 1 column 13"),
+            "invalid type: number 1.5, expected a whole number ≥ 0 at line 1 column 13"
+        );
     }
 }

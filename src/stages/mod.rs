@@ -203,11 +203,15 @@ pub fn check_stepping_output(out: &Path, input: &Path, c: &Common) -> Result<cra
     check_output(out, Some(input), c)
 }
 
-/// Refuses to overwrite an existing output without `--force`, an output that is the input or
+/// Refuses a missing input, and an existing output without `--force`, an output that is the input or
 /// a `--config` file (compared as resolved paths, see [`crate::io::atomic::same_file`]), and an output another
 /// process is writing; returns the output's lock, held until the stage
 /// ends.
 pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crate::io::atomic::OutputLock> {
+    // a missing input is said first: --force would only lead to it
+    if let Some(i) = input.filter(|i| !i.exists()) {
+        bail!("{}: no such file", i.display());
+    }
     if out.is_dir() {
         bail!("{}: is a directory; expected the name of a file to write", out.display());
     }
@@ -267,20 +271,25 @@ pub fn thread_count(n: usize) -> std::result::Result<usize, String> {
     if n <= most {
         Ok(n)
     } else {
-        Err(format!(
-            "expected 0 (all cores) to {most} threads (four per core here, and at least 256), got {n}"
-        ))
+        Err(format!("expected 0 (all cores) to {most} threads ({}), got {n}", most_rule()))
     }
 }
 
-/// The most threads (or samples at once) a command starts: four per core here, and at least
-/// 256. Results do not depend on the count, and far beyond the cores a run only slows down
+/// The most threads (or samples at once) a command starts: four per core, and at least 256.
+/// Results do not depend on the count, and far beyond the cores a run only slows down
 /// (10,000 threads take minutes to start).
 pub fn most_threads() -> usize {
-    std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .saturating_mul(4)
-        .max(256)
+    cores().saturating_mul(4).max(256)
+}
+
+/// The cores this process may use.
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// How [`most_threads`] is reckoned, for messages: "the larger of 256 and four per core, 8 here".
+pub fn most_rule() -> String {
+    format!("the larger of 256 and four per core, {} here", cores().saturating_mul(4))
 }
 
 /// An engine for a scene, with the scene's laws and time step.

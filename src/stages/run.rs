@@ -159,8 +159,14 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     let text = std::fs::read_to_string(pipeline).with_context(|| format!("{}: cannot read", pipeline.display()))?;
     // a repeated key is refused before the pipeline's types are read (serde would keep the last)
     crate::scene::json::parse(&text).map_err(|e| anyhow!("{}: malformed JSON: {e}", pipeline.display()))?;
-    let pl: Pipeline = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
-        .map_err(|e| anyhow!("{}: key {:?}: {}", pipeline.display(), e.path().to_string(), e.inner()))?;
+    let pl: Pipeline = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| {
+        anyhow!(
+            "{}: key {:?}: {}",
+            pipeline.display(),
+            e.path().to_string(),
+            crate::scene::merge::plain_types(&e.inner().to_string())
+        )
+    })?;
     let root: PathBuf = opts
         .workdir
         .clone()
