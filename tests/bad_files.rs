@@ -66,6 +66,91 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
             .unwrap();
     });
     refuse(&w, "dataset /ssdem/state/torque: expected shape");
+    // a type HDF5 would convert with a loss: f32 positions (no longer the f64 state that
+    // continues to the bit), signed joint pairs (negatives clipped), float status codes
+    let retyped = |name: &str, group: &str, ds: &str, with: &dyn Fn(&hdf5::Group)| {
+        damaged(d, &c, name, |f| {
+            let g = f.group(group).unwrap();
+            g.unlink(ds).unwrap();
+            with(&g);
+        })
+    };
+    let n_spheres = ssdem::io::read(&c).unwrap().sys.particles.len();
+    let f32_pos = retyped("f32.h5", "ssdem/state", "position", &|g| {
+        let v = ndarray::Array2::<f32>::from_elem((n_spheres, 3), 0.5);
+        g.new_dataset_builder().with_data(&v).create("position").unwrap();
+    });
+    refuse(&f32_pos, "dataset /ssdem/state/position: expected float64 values, found float32");
+    let signed = retyped("signed.h5", "ssdem/joints", "pairs", &|g| {
+        let n = ssdem::io::read(&c).unwrap().sys.joints.len();
+        let v = ndarray::Array2::<i64>::from_elem((n, 2), 1);
+        g.new_dataset_builder().with_data(&v).create("pairs").unwrap();
+    });
+    refuse(&signed, "dataset /ssdem/joints/pairs: expected uint64 values, found int64");
+    let float_status = retyped("fstatus.h5", "ssdem/state", "status", &|g| {
+        let v = ndarray::Array1::<f64>::zeros(n_spheres);
+        g.new_dataset_builder().with_data(&v).create("status").unwrap();
+    });
+    refuse(&float_status, "dataset /ssdem/state/status: expected uint8 values, found float64");
+    // trajectory frames out of order (analyze finds a frame by its step), and a frame's
+    // status code out of range
+    let framed = at(d, "framed.h5");
+    ssdem(&[
+        "abrade",
+        &c.display().to_string(),
+        "-o",
+        &framed,
+        "--steps",
+        "20",
+        "--frame-every",
+        "10",
+        "--set",
+        "output.milestones_time=[1.0]",
+        "--quiet",
+    ]);
+    let framed = Path::new(&framed);
+    let swapped = damaged(d, framed, "swapped.h5", |f| {
+        let ds = f.dataset("particles/all/position/step").unwrap();
+        let mut v = ds.read_1d::<i64>().unwrap();
+        assert!(v.len() >= 2, "two frames at least: {v:?}");
+        v.swap(0, 1);
+        ds.write(&v).unwrap();
+    });
+    refuse(
+        &swapped,
+        "dataset /particles/all/position/step: expected steps that rise from frame to frame, found",
+    );
+    let frame_status = damaged(d, framed, "framestatus.h5", |f| {
+        let ds = f.dataset("particles/all/status/value").unwrap();
+        let mut v = ds.read_2d::<u8>().unwrap();
+        v[[0, 2]] = 7;
+        ds.write(&v).unwrap();
+    });
+    refuse(&frame_status, "frame 0: particle 2: expected a status 0, 1 or 2, found 7");
+    // a milestone's status code out of range, and an analysis whose profiles disagree in length
+    let milestone = damaged(d, framed, "milestone.h5", |f| {
+        let ds = f.dataset("ssdem/milestones/status").unwrap();
+        let mut v = ds.read_2d::<u8>().unwrap();
+        v[[0, 2]] = 9;
+        ds.write(&v).unwrap();
+    });
+    refuse(
+        &milestone,
+        "/ssdem/milestones/status: row 0: particle 2: expected a status 0, 1 or 2, found 9",
+    );
+    let analysed = at(d, "analysed.h5");
+    ssdem(&["analyze", &framed.display().to_string(), "-o", &analysed, "--quiet"]);
+    let short = damaged(d, Path::new(&analysed), "short.h5", |f| {
+        let g = f.group("ssdem/analysis").unwrap();
+        let n = g.dataset("h").unwrap().size();
+        g.unlink("crack_density").unwrap();
+        g.new_dataset_builder()
+            .with_data(&ndarray::Array1::<f64>::zeros(n - 1))
+            .create("crack_density")
+            .unwrap();
+    });
+    let e = ssdem_fails(&["inspect", &short]);
+    assert!(e.contains("dataset /ssdem/analysis/crack_density: expected shape"), "{e}");
     // NaN in the state
     let n = one_cell(d, &c, "nan.h5", "ssdem/state/velocity", [3, 1], f64::NAN);
     refuse(&n, "non-finite value at particle 3");
@@ -619,5 +704,14 @@ fn a_directory_a_byte_order_mark_and_a_pipeline_given_as_a_scene() {
         let e = ssdem_fails(&[cmd, &at(d, "nope.h5"), "-o", &at(d, "old.h5")]);
         assert!(e.contains("nope.h5: no such file"), "{cmd}: {e}");
     }
+    let e = ssdem_fails(&["generate", "-o", &at(d, "old.h5"), "--config", &at(d, "nope.json")]);
+    assert!(e.contains("nope.json: no such file (--config)"), "{e}");
     assert_eq!(std::fs::read_to_string(d.join("old.h5")).unwrap(), "kept");
+    // the measurement commands keep an existing table too, before measuring
+    std::fs::write(d.join("old.csv"), "kept").unwrap();
+    for cmd in ["stability", "accuracy"] {
+        let e = ssdem_fails(&[cmd, "-o", &at(d, "old.csv")]);
+        assert!(e.contains("old.csv: exists; pass --force"), "{cmd}: {e}");
+    }
+    assert_eq!(std::fs::read_to_string(d.join("old.csv")).unwrap(), "kept");
 }

@@ -103,13 +103,31 @@ impl Reader {
                 n.map(|n| n.to_string()).unwrap_or("N".into())
             );
         }
-        ds.read_raw::<T>().map_err(|e| {
-            anyhow!(
-                "{}: dataset {name}: expected {} values ({e})",
-                self.path,
-                std::any::type_name::<T>()
+        self.check_dtype::<T>(&ds, name)?;
+        ds.read_raw::<T>()
+            .map_err(|e| anyhow!("{}: dataset {name}: expected {} values ({e})", self.path, T::type_descriptor()))
+    }
+
+    /// Refuses a dataset whose stored type HDF5 would convert with a loss: floats of another
+    /// width (an f32 position is not the f64 state that continues to the bit), floats read as
+    /// integers (truncated), signed integers read as unsigned (negative values clipped to 0)
+    /// or integers wider than the reader's (clipped). A narrower integer of a type that holds
+    /// all its values, and an enum or boolean of such a base (as h5py writes numpy's bool),
+    /// are read as they are.
+    fn check_dtype<T: H5Type>(&self, ds: &hdf5::Dataset, name: &str) -> Result<()> {
+        let want = T::type_descriptor();
+        let found = ds
+            .dtype()
+            .and_then(|t| t.to_descriptor())
+            .map_err(|e| anyhow!("{}: dataset {name}: unreadable type ({e})", self.path))?;
+        if lossless(&found, &want) {
+            Ok(())
+        } else {
+            bail!(
+                "{}: dataset {name}: expected {want} values, found {found} (converting them would change them)",
+                self.path
             )
-        })
+        }
     }
 
     /// Reads a dataset of any rank as a flat vector; `shape` gives each extent (None: any,
@@ -127,13 +145,10 @@ impl Reader {
                 want.join(", ")
             );
         }
-        let flat = ds.read_raw::<T>().map_err(|e| {
-            anyhow!(
-                "{}: dataset {name}: expected {} values ({e})",
-                self.path,
-                std::any::type_name::<T>()
-            )
-        })?;
+        self.check_dtype::<T>(&ds, name)?;
+        let flat = ds
+            .read_raw::<T>()
+            .map_err(|e| anyhow!("{}: dataset {name}: expected {} values ({e})", self.path, T::type_descriptor()))?;
         Ok((flat, found))
     }
 
@@ -202,4 +217,51 @@ impl Reader {
 /// file: the library does not check, and `as_str` would trust them).
 fn checked_utf8(s: &VarLenUnicode) -> Option<String> {
     std::str::from_utf8(s.as_bytes()).ok().map(str::to_string)
+}
+
+/// Whether values stored as `found` read as `want` unchanged (see [`Reader::vec`]).
+fn lossless(found: &hdf5::types::TypeDescriptor, want: &hdf5::types::TypeDescriptor) -> bool {
+    use hdf5::types::{IntSize, TypeDescriptor as D};
+    let found = match found {
+        D::Enum(e) => e.base_type(),
+        D::Boolean => D::Unsigned(IntSize::U1),
+        f => f.clone(),
+    };
+    match (&found, want) {
+        (a, b) if a == b => true,
+        (D::Unsigned(a), D::Unsigned(b)) | (D::Integer(a), D::Integer(b)) => a <= b,
+        (D::Unsigned(a), D::Integer(b)) => a < b,
+        _ => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lossless;
+    use hdf5::types::{FloatSize, IntSize, TypeDescriptor as D};
+
+    #[test]
+    fn only_conversions_that_keep_every_value_are_read() {
+        let (u8_, u64_, i32_, i64_) = (
+            D::Unsigned(IntSize::U1),
+            D::Unsigned(IntSize::U8),
+            D::Integer(IntSize::U4),
+            D::Integer(IntSize::U8),
+        );
+        let (f32_, f64_) = (D::Float(FloatSize::U4), D::Float(FloatSize::U8));
+        for (found, want) in [(&f64_, &f64_), (&u8_, &u64_), (&i32_, &i64_), (&u8_, &i32_), (&D::Boolean, &u8_)] {
+            assert!(lossless(found, want), "{found} as {want}");
+        }
+        for (found, want) in [
+            (&f32_, &f64_),
+            (&f64_, &f32_),
+            (&f64_, &u8_),
+            (&i64_, &u64_),
+            (&u64_, &u8_),
+            (&u64_, &i64_),
+            (&i64_, &i32_),
+        ] {
+            assert!(!lossless(found, want), "{found} as {want}");
+        }
+    }
 }

@@ -74,6 +74,8 @@ pub fn block(dt: f64) -> Option<Vec<[f64; 3]>> {
 
 /// `ssdem accuracy -o DT.csv`.
 pub fn run(out: &Path, c: &Common) -> Result<()> {
+    // an existing table is kept without --force, before the minutes of measuring
+    let _lock = super::check_output(out, None, c)?;
     let dts = [
         0.02, 0.03, 0.05, 0.07, 0.1, 0.13, 0.16, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6,
     ];

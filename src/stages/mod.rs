@@ -212,6 +212,9 @@ pub fn check_output(out: &Path, input: Option<&Path>, c: &Common) -> Result<crat
     if let Some(i) = input.filter(|i| !i.exists()) {
         bail!("{}: no such file", i.display());
     }
+    if let Some(cfg) = c.config.iter().find(|cfg| !cfg.exists()) {
+        bail!("{}: no such file (--config)", cfg.display());
+    }
     if out.is_dir() {
         bail!("{}: is a directory; expected the name of a file to write", out.display());
     }

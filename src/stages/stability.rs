@@ -104,6 +104,8 @@ pub fn largest_stable(r: f64, alpha: f64, scheme: Scheme, guess: f64) -> f64 {
 
 /// `ssdem stability -o MAP.csv`.
 pub fn run(out: &Path, c: &Common) -> Result<()> {
+    // an existing table is kept without --force, before the minutes of measuring
+    let _lock = super::check_output(out, None, c)?;
     let alphas = [0.0, 0.1, 0.3, 0.6, 0.9];
     let radii = [0.5, 0.7, 1.0, 1.4];
     let mut csv = String::from("scheme,alpha,radius,mass,measured_dt,estimate_dt,measured_over_estimate\n");

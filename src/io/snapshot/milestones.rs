@@ -4,7 +4,7 @@
 use super::MILESTONE_UNITS;
 use crate::error::{bail, Result};
 use crate::io::h5util::{attr_str, ds1, vstr, Reader};
-use crate::model::{Mark, Milestone, Milestones};
+use crate::model::{Mark, Milestone, Milestones, Status};
 use hdf5::Group;
 
 /// `/ssdem/milestones`: one row per milestone, in the order reached: `kind` (0 detached count
@@ -85,6 +85,22 @@ pub(super) fn read_milestones(r: &Reader, n: usize) -> Result<Milestones> {
         };
         if nd[m] < 0 || nb[m] < 0 || pos[m * n * 3..(m + 1) * n * 3].iter().any(|x| !x.is_finite()) {
             bail!("{fp}: {g}: row {m}: expected counts ≥ 0 and finite positions");
+        }
+        // the state a milestone restores: a step of the run, and the walls and codes it had
+        if step[m] < 0 || !time[m].is_finite() || !uz[m].is_finite() || !tx[m].is_finite() {
+            bail!(
+                "{fp}: {g}: row {m}: expected a step ≥ 0 and a finite time, upper_z and tool_x, found step {}, time {}, upper_z {}, tool_x {}",
+                step[m],
+                time[m],
+                uz[m],
+                tx[m]
+            );
+        }
+        if let Some(i) = st[m * n..(m + 1) * n].iter().position(|&x| x > Status::Removed as u8) {
+            bail!(
+                "{fp}: {g}/status: row {m}: particle {i}: expected a status 0, 1 or 2, found {}",
+                st[m * n + i]
+            );
         }
         list.push(Milestone {
             mark,

@@ -6,7 +6,7 @@ use super::milestones::read_milestones;
 use super::{AnalysisData, Provenance, Snapshot, FORMAT_VERSION, STATE_STAGES};
 use crate::error::{anyhow, bail, Result};
 use crate::io::h5util::Reader;
-use crate::model::{joints, BreakEvents, Frames, Joints, Particles, SeriesRow, Species, System, Walls};
+use crate::model::{joints, BreakEvents, Frames, Joints, Particles, SeriesRow, Species, Status, System, Walls};
 use crate::scene::Scene;
 use std::path::Path;
 
@@ -383,11 +383,14 @@ fn check_state_stage(fp: &str, provenance: &Provenance) -> Result<()> {
 /// `/ssdem/analysis`, in `analyze` outputs.
 fn read_analysis(r: &Reader) -> Result<Option<AnalysisData>> {
     let analysis = if r.has("/ssdem/analysis") {
+        // one value per bin in every profile
+        let h: Vec<f64> = r.vec("/ssdem/analysis/h", None)?;
+        let bins = Some(h.len());
         Some(AnalysisData {
-            h: r.vec("/ssdem/analysis/h", None)?,
-            particle_density: r.vec("/ssdem/analysis/particle_density", None)?,
-            broken_density: r.vec("/ssdem/analysis/broken_density", None)?,
-            crack_density: r.vec("/ssdem/analysis/crack_density", None)?,
+            particle_density: r.vec("/ssdem/analysis/particle_density", bins)?,
+            broken_density: r.vec("/ssdem/analysis/broken_density", bins)?,
+            crack_density: r.vec("/ssdem/analysis/crack_density", bins)?,
+            h,
             summary: r.string("/ssdem/analysis/summary")?,
         })
     } else {
@@ -547,6 +550,23 @@ fn read_frames(r: &Reader, n: usize) -> Result<(Frames, [f64; 3])> {
             || step[..k].iter().any(|&s| s < 0 || !(s as u64).is_multiple_of(interval)))
     {
         bail!("{fp}: {pg}: expected recorded frames on multiples of frame_interval, a multiple of frame_every > 0");
+    }
+    // analyze finds a frame by its step (a binary search), and the trailing frame is the state
+    if let Some(w) = step.windows(2).position(|w| w[1] <= w[0]) {
+        bail!(
+            "{fp}: dataset {pg}/step: expected steps that rise from frame to frame, found {} then {} (frames {w} and {})",
+            step[w],
+            step[w + 1],
+            w + 1
+        );
+    }
+    if let Some(w) = status[..k * n].iter().position(|&x| x > Status::Removed as u8) {
+        bail!(
+            "{fp}: dataset /particles/all/status/value: frame {}: particle {}: expected a status 0, 1 or 2, found {}",
+            w / n,
+            w % n,
+            status[w]
+        );
     }
     let frames = Frames {
         base_every: every,
