@@ -26,7 +26,7 @@ struct CommonArgs {
     /// Worker threads (0, the default: all cores); results do not depend on it
     #[arg(long, value_name = "N", default_value_t = 0, hide_default_value = true, value_parser = thread_count)]
     threads: usize,
-    /// No progress bars
+    /// No progress bars or notes (the closing report, warnings and errors are still printed)
     #[arg(long)]
     quiet: bool,
     /// Overwrite an existing output; a stepping stage also runs a time step beyond the stability limit
@@ -54,11 +54,23 @@ struct BasicArgs {
     /// Worker threads (0, the default: all cores; no effect where the command does not step)
     #[arg(long, value_name = "N", default_value_t = 0, hide_default_value = true, value_parser = thread_count)]
     threads: usize,
-    /// No progress messages (the command's own report is still printed)
+    /// No progress bars or notes (the closing report, warnings and errors are still printed)
     #[arg(long)]
     quiet: bool,
     #[command(flatten)]
-    ck: CheckpointArgs,
+    ck: IgnoredCheckpointArgs,
+}
+
+/// The checkpoint options, accepted (FORMAT.md: every command takes them) but left out of the
+/// help of the commands that write no checkpoint.
+#[derive(Args, Clone, Default)]
+struct IgnoredCheckpointArgs {
+    /// Has no effect here (this command writes no checkpoint)
+    #[arg(long, hide = true)]
+    resume: bool,
+    /// Has no effect here (this command writes no checkpoint)
+    #[arg(long, value_name = "STEPS", hide = true)]
+    checkpoint_every: Option<u64>,
 }
 
 /// Options of the stepping stages (sinter, compact, abrade).
@@ -76,8 +88,11 @@ struct StepArgs {
 #[derive(Args, Clone)]
 struct StudyArgs {
     /// Output CSV
-    #[arg(value_name = "OUT", short = 'o')]
+    #[arg(value_name = "OUT", short = 'o', long = "output")]
     out: PathBuf,
+    /// Overwrite an existing output
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     b: BasicArgs,
 }
@@ -101,7 +116,7 @@ enum ExportCmd {
         #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output MCAP file
-        #[arg(value_name = "OUT", short = 'o')]
+        #[arg(value_name = "OUT", short = 'o', long = "output")]
         out: PathBuf,
         #[command(flatten)]
         o: ExportArgs,
@@ -114,13 +129,13 @@ enum ExportCmd {
         #[command(flatten)]
         o: ExportArgs,
     },
-    /// A LAMMPS data file (atom_style bpm/sphere, intact joints as bonds)
+    /// A LAMMPS data file (atom_style bpm/sphere, intact joints as bonds), and beside it OUT.scene.json, the scene to import it back with (--config)
     Lammps {
         /// Input snapshot
         #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output data file
-        #[arg(value_name = "OUT", short = 'o')]
+        #[arg(value_name = "OUT", short = 'o', long = "output")]
         out: PathBuf,
         #[command(flatten)]
         o: ExportArgs,
@@ -135,7 +150,7 @@ enum ImportCmd {
         /// LAMMPS data file (plain or gzipped)
         data: PathBuf,
         /// Output snapshot
-        #[arg(value_name = "OUT", short = 'o')]
+        #[arg(value_name = "OUT", short = 'o', long = "output")]
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
@@ -147,7 +162,7 @@ enum Cmd {
     /// Random loose spheres in the periodic box (§2.5, Fig. 4a)
     Generate {
         /// Output snapshot
-        #[arg(value_name = "OUT", short = 'o')]
+        #[arg(value_name = "OUT", short = 'o', long = "output")]
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
@@ -158,7 +173,7 @@ enum Cmd {
         #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output snapshot
-        #[arg(value_name = "OUT", short = 'o')]
+        #[arg(value_name = "OUT", short = 'o', long = "output")]
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
@@ -171,7 +186,7 @@ enum Cmd {
         #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output snapshot
-        #[arg(value_name = "OUT", short = 'o')]
+        #[arg(value_name = "OUT", short = 'o', long = "output")]
         out: PathBuf,
         #[command(flatten)]
         c: CommonArgs,
@@ -184,7 +199,7 @@ enum Cmd {
         #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output snapshot
-        #[arg(value_name = "OUT", short = 'o')]
+        #[arg(value_name = "OUT", short = 'o', long = "output")]
         out: PathBuf,
         /// Number of steps (with --until-all: the most steps). Without it, a run stops at the
         /// scene's abrade.steps (default 300,000), --until-* or not, warning of a target unmet
@@ -214,7 +229,7 @@ enum Cmd {
         #[arg(value_name = "IN.h5")]
         input: PathBuf,
         /// Output snapshot (the input plus /ssdem/analysis)
-        #[arg(value_name = "OUT", short = 'o')]
+        #[arg(value_name = "OUT", short = 'o', long = "output")]
         out: PathBuf,
         /// Also write the summary JSON here
         #[arg(value_name = "SUMMARY.json", long)]
@@ -243,14 +258,14 @@ enum Cmd {
         /// Worker threads for every stage (0, the default: the pipeline's, else all cores)
         #[arg(long, value_name = "N", default_value_t = 0, hide_default_value = true, value_parser = thread_count)]
         threads: usize,
-        /// No progress bars
+        /// No progress bars or notes (the closing report, warnings and errors are still printed)
         #[arg(long)]
         quiet: bool,
         /// Run only this seed of the pipeline's "seeds" (repeatable)
         #[arg(value_name = "K", long = "seed")]
         seeds: Vec<u64>,
         /// Samples (seeds) run at once, sharing the threads (default 1: one after another)
-        #[arg(value_name = "J", long, default_value_t = 1, value_parser = job_count)]
+        #[arg(value_name = "J", long, default_value_t = 1, hide_default_value = true, value_parser = job_count)]
         jobs: usize,
         /// Run stages whose time step exceeds the stability limit (refused without it)
         #[arg(long)]
@@ -274,18 +289,19 @@ enum Cmd {
         /// Time the scene with each physics term switched (damping, adhesion, joint shear, rotation, friction, scheme)
         #[arg(long)]
         terms: bool,
-        /// KEY=VALUE scene settings of the laws, time step, scheme and switches
+        /// KEY=VALUE (dotted scene key, JSON value) for the laws, the time step, the scheme and the physics switches: the contact.*, joint.* and integration.* keys (e.g. contact.friction=0.3); other keys have no effect here
         #[arg(value_name = "KEY=VALUE", long)]
         set: Vec<String>,
         /// Sphere numbering: "morton" renumbers along a Morton curve first, as `generate` does
         /// (LAMMPS sorts its atoms spatially too); "file" keeps the scene's own numbering
         #[arg(long, default_value = "morton", value_parser = ["morton", "file"])]
         order: String,
-        /// How joint shares reach the spheres' sums: "auto" (by the joint count), "per-joint"
-        /// (one slot per joint) or "routed" (least memory); the bits are the same
+        /// How each joint's force reaches its two spheres' sums in a fixed order: "auto" (by the
+        /// joint count), "per-joint" (a stored result per joint, faster) or "routed" (less
+        /// memory); the results are the same to the bit
         #[arg(long, default_value = "auto", value_parser = ["auto", "per-joint", "routed"])]
         joint_sums: String,
-        /// Repeat the scene N × N times in x and y first (11 makes the 8k scene 968,000
+        /// Repeat the scene N × N times in x and y (--tile N) first (11 makes the 8k scene 968,000
         /// spheres with the same structure); the default steps shrink to keep the
         /// particle-steps
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
@@ -357,7 +373,13 @@ fn no_checkpoints(cmd: &str, ck: &CheckpointArgs) {
 
 /// The options of a command that takes only the basic common ones (and maybe `--force`).
 fn basic(cmd: &str, b: &BasicArgs, force: bool) -> Common {
-    no_checkpoints(cmd, &b.ck);
+    no_checkpoints(
+        cmd,
+        &CheckpointArgs {
+            resume: b.ck.resume,
+            checkpoint_every: b.ck.checkpoint_every,
+        },
+    );
     plain(b.threads, force, b.quiet)
 }
 
@@ -505,8 +527,8 @@ fn main() {
             let _ = basic("inspect", &b, false);
             stages::inspect::run(&file)
         }
-        Cmd::Accuracy { o } => stages::accuracy::run(&o.out, &basic("accuracy", &o.b, false)),
-        Cmd::Stability { o } => stages::stability::run(&o.out, &basic("stability", &o.b, false)),
+        Cmd::Accuracy { o } => stages::accuracy::run(&o.out, &basic("accuracy", &o.b, o.force)),
+        Cmd::Stability { o } => stages::stability::run(&o.out, &basic("stability", &o.b, o.force)),
         Cmd::Export { what } => match what {
             ExportCmd::Mcap { input, out, o } => stages::export::mcap(&input, &out, &basic("export", &o.b, o.force)),
             ExportCmd::Xdmf { input, o } => stages::export::xdmf(&input, &basic("export", &o.b, o.force)),

@@ -231,6 +231,11 @@ fn bad_input_gets_a_clear_error_and_no_output() {
     std::fs::create_dir(d.join("adir")).unwrap();
     let e = ssdem_fails(&["generate", "-o", &at(d, "adir"), "--force"]);
     assert!(e.contains("adir: is a directory; expected the name of a file"), "{e}");
+    // a scene document given to `run`: named as such, with the command that takes it
+    let scene = at(d, "scene.json");
+    std::fs::write(&scene, "{\"seed\": 3}").unwrap();
+    let e = ssdem_fails(&["run", &scene]);
+    assert!(e.contains("no \"stages\": not a pipeline") && e.contains("--config"), "{e}");
     // thread counts far beyond the cores are refused, not started
     let e = ssdem_fails(&["generate", "-o", &at(d, "x.h5"), "--threads", "100000"]);
     assert!(e.contains("'--threads <N>': expected 0 (all cores) to"), "{e}");

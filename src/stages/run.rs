@@ -158,7 +158,14 @@ fn up_to_date(out: &Path, key: &str, json: Option<&Path>) -> bool {
 pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     let text = std::fs::read_to_string(pipeline).with_context(|| format!("{}: cannot read", pipeline.display()))?;
     // a repeated key is refused before the pipeline's types are read (serde would keep the last)
-    crate::scene::json::parse(&text).map_err(|e| anyhow!("{}: malformed JSON: {e}", pipeline.display()))?;
+    let doc = crate::scene::json::parse(&text).map_err(|e| anyhow!("{}: malformed JSON: {e}", pipeline.display()))?;
+    if doc.is_object() && doc.get("stages").is_none() {
+        bail!(
+            "{}: no \"stages\": not a pipeline; a scene document is given to a stage with --config (e.g. `ssdem generate --config {} -o OUT.h5`)",
+            pipeline.display(),
+            pipeline.display()
+        );
+    }
     let pl: Pipeline = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| {
         anyhow!(
             "{}: key {:?}: {}",
