@@ -42,6 +42,10 @@ pub struct Profiles {
     pub crack_density: Vec<f64>,
     /// Bulk particle density (mean of the upper half of the body, top layer excluded).
     pub bulk_density: f64,
+    /// Bins in the bulk region that `bulk_density` averages. 0 when the body is consumed down
+    /// to its wall layer: the bulk density is then the densest bin's, and h_r, the SSD
+    /// metrics and `mean_surface` describe the wall layer, not a body.
+    pub bulk_bins: usize,
     /// Roughness thickness h_r.
     pub roughness_thickness: f64,
     /// SSD thickness.
@@ -167,6 +171,7 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64, t
         broken_density: bd,
         crack_density: cd,
         bulk_density: bulk,
+        bulk_bins: in_bulk.len(),
         roughness_thickness: h_r,
         ssd_thickness: ssd,
         ssd_depth_p90: depth_quantile(&crack_heights, h_r, 0.9),
@@ -380,6 +385,12 @@ mod tests {
         assert!((three - 1.0).abs() < 1e-12, "{three}");
         let two = profiles(&sys, &all, 1.0, 0.9, 2.0).bulk_density;
         assert!((two - 9.0 / 8.0).abs() < 1e-12, "{two}");
+        assert_eq!(profiles(&sys, &all, 1.0, 0.9, 3.0).bulk_bins, 7);
+        // only the wall layer left attached (the four top layers): no bulk bin, said so
+        let layer: Vec<bool> = (0..sys.particles.len()).map(|i| sys.particles.pos[i][2] >= 117.0).collect();
+        let consumed = profiles(&sys, &layer, 1.0, 0.9, 3.0);
+        assert_eq!(consumed.bulk_bins, 0);
+        assert!(consumed.bulk_density > 0.0);
     }
 
     #[test]

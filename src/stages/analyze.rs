@@ -155,6 +155,7 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
         "n_silica": sys.n_silica(),
         "joints_per_particle": sys.joints_per_particle(),
         "bulk_density": pr.bulk_density,
+        "bulk_bins": pr.bulk_bins,
         "roughness_thickness": pr.roughness_thickness,
         "ssd_thickness": pr.ssd_thickness,
         "ssd_depth_p90": pr.ssd_depth_p90,
@@ -234,6 +235,14 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
         None => summarize(&snap),
     };
     summary["at"] = point;
+    if pr.bulk_bins == 0 {
+        crate::say!(
+            "analyze: warning: {}: no bulk is left (the attached silica spans {} bins of {} R, all within the wall layer's reach): bulk_density, roughness_thickness, the SSD metrics and mean_surface describe the wall layer, not a body (summary: bulk_bins = 0)",
+            input.display(),
+            pr.h.len(),
+            snap.scene.analyze.bin
+        );
+    }
     let text = serde_json::to_string_pretty(&summary).expect("json");
     snap.analysis = Some(AnalysisData {
         h: pr.h.clone(),
