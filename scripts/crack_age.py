@@ -42,10 +42,18 @@ def cracks(path):
             pos = f["ssdem/milestones/position"][k]
             status = f["ssdem/milestones/status"][k]
         elif at["point"] == "final":
-            pos = f["particles/all/position/value"][0]
-            status = f["particles/all/status/value"][0]
+            # the final state itself, in full precision (the trajectory's frames are samples
+            # of the run, and its first frame may be long before the end)
+            pos = f["ssdem/state/position"][:]
+            status = f["ssdem/state/status"][:]
+        elif at.get("source") == "frame":
+            # the nearest frame at or after the mark (no milestone was kept for it)
+            steps = f["particles/all/position/step"][:]
+            k = int(np.flatnonzero(steps == at["step"])[0])
+            pos = f["particles/all/position/value"][k]
+            status = f["particles/all/status/value"][k]
         else:
-            raise SystemExit(f"{path}: the analysed state ({at}) is neither the final state nor a milestone")
+            raise SystemExit(f"{path}: the analysed state ({at}) is neither the final state, a milestone nor a frame")
         species = f["particles/all/species"][:]
         lx = f["particles/all/box/edges/value"][0][0]
         ly = f["particles/all/box/edges/value"][0][1]
@@ -88,9 +96,10 @@ def main():
     a = ap.parse_args()
     print(
         f"| sample | cracks | crack depth p90 below h_s | young (last {a.recent:.0%} of the steps) | 90 % depth, young"
-        " | 90 % depth, old | young cracks below the old ones' 90 % depth | their spread in x, y (s.d.) and in depth |"
+        " | 90 % depth, old | young cracks below the old ones' 90 % depth | their spread in x, y (s.d.) and in depth"
+        " | crack depth p90 of these cracks (the summary's, recomputed) |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     p90s, shares, young_depths = [], [], []
     for path in a.snapshots:
         h, xy, box, st, s, dt = cracks(path)
@@ -111,7 +120,10 @@ def main():
         if deep.sum() >= 3:
             sx, sy = lateral_spread(xy[deep, 0], box[0]), lateral_spread(xy[deep, 1], box[1])
             spread = f"{sx:.1f}, {sy:.1f}; {h[deep].std(ddof=1):.1f}"
-        print(f"| {name} | {len(h)} | {s['crack_depth_p90']:.2f} | {young.mean():.0%} | {young_depth:.2f} | {old_depth:.2f} | {deep.sum()} | {spread} |")
+        print(
+            f"| {name} | {len(h)} | {s['crack_depth_p90']:.2f} | {young.mean():.0%} | {young_depth:.2f} | {old_depth:.2f}"
+            f" | {deep.sum()} | {spread} | {np.percentile(h - hs, 90):.6f} |"
+        )
     p90s, shares, young_depths = map(np.asarray, (p90s, shares, young_depths))
     ok = np.isfinite(young_depths)
     if ok.sum() > 2:

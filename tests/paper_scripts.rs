@@ -41,7 +41,7 @@ fn the_paper_scripts_run_on_a_miniature_study() {
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(text.contains("findings agree") && text.contains("Supplementary verdicts"), "{text}");
     assert_eq!(text.matches("![Fig.").count(), 4, "{text}");
-    // crack_age.py finds the analysed state (a milestone before the final state), the
+    // crack_age.py finds the analysed state (a milestone before the final state, or the final state), the
     // attached spheres and the cracks on its own: it must count the cracks that `analyze`
     // counted, sample by sample
     let mut snaps = Vec::new();
@@ -54,6 +54,14 @@ fn the_paper_scripts_run_on_a_miniature_study() {
         }
     }
     assert_eq!(snaps.len(), 16, "{snaps:?}");
+    // and the final state of an abrasion, which the trajectory's frames do not hold whole
+    for seed in std::fs::read_dir(&work).unwrap() {
+        let case = seed.unwrap().path().join("LayerOfLittle");
+        let (abrade, fin) = (case.join("abrade.h5"), case.join("final.h5"));
+        let (abrade, fin) = (abrade.display().to_string(), fin.display().to_string());
+        ssdem(&["analyze", &abrade, "-o", &fin, "--json", &fin.replace(".h5", ".json"), "--quiet"]);
+        snaps.push(fin);
+    }
     let args: Vec<&str> = snaps.iter().map(String::as_str).collect();
     // abraded_state.py finds every sample's compaction and abrasion: each starts with some
     // spheres detached and detaches more, to the study's N_d = 6 at least
@@ -83,6 +91,10 @@ fn the_paper_scripts_run_on_a_miniature_study() {
         if n > 0 {
             let row = row.unwrap_or_else(|| panic!("no row for {h5}:\n{ages}"));
             assert_eq!(row.split('|').nth(2).unwrap().trim(), n.to_string(), "{h5}: {row}");
+            // and from the same positions: the summary's crack depth p90, recomputed
+            let own: f64 = row.split('|').nth(9).unwrap().trim().parse().unwrap();
+            let p90 = summary["crack_depth_p90"].as_f64().unwrap();
+            assert!((own - p90).abs() < 2e-6, "{h5}: {own} against the summary's {p90}: {row}");
         } else {
             assert!(row.is_none(), "{h5}: no crack, but {row:?}");
         }
