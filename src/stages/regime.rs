@@ -64,6 +64,11 @@ pub fn evaluate(stage: &str, s: &Scene, sys: &System) -> Regime {
         // only abrasion drives at V̄ and P̄; the other stages report their own loading
         warnings.retain(|w| !w.starts_with("V̄") && !w.starts_with("P̄"));
     }
+    if stage == "compact" && p > 1e-3 {
+        warnings.push(format!(
+            "compact: the compaction pressure P̄ = {p:e} (compact.pressure, else abrade.pressure) is not ≪ 1 (eq. 17): static overlaps are not negligible"
+        ));
+    }
     let report = format!(
         "{stage}: dt = {dt} against the stability limit {limit:.3} (lightest free sphere M = {lightest:.3}, {coordination} neighbours, translation and rotation, α = {}); overlaps implied: δ̄_o = V̄ = {v:.1e}, δ̄_c = P̄ = {p:.1e}, δ̄_eq = γ̄ = {:.1e}{}",
         laws.alpha,
@@ -165,5 +170,14 @@ mod tests {
         let r = evaluate("abrade", &s, &one_sphere(1.0));
         assert_eq!(r.warnings.len(), 2, "{:?}", r.warnings);
         assert!(r.report.contains("δ̄_o = V̄ = 2.0e-1"), "{}", r.report);
+        // compaction under a pressure not ≪ 1 (its own, or the abrasion's it defaults to)
+        let mut s = Scene::default();
+        assert!(evaluate("compact", &s, &one_sphere(1.0)).warnings.is_empty());
+        s.compact.pressure = Some(0.01);
+        let w = evaluate("compact", &s, &one_sphere(1.0)).warnings;
+        assert!(w.len() == 1 && w[0].contains("compaction pressure P̄ = 1e-2"), "{w:?}");
+        s.compact.pressure = None;
+        s.abrade.pressure = 0.01;
+        assert_eq!(evaluate("compact", &s, &one_sphere(1.0)).warnings.len(), 1);
     }
 }
