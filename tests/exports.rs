@@ -215,6 +215,13 @@ fn lammps_data_round_trip() {
     let grains = ssdem::io::read(Path::new(&si)).unwrap().scene.abrasive.grains;
     assert_eq!(grains, 1, "the default's 24 plates per 64 × 64, on 12 × 12");
     ssdem(&["compact", &si, "-o", &at(d, "sic.h5"), "--quiet", "--set", "compact.max_steps=500"]);
+    // a loose sample (a generate output: no joint) imports as a generate snapshot, to sinter
+    let gd = at(d, "g.data");
+    ssdem(&["export", "lammps", &at(d, "g.h5"), "-o", &gd, "--quiet"]);
+    let gi = at(d, "gi.h5");
+    assert!(ssdem(&["import", "lammps", &gd, "-o", &gi]).contains("a generate snapshot"));
+    let e = ssdem_fails(&["compact", &gi, "-o", &at(d, "gic.h5"), "--quiet"]);
+    assert!(e.contains("generate"), "{e}");
     // the imported sample abrades and benches
     ssdem(&["abrade", &i, "-o", &at(d, "ia.h5"), "--steps", "200", "--quiet"]);
     let out = ssdem(&["bench", "--scene", &i, "--steps", "50", "--threads", "1"]);

@@ -38,7 +38,8 @@ pub const TYPE_LAYER: u32 = 3;
 /// Atom type of an abrasive sphere.
 pub const TYPE_ABRASIVE: u32 = 4;
 
-/// The system a data file describes, and the stage it stands for ("sinter" or "compact").
+/// The system a data file describes, and the stage it stands for ("generate" for a body with no
+/// joint, "sinter" or "compact").
 pub fn system_from(d: &LammpsData, upper_mass: Option<f64>) -> Result<(System, &'static str)> {
     let lx = d.hi[0] - d.lo[0];
     let ly = d.hi[1] - d.lo[1];
@@ -135,6 +136,8 @@ pub fn system_from(d: &LammpsData, upper_mass: Option<f64>) -> Result<(System, &
             sys.walls.upper_mass = upper_mass.unwrap_or_else(|| body.map(|i| p.mass[i]).sum());
             "compact"
         }
+        // a body with no joint is a loose sample, as generate leaves it: sinter it next
+        (false, false) if !sys.joints.kind.contains(&joints::SILICA) => "generate",
         (false, false) => "sinter",
         _ => bail!(
             "a tool (type 2) and a layer (type 3) go together: found only the {}",
