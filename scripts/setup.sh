@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One-time setup on a fresh Debian machine that has Rust, Python and apt: the HDF5 C library
-# (for the hdf5-metno crate), a Python venv with h5py, numpy and matplotlib (for the checker
-# and the plots), and the release build of ssdem. Safe to run again: it skips what is there.
+# (for the hdf5-metno crate), a Python venv with scripts/requirements.txt (h5py, numpy and
+# matplotlib for the checker and the plots; scipy, Snakemake, mcap, jsonschema and MDAnalysis
+# for the studies and the tests), and the release build of ssdem. Safe to run again: it skips what is there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

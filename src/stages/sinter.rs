@@ -12,8 +12,12 @@
 //! then unloaded homogeneously too (the ceiling rises by a tenth of `sinter.wall_speed` per
 //! unit time and every free sphere's height above the floor grows in the same ratio: the
 //! compression run backwards, so that no gap opens under the ceiling) until its pressure
-//! falls to `sinter.bond_pressure`, so that the joints are made nearly stress-free: residual contact
-//! forces far above F̄_y would otherwise break joints as soon as the sample is released.
+//! falls to `sinter.bond_pressure`, so that the contacts carry little load when the joints are
+//! made: residual contact forces far above F̄_y would otherwise break joints as soon as the
+//! sample is released. The joints themselves are not stress-free: MODEL.md's traction is
+//! δ_nt = d − (R_i + R_j), so a pair joined across a surface gap g starts at K·g, up to
+//! `joint.bond_gap`·K (1e-3, about 0.72 F̄_y at the defaults; 7 % of the joints of a
+//! 48 × 48 × 30 body start above 0.3 F̄_y: README, "Choices and findings").
 //! A background drag `sinter.drag` (this stage only) brings the sample to rest, so residual
 //! contact forces stay of order max_pressure·(2R)², well under the yield force.
 
