@@ -129,14 +129,33 @@ def by_seed(runs, case, f):
     return {r["seed"]: f(r) for r in runs[case]}
 
 
+def detached_at_start(r):
+    """N_d0: the spheres already detached when the abrasion started (never bonded)."""
+    n0 = (r.get("at_detached") or {}).get("n_detached_at_abrade_start")
+    return n0 if n0 is not None else r["series"]["detached"][0]
+
+
 def progress_rate(r, lo, hi):
-    """Detachment rate from N_d = lo to N_d = hi (lo = 0: from the start)."""
+    """Detachment rate from N_d = lo to N_d = hi (lo = 0: from the start, where N_d0 spheres
+    that never bonded are detached already, so that the abrasion detached hi - N_d0)."""
     tt = r["rates"].get("time_to", {})
     t_hi = tt.get(str(hi))
     t_lo = 0.0 if lo == 0 else tt.get(str(lo))
-    if t_hi is None or t_lo is None or t_hi <= t_lo:
+    n_lo = detached_at_start(r) if lo == 0 else lo
+    if t_hi is None or t_lo is None or t_hi <= t_lo or hi <= n_lo:
         return None
-    return (hi - lo) / (t_hi - t_lo)
+    return (hi - n_lo) / (t_hi - t_lo)
+
+
+def window_rate(r, key):
+    """The collected least-squares rate `key` over its window, or None when the run's series
+    ends before the window does (a run cut short by a blow-up): a slope over part of the
+    window is another quantity."""
+    lo, hi = r["rates"]["second_window" if key.endswith("_second") else "first_window"]
+    end = r["series"]["abrasion_time"][-1]
+    if end < hi - 0.01 * (hi - lo):
+        return None
+    return r["rates"][key]
 
 
 def verdicts(runs, progress=False):
@@ -145,8 +164,8 @@ def verdicts(runs, progress=False):
         rate1 = {c: by_seed(runs, c, lambda r: progress_rate(r, 0, 50)) for c in CASES}
         rate2 = {c: by_seed(runs, c, lambda r: progress_rate(r, 50, 150)) for c in CASES}
     else:
-        rate2 = {c: by_seed(runs, c, lambda r: r["rates"]["detach_second"]) for c in CASES}
-        rate1 = {c: by_seed(runs, c, lambda r: r["rates"]["detach_first"]) for c in CASES}
+        rate2 = {c: by_seed(runs, c, lambda r: window_rate(r, "detach_second")) for c in CASES}
+        rate1 = {c: by_seed(runs, c, lambda r: window_rate(r, "detach_first")) for c in CASES}
     seeds = sorted({r["seed"] for c in CASES for r in runs[c]})
 
     # 1. two regimes

@@ -30,6 +30,8 @@ def run(case, seed):
     return {
         "seed": seed,
         "rates": {
+            "first_window": [0.0, 2000.0],
+            "second_window": [1e4, 3e4],
             # first regime 5x the second, whatever the case (a near-equal fast start)
             "detach_first": 0.2 * jitter,
             "detach_second": r2,
@@ -37,7 +39,7 @@ def run(case, seed):
             # by progress: 0 -> 50 at 0.2, 50 -> 150 at the second-regime rate
             "time_to": {"50": 50 / (0.2 * jitter), "150": 50 / (0.2 * jitter) + 100 / r2},
         },
-        "series": {"detached": n, "broken": [5 * x + seed for x in n]},
+        "series": {"abrasion_time": [2000.0 * k for k in range(len(n))], "detached": n, "broken": [5 * x + seed for x in n]},
         "at_detached": {
             "n_broken": 750, "n_detached": 150, "joints_per_particle": 5.5,
             "decay_length": 2.0, "decay_fit_r2": 0.9,
@@ -104,6 +106,19 @@ def main():
                 p["broken_density"] = [x * scale if 5 <= h < 15 else x for x, h in zip(p["broken_density"], p["h"])]
     got = agreeing(perturbed(density_damage))
     assert sorted(k for k in got if not got[k]) == ["6", "7", "7b"], got
+    # a run cut short (a blow-up at t = 1.2e4, inside the second window) has no second-window
+    # rate, however steep its slope over the part it covered: nothing flips
+    def cut_short(runs):
+        r = runs["LayerOfLittle"][0]
+        r["series"]["abrasion_time"] = [800.0 * k for k in range(len(r["series"]["detached"]))]
+        r["rates"]["detach_second"] = 10.0
+    got = agreeing(perturbed(cut_short))
+    assert all(got.values()), got
+    assert pv.window_rate(perturbed(cut_short)["LayerOfLittle"][0], "detach_second") is None
+    # the first regime by progress counts from N_d0, the spheres detached before the abrasion
+    r = copy.deepcopy(ensemble()["DiscreteBig"][0])
+    r["series"]["detached"][0] = 30
+    assert abs(pv.progress_rate(r, 0, 50) - 20 / r["rates"]["time_to"]["50"]) < 1e-12
     print("paper_verdicts: every criterion agrees on the base ensemble and turns on its own perturbation: ok")
 
 
