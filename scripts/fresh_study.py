@@ -65,6 +65,8 @@ import sys
 import tempfile
 import time
 
+import numpy as np
+
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import abraded_study as ab  # noqa: E402
 import domain_study as ds  # noqa: E402
@@ -245,17 +247,28 @@ def verdict(archive, got):
         raise SystemExit("verdict refused: the study is fixed as one look at all its samples\n" + status(archive, got))
     a = [got[30][s] for s in seeds(archive, 30)]
     b = [got[REFERENCE][s] for s in seeds(archive, REFERENCE)]
+    # the seeds that failed and were replaced (§6i's rule), said with the verdict
+    replaced = "; ".join(f"{t} thick: {sorted(failed(archive, t)) or 'none'}" for t in sorted(got))
     out = [f"30 thick against {REFERENCE} thick at N_d - N_d0 = {ABRADED}, {len(a)} against {len(b)} samples "
-           f"((30 − {REFERENCE}) / {REFERENCE}, {LEVEL:.0%} intervals, one look):", "",
-           "| metric | difference | 90 % interval | within 10 % |", "|---|---|---|---|"]
+           f"((30 − {REFERENCE}) / {REFERENCE}, {LEVEL:.0%} intervals, one look):",
+           f"seeds failed and replaced by the next: {replaced}", "",
+           "| metric | difference | 90 % interval | within 10 % | samples with a value (30 / 70) |",
+           "|---|---|---|---|---|"]
     passed = 0
     for key, label, per_area in ds.METRICS:
         if key not in ab.FIGURE_METRICS:
             continue
-        rel, lo, hi = ab.difference(ab.values(a, key, per_area, SIDE), ab.values(b, key, per_area, SIDE), LEVEL)
+        va, vb = ab.values(a, key, per_area, SIDE), ab.values(b, key, per_area, SIDE)
+        # a metric without a value (a decay with no fit) leaves its sample out: counted here
+        na, nb = int(np.isfinite(va).sum()), int(np.isfinite(vb).sum())
+        got_diff = ab.difference(va, vb, LEVEL)
+        if got_diff is None:
+            out.append(f"| {label} | – | – | no (too few values) | {na} / {nb} |")
+            continue
+        rel, lo, hi = got_diff
         ok = ab.within_10(lo, hi)
         passed += ok == "yes"
-        out.append(f"| {label} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {ok} |")
+        out.append(f"| {label} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {ok} | {na} / {nb} |")
     out += ["", f"{passed} of {len(ab.FIGURE_METRICS)} metrics within 10 %"]
     return "\n".join(out)
 

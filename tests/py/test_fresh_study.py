@@ -83,11 +83,12 @@ def test_the_look_uses_the_studys_arithmetic():
             if key not in ab.FIGURE_METRICS:
                 continue
             rel, lo, hi = ab.difference(ab.values(a, key, per_area, 48), ab.values(b, key, per_area, 48))
-            row = f"| {label} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {ab.within_10(lo, hi)} |"
+            row = f"| {label} | {rel:+.1%} | {lo:+.1%} … {hi:+.1%} | {ab.within_10(lo, hi)} | 70 / 70 |"
             assert row in text, (row, text)
             passed += ab.within_10(lo, hi) == "yes"
         assert f"{passed} of 4 metrics within 10 %" in text, text
         assert "70 against 70" in text, text
+        assert "seeds failed and replaced by the next: 30 thick: none; 70 thick: none" in text, text
 
 
 def test_summaries_of_another_state_or_scene_are_refused():
