@@ -125,11 +125,25 @@ impl OutputLock {
         out.with_file_name(format!("{name}.lock"))
     }
 
-    /// The live ssdem process that holds the lock of `out`, if any. A lock whose pid runs
-    /// another program (the pid was reused after the writer died) is stale: a process holds
-    /// it only if it runs this executable or one named ssdem, or cannot be told apart.
+    /// The live ssdem process that holds the lock of `out`, if any (0: a lock whose pid is
+    /// not readable, taken as held while it is young; see [`Self::holder_of`]).
     fn holder(out: &Path) -> Option<u32> {
-        let pid: u32 = std::fs::read_to_string(Self::lock_path(out)).ok()?.trim().parse().ok()?;
+        let path = Self::lock_path(out);
+        let text = std::fs::read_to_string(&path).ok()?;
+        match text.trim().parse::<u32>() {
+            Ok(pid) => Self::holder_of(pid),
+            // no pid: a lock an older ssdem was still writing, or garbage; held while young
+            Err(_) => {
+                let age = std::fs::metadata(&path).and_then(|m| m.modified()).ok()?.elapsed().ok()?;
+                (age < std::time::Duration::from_secs(10)).then_some(0)
+            }
+        }
+    }
+
+    /// `pid` if it is a live ssdem process other than this one. A pid that runs another
+    /// program (reused after the writer died) is stale: a process holds a lock only if it
+    /// runs this executable or one named ssdem, or cannot be told apart.
+    fn holder_of(pid: u32) -> Option<u32> {
         let proc = PathBuf::from(format!("/proc/{pid}"));
         if pid == std::process::id() || !proc.exists() {
             return None;
@@ -151,39 +165,76 @@ impl OutputLock {
 
     /// Fails when a live process holds the lock of `out`.
     pub fn check(out: &Path) -> Result<()> {
-        if let Some(pid) = Self::holder(out) {
-            anyhow::bail!("{}: another ssdem (pid {pid}) is writing this output", out.display());
+        match Self::holder(out) {
+            Some(0) => anyhow::bail!("{}: another ssdem is writing this output (its lock is being taken)", out.display()),
+            Some(pid) => anyhow::bail!("{}: another ssdem (pid {pid}) is writing this output", out.display()),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Takes the lock of `out`.
+    ///
+    /// The pid is written to a file of this process's own first and then linked under the
+    /// lock's name, which fails if the name exists: no reader ever sees a lock without its
+    /// pid, and of two processes only one links. A stale lock is first renamed aside (one
+    /// process gets it), and put back if what was taken turns out to be held after all.
     pub fn acquire(out: &Path) -> Result<OutputLock> {
-        use std::io::Write;
         let path = Self::lock_path(out);
-        for _ in 0..2 {
-            match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
-                Ok(mut f) => {
-                    write!(f, "{}", std::process::id()).with_context(|| format!("{}: cannot write the lock", path.display()))?;
-                    // this process now writes `out`: what dead writers of it left goes
-                    remove_stale_temporaries(out);
-                    return Ok(OutputLock { path });
+        let name = path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let me = std::process::id();
+        let mine = path.with_file_name(format!(".{name}.pid{me}"));
+        let aside = path.with_file_name(format!(".{name}.stale{me}"));
+        std::fs::write(&mine, me.to_string()).with_context(|| format!("{}: cannot write the lock", path.display()))?;
+        let result = (|| {
+            for _ in 0..3 {
+                match std::fs::hard_link(&mine, &path) {
+                    Ok(()) => {
+                        // this process now writes `out`: what dead writers of it left goes
+                        remove_stale_temporaries(out);
+                        return Ok(OutputLock { path: path.clone() });
+                    }
+                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                        Self::check(out)?;
+                        // left by a process that no longer runs: taken aside by one process only
+                        if std::fs::rename(&path, &aside).is_ok() {
+                            let taken = std::fs::read_to_string(&aside).unwrap_or_default();
+                            if let Some(pid) = taken.trim().parse().ok().and_then(Self::holder_of) {
+                                // a live writer's fresh lock, taken in a race: given back
+                                let _ = std::fs::hard_link(&aside, &path);
+                                let _ = std::fs::remove_file(&aside);
+                                anyhow::bail!("{}: another ssdem (pid {pid}) is writing this output", out.display());
+                            }
+                            let _ = std::fs::remove_file(&aside);
+                        }
+                    }
+                    // a file system without hard links: create it in place, pid at once
+                    Err(_) => {
+                        use std::io::Write;
+                        let mut f = std::fs::OpenOptions::new()
+                            .write(true)
+                            .create_new(true)
+                            .open(&path)
+                            .map_err(|e| anyhow::anyhow!("{}: cannot take the lock: {e}", path.display()))?;
+                        write!(f, "{me}").with_context(|| format!("{}: cannot write the lock", path.display()))?;
+                        remove_stale_temporaries(out);
+                        return Ok(OutputLock { path: path.clone() });
+                    }
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    Self::check(out)?;
-                    // left by a process that no longer runs
-                    let _ = std::fs::remove_file(&path);
-                }
-                Err(e) => return Err(anyhow::anyhow!("{}: cannot take the lock: {e}", path.display())),
             }
-        }
-        anyhow::bail!("{}: cannot take the lock", path.display())
+            anyhow::bail!("{}: cannot take the lock", path.display())
+        })();
+        let _ = std::fs::remove_file(&mine);
+        result
     }
 }
 
 impl Drop for OutputLock {
+    /// Removes the lock if it is still this process's (never another writer's).
     fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.path);
+        let ours = std::fs::read_to_string(&self.path).is_ok_and(|t| t.trim() == std::process::id().to_string());
+        if ours {
+            let _ = std::fs::remove_file(&self.path);
+        }
     }
 }
 
@@ -255,6 +306,31 @@ mod tests {
         }
         // its writer gone, the lock is taken over
         assert!(OutputLock::acquire(&out).is_ok());
+    }
+
+    #[test]
+    fn a_lock_is_never_seen_without_its_pid_nor_removed_by_another() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out.h5");
+        let lock = OutputLock::lock_path(&out);
+        // a fresh lock with no pid yet (an older ssdem between creating and writing it): held
+        std::fs::write(&lock, "").unwrap();
+        let e = OutputLock::acquire(&out).err().expect("held").to_string();
+        assert!(e.contains("another ssdem is writing this output"), "{e}");
+        assert_eq!(std::fs::read_to_string(&lock).unwrap(), "", "left as it was");
+        std::fs::remove_file(&lock).unwrap();
+        // taken, the lock holds this pid, and nothing else is left beside it
+        let held = OutputLock::acquire(&out).unwrap();
+        assert_eq!(std::fs::read_to_string(&lock).unwrap(), std::process::id().to_string());
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        assert_eq!(names, vec!["out.h5.lock".to_string()], "{names:?}");
+        // a lock that another writer took meanwhile is not removed when this one is dropped
+        std::fs::write(&lock, "1").unwrap();
+        drop(held);
+        assert_eq!(std::fs::read_to_string(&lock).unwrap(), "1");
     }
 
     #[test]
