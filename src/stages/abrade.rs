@@ -186,7 +186,9 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             let interrupted = ck.interrupted(e.sys.step);
             let saving = interrupted || ck.due(done(&e));
             // a checkpoint never holds a blown-up state
-            if saving || steps.is_multiple_of(super::HEALTH_EVERY) {
+            // on absolute steps, so that a continued or resumed run checks the steps an
+            // uninterrupted one does (and more, at its checkpoints)
+            if saving || (e.sys.step as u64).is_multiple_of(super::HEALTH_EVERY) {
                 super::check_blow_up("abrade", out, &e, &s, &prov).inspect_err(|_| bar.finish_quiet())?;
             }
             if saving {
