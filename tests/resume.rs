@@ -231,6 +231,35 @@ fn a_checkpoint_of_another_command_is_refused() {
     );
 }
 
+/// A checkpoint records the executable that wrote it; resumed by another build, the stage
+/// goes on but says that the result splices two builds.
+#[test]
+fn a_resume_by_another_build_says_so() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let c = c.display().to_string();
+    let out = at(d, "x.h5");
+    let ckpt = d.join("x.ckpt.h5");
+    let (ok, _) = interrupted_run(&c, &out, &ckpt, "-TERM");
+    assert!(!ok && ckpt.exists());
+    let sha = ssdem::io::atomic::sha256_file(Path::new(env!("CARGO_BIN_EXE_ssdem"))).unwrap();
+    assert_eq!(ssdem::io::read(&ckpt).unwrap().provenance.resume_binary, sha);
+    {
+        let _no_spawn = files();
+        let f = hdf5::File::open_rw(&ckpt).unwrap();
+        let pv = f.group("ssdem/provenance").unwrap();
+        pv.delete_attr("resume_binary").unwrap();
+        ssdem::io::h5util::attr_str(&pv, "resume_binary", "0123456789abcdef").unwrap();
+    }
+    let res = run(&mut abrade_cmd(&c, &out));
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(res.status.success(), "{err}");
+    assert!(
+        err.contains("written by another build of ssdem (executable SHA-256 0123456789ab…"),
+        "{err}"
+    );
+}
+
 #[test]
 fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_checkpoint() {
     let (dir, c) = tiny_chain();

@@ -46,6 +46,9 @@ pub struct Provenance {
     pub resume_start_step: i64,
     /// Checkpoints only: the stage's own loop state (JSON).
     pub resume_state: String,
+    /// Checkpoints only: the SHA-256 of the ssdem executable that wrote it ("" before the
+    /// attribute), so that a resume by another build says that it splices two builds.
+    pub resume_binary: String,
 }
 
 /// The stages that make a state (every stage but `analyze`, which keeps its input's).

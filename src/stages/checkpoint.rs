@@ -35,6 +35,17 @@ pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> S
         .collect()
 }
 
+/// The SHA-256 of this process's executable, read once ("" when it cannot be read).
+pub fn this_binary() -> &'static str {
+    static SHA: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    SHA.get_or_init(|| {
+        std::env::current_exe()
+            .ok()
+            .and_then(|p| crate::io::atomic::sha256_file(&p).ok())
+            .unwrap_or_default()
+    })
+}
+
 /// The interruption error of a stage, saying how to resume.
 pub fn interrupted_error(stage: &str, step: i64, path: &Path, c: &super::Common) -> crate::error::Error {
     // `ssdem run` always resumes: the same command goes on
@@ -107,6 +118,7 @@ impl Checkpointer {
         prov.resume_key = self.key.clone();
         prov.resume_start_step = self.start_step;
         prov.resume_state = state.to_string();
+        prov.resume_binary = this_binary().to_string();
         io::write(
             &self.path,
             &Snapshot {
@@ -240,6 +252,15 @@ fn checked(snap: Snapshot, path: &Path, key: &str) -> Result<(Snapshot, i64)> {
             "{}: this checkpoint belongs to another command{by} (other input, stop condition or scene); remove it or rerun that command",
             path.display()
         ));
+    }
+    let wrote = &snap.provenance.resume_binary;
+    if !wrote.is_empty() && !this_binary().is_empty() && wrote != this_binary() {
+        crate::say!(
+            "warning: {}: written by another build of ssdem (executable SHA-256 {}…, this one {}…); the result splices the two builds' step loops, and equals an uninterrupted run of neither to the bit unless they step alike",
+            path.display(),
+            &wrote[..wrote.len().min(12)],
+            &this_binary()[..this_binary().len().min(12)]
+        );
     }
     let start = snap.provenance.resume_start_step;
     Ok((snap, start))

@@ -352,6 +352,7 @@ fn read_provenance(r: &Reader) -> Result<Provenance> {
         resume_key: r.attr_str(pv, "resume_key").unwrap_or_default(),
         resume_start_step: r.attr::<i64>(pv, "resume_start_step").unwrap_or(-1),
         resume_state: r.attr_str(pv, "resume_state").unwrap_or_default(),
+        resume_binary: r.attr_str(pv, "resume_binary").unwrap_or_default(),
     };
     Ok(provenance)
 }

@@ -155,6 +155,9 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
         attr_str(&pv, "resume_key", &pr.resume_key)?;
         attr(&pv, "resume_start_step", pr.resume_start_step)?;
         attr_str(&pv, "resume_state", &pr.resume_state)?;
+        if !pr.resume_binary.is_empty() {
+            attr_str(&pv, "resume_binary", &pr.resume_binary)?;
+        }
     }
 
     write_milestones(&root, &sys.milestones, n)?;
