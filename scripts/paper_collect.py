@@ -176,11 +176,12 @@ def collect(work, out, at_d, at_t, ssdem):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("work", nargs="?", default="work/paper")
-    ap.add_argument("--out", default="data/paper")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    ap.add_argument("work", nargs="?", default=os.path.join(root, "work", "paper"))
+    ap.add_argument("--out", default=os.path.join(root, "data", "paper"))
     ap.add_argument("--at-detached", type=int, default=150, help="the N_d of the analysis (at_detached_N.json)")
     ap.add_argument("--at-time", type=float, default=30000.0, help="the abrasion time of the analysis (at_time_T.json)")
-    ap.add_argument("--ssdem", default="target/release/ssdem", help="the binary that analyses a blown-up run's milestones")
+    ap.add_argument("--ssdem", default=os.path.join(root, "target", "release", "ssdem"), help="the binary that analyses a blown-up run's milestones")
     a = ap.parse_args()
     collect(a.work, a.out, a.at_detached, a.at_time, a.ssdem)
 

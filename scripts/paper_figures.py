@@ -248,8 +248,9 @@ def fig10(work, ks, out):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("work", nargs="?", default="work/paper")
-    ap.add_argument("--out", default="docs/figures")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    ap.add_argument("work", nargs="?", default=os.path.join(root, "work", "paper"))
+    ap.add_argument("--out", default=os.path.join(root, "docs", "figures"))
     ap.add_argument("--at-detached", type=int, default=150)
     ap.add_argument("--at-time", type=float, default=30000.0)
     a = ap.parse_args()

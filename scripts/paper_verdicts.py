@@ -46,7 +46,8 @@ Supplementary verdicts 1b, 2b and 7b, defined after the first runs showed that
 every sample is consumed (N_d in the thousands) long before abrasion time 1e4,
 so that the fixed time windows of 1, 2 and 7 measure an emptied gap: the same
 criteria with the regimes measured in detachment progress instead of time,
-first regime N_d 0 -> 50 (rate 50 / t_50), second N_d 50 -> 150 (rate
+first regime N_d0 -> 50 (rate (50 - N_d0) / t_50, N_d0 the spheres that never bonded and
+count as detached from the start), second N_d 50 -> 150 (rate
 100 / (t_150 - t_50)), the stretch over which the paper compares the cases.
 They are printed beside the fixed verdicts, never instead of them.
 
@@ -276,7 +277,7 @@ def verdicts(runs, progress=False):
                 "|density| > |size| effect on the detachment rate, and |size| > |density| effect on the damage at 5–15",
                 lines, abs(rd) > abs(rs) and abs(ds) > abs(dd)))
     if progress:
-        note = " (regimes by detachment progress: N_d 0→50 and 50→150)"
+        note = " (regimes by detachment progress: N_d0→50 and 50→150)"
         out = [(f"{v[0]}b", v[1], v[2] + note, v[3], v[4]) for v in out if v[0] in (1, 2, 7)]
     return out
 
@@ -326,7 +327,7 @@ def markdown(runs, vs, extra, figures, path, discussion):
     lines += verdict_table(vs)
     lines += ["", f"## Supplementary verdicts: {sum(1 for v in extra if v[4])} of {len(extra)} agree", "",
               "Defined after the first runs showed every sample consumed before abrasion time 1e4 (see the discussion): "
-              "findings 1, 2 and 7 with the two regimes measured in detachment progress (N_d 0 → 50, 50 → 150) "
+              "findings 1, 2 and 7 with the two regimes measured in detachment progress (N_d0 → 50, 50 → 150) "
               "instead of the fixed time windows. They do not replace the verdicts above.", ""]
     lines += verdict_table(extra)
     lines += ["", "## Numbers per case (mean ± standard error over the seeds)", ""] + case_table(runs)
@@ -346,9 +347,10 @@ def markdown(runs, vs, extra, figures, path, discussion):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("data", nargs="?", default="data/paper")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    ap.add_argument("data", nargs="?", default=os.path.join(root, "data", "paper"))
     ap.add_argument("--markdown")
-    ap.add_argument("--figures", default="docs/figures")
+    ap.add_argument("--figures", default=os.path.join(root, "docs", "figures"))
     ap.add_argument("--discussion", help="a Markdown file (set-up, cost, reasons for disagreements) placed after the figures")
     a = ap.parse_args()
     runs = load(a.data)
