@@ -420,6 +420,7 @@ fn an_mcap_stream_never_replaces_the_input_the_output_or_the_checkpoint() {
         (format!("{}/./in.h5", d.display()), "the input"),
         (at(d, "out.ckpt.h5"), "the output's checkpoint"),
         (at(d, "out.h5.lock"), "the output's lock"),
+        (at(d, "out.ckpt.h5.lock"), "the checkpoint's lock"),
     ] {
         let e = abrade(&mcap);
         assert!(e.contains(&format!("--mcap names {what}")) && e.contains(&mcap), "{mcap}: {e}");

@@ -365,8 +365,13 @@ fn two_processes_never_write_the_same_output() {
     let out = at(d, "l.h5");
     let mut first = abrade_cmd(&c, &out).spawn().unwrap();
     wait_for(&d.join("l.h5.lock"));
+    wait_for(&d.join("l.ckpt.h5.lock"));
     let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", "10", "--quiet"]);
     assert!(e.contains("another ssdem") && e.contains(&first.id().to_string()), "{e}");
+    // nor another output whose checkpoint has the same name (l.ckpt.h5)
+    let e = ssdem_fails(&["abrade", &c, "-o", &at(d, "l.hdf5"), "--steps", "10", "--quiet"]);
+    assert!(e.contains("its checkpoint") && e.contains(&first.id().to_string()), "{e}");
+    assert!(!d.join("l.hdf5").exists());
     first.kill().unwrap();
     first.wait().unwrap();
     // the dead writer's lock is taken over

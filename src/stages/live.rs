@@ -12,10 +12,10 @@ use crate::model::System;
 use std::path::Path;
 
 /// Refuses an `--mcap` path that names (as written or once resolved, written yet or not)
-/// the stage's input, its output, or the output's checkpoint, blow-up state or lock, or
-/// whose own lock (`PATH.lock`) would be one of them; then applies the output rules to it
-/// (see [`check_output`]) and returns its lock, to hold until the stage ends (None without
-/// `--mcap`).
+/// the stage's input, its output, or the output's checkpoint, blow-up state or lock, the
+/// checkpoint's lock, or whose own lock (`PATH.lock`) would be one of them; then applies
+/// the output rules to it (see [`check_output`]) and returns its lock, to hold until the
+/// stage ends (None without `--mcap`).
 pub fn check(input: &Path, out: &Path, c: &Common) -> Result<Option<OutputLock>> {
     let Some(path) = &c.mcap else {
         return Ok(None);
@@ -26,6 +26,7 @@ pub fn check(input: &Path, out: &Path, c: &Common) -> Result<Option<OutputLock>>
         (checkpoint::path_for(out), "the output's checkpoint"),
         (diagnostic_path(out), "the output's blow-up state"),
         (OutputLock::lock_path(out), "the output's lock"),
+        (OutputLock::lock_path(&checkpoint::path_for(out)), "the checkpoint's lock"),
     ];
     let own_lock = OutputLock::lock_path(path);
     for (p, what) in &taken {

@@ -191,8 +191,12 @@ fn restart_frames(path: &Path, stage: &str, snap: &mut Snapshot, scene: &Scene) 
 
 /// [`check_output`] for a stepping stage (sinter, compact, abrade), whose checkpoints go
 /// beside its output: they must not be the input either, which the run would move, continue
-/// or write over.
-pub fn check_stepping_output(out: &Path, input: &Path, c: &Common) -> Result<crate::io::atomic::OutputLock> {
+/// or write over. Returns the output's lock and the checkpoint's.
+pub fn check_stepping_output(
+    out: &Path,
+    input: &Path,
+    c: &Common,
+) -> Result<(crate::io::atomic::OutputLock, crate::io::atomic::OutputLock)> {
     if crate::io::atomic::same_file(input, &checkpoint::path_for(out)) {
         bail!(
             "{}: the input {} is where this output's checkpoints go; choose another -o",
@@ -200,7 +204,13 @@ pub fn check_stepping_output(out: &Path, input: &Path, c: &Common) -> Result<cra
             input.display()
         );
     }
-    check_output(out, Some(input), c)
+    let lock = check_output(out, Some(input), c)?;
+    // the checkpoint is named by the output's stem (`-o a.h5` and `-o a.hdf5` share
+    // `a.ckpt.h5`): it has a lock of its own, so that two stages never share one
+    let ckpt = checkpoint::path_for(out);
+    let ckpt_lock = crate::io::atomic::OutputLock::acquire(&ckpt)
+        .map_err(|e| anyhow::anyhow!("{}: its checkpoint {} is another stage's ({e})", out.display(), ckpt.display()))?;
+    Ok((lock, ckpt_lock))
 }
 
 /// Refuses a missing input, and an existing output without `--force`, an output that is the input or
