@@ -56,3 +56,18 @@ fn unloading_checked_every_step_ends_at_the_bond_pressure() {
         "{e}"
     );
 }
+
+/// sinter's output stores the forces of its own state: the joints it made included, the
+/// planes it was compressed between gone (as any snapshot's forces are those of its state).
+#[test]
+fn the_stored_forces_are_those_of_the_bonded_state() {
+    let (dir, _) = tiny_chain();
+    let snap = ssdem::io::read(&dir.path().join("s.h5")).unwrap();
+    assert!(!snap.sys.joints.is_empty());
+    let (stored_f, stored_t) = (snap.sys.particles.force.clone(), snap.sys.particles.torque.clone());
+    let (mut e, _, _) = ssdem::stages::engine_for(snap, ssdem::engine::Drive::default());
+    e.prime();
+    let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&e.sys.particles.force), bits(&stored_f), "forces");
+    assert_eq!(bits(&e.sys.particles.torque), bits(&stored_t), "torques");
+}

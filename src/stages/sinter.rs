@@ -264,6 +264,9 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let made = bond(&mut e.sys, s.joint.bond_gap);
         e.drive.external = External { planes: None, drag: 0.0 };
         e.topology_changed();
+        // the stored forces are those of the stored state and laws: the joints just made, no
+        // planes (compact evaluates them again after adding the tool and the grains)
+        e.prime();
         e.record_series();
         let jpp = e.sys.joints_per_particle();
         // saved first: the report is the last thing a stage does, after its output exists
