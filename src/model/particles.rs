@@ -26,6 +26,14 @@ pub enum Status {
     Removed = 2,
 }
 
+impl Status {
+    /// The index of the first code in `codes` that is no status (above [`Status::Removed`]),
+    /// for the readers' checks.
+    pub fn first_invalid(codes: &[u8]) -> Option<usize> {
+        codes.iter().position(|&x| x > Status::Removed as u8)
+    }
+}
+
 /// All spheres, as structure of arrays.
 #[derive(Clone, Debug, Default)]
 pub struct Particles {

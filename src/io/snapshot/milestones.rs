@@ -96,7 +96,7 @@ pub(super) fn read_milestones(r: &Reader, n: usize) -> Result<Milestones> {
                 tx[m]
             );
         }
-        if let Some(i) = st[m * n..(m + 1) * n].iter().position(|&x| x > Status::Removed as u8) {
+        if let Some(i) = Status::first_invalid(&st[m * n..(m + 1) * n]) {
             bail!(
                 "{fp}: {g}/status: row {m}: particle {i}: expected a status 0, 1 or 2, found {}",
                 st[m * n + i]

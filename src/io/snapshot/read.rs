@@ -134,7 +134,7 @@ fn read_particles(r: &Reader) -> Result<Particles> {
             particles.quat[k]
         );
     }
-    if let Some(k) = particles.status.iter().position(|&s| s > 2) {
+    if let Some(k) = Status::first_invalid(&particles.status) {
         bail!(
             "{fp}: dataset /ssdem/state/status: particle {k}: expected a code 0, 1 or 2, found {}",
             particles.status[k]
@@ -561,7 +561,7 @@ fn read_frames(r: &Reader, n: usize) -> Result<(Frames, [f64; 3])> {
             w + 1
         );
     }
-    if let Some(w) = status[..k * n].iter().position(|&x| x > Status::Removed as u8) {
+    if let Some(w) = Status::first_invalid(&status[..k * n]) {
         bail!(
             "{fp}: dataset /particles/all/status/value: frame {}: particle {}: expected a status 0, 1 or 2, found {}",
             w / n,
