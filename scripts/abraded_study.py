@@ -27,11 +27,16 @@ the reference at the first K and at one N_d. The curves come from each sample's 
 series (the broken-joint count at the first row where N_d reaches each value), kept as
 ARCHIVE/NAME/curves/seedS.csv so that they outlive the work directory.
 
+With --power N,... it prints the chance that a fresh single-look study of N samples a side
+shows each thickness within 10 % of the --pool group, or without one of the --reference
+thickness alone (a seeded bootstrap from the measured samples; --widen undoes its (m-1)/m
+bias of the spread).
+
 With --pool 70,110 it also compares each other thickness with the samples of those
 thicknesses taken together, a larger reference group, where they agree with each other.
 
 Run: .venv/bin/python scripts/abraded_study.py [--work DIR] [--archive DIR] [-k 168,229]
-     [--reference 70] [--pool 70,110] [--looks N] [--figure PNG]
+     [--reference 70] [--pool 70,110] [--looks N] [--power N,... [--widen]] [--figure PNG]
 """
 
 import argparse
@@ -290,30 +295,54 @@ def pooled_table(k, data, pool_t, diffs=None, level=0.90):
                 diffs.append((t, mlabel, "pooled", rel, lo, hi, label))
 
 
-def power_table(k, data, pool_t, ns, draws=2000, seed=1):
+def widened(rows):
+    """`rows` (samples × metrics) with each column's deviations from its mean scaled by
+    sqrt(m / (m − 1)), m its finite values: a bootstrap from m samples otherwise draws a
+    spread (m − 1)/m of the measured variance, so its power comes out a little optimistic.
+    Missing values stay missing."""
+    out = rows.copy()
+    for c in range(rows.shape[1]):
+        ok = np.isfinite(rows[:, c])
+        m = ok.sum()
+        if m >= 2:
+            mu = rows[ok, c].mean()
+            out[ok, c] = mu + (rows[ok, c] - mu) * math.sqrt(m / (m - 1))
+    return out
+
+
+def power_table(k, data, ref_t, ns, draws=2000, seed=1, widen=False):
     """Prints the planning figure of a fresh study at one look: for each n in `ns`, the
-    chance that n new samples of each thickness not in `pool_t`, against n of the pool, put
-    the 90 % interval of each of the verdict's four metrics (FIGURE_METRICS), and of all four
-    at once, inside ±10 %. It draws whole samples with replacement from those measured (a
-    bootstrap, so the metrics keep their correlation within a sample), which assumes the
-    measured means and spreads are the true ones."""
-    group = [d for d in data if d[3] in pool_t]
-    if len(group) < 2:
+    chance that n new samples of each thickness not in `ref_t`, against n of the reference
+    group (the samples of the thicknesses in `ref_t` together: the --pool group, or the
+    --reference thickness alone), put the 90 % interval of each of the verdict's four
+    metrics (FIGURE_METRICS), and of all four at once, inside ±10 %. It draws whole samples
+    with replacement from those measured (a bootstrap, so the metrics keep their correlation
+    within a sample), which assumes the measured means and spreads are the true ones; with
+    `widen`, each side's spreads are first widened for the bootstrap's (m − 1)/m bias
+    (`widened`)."""
+    group = [d for d in data if d[3] in ref_t]
+    if not group or sum(len(d[4]) for d in group) < 2:
         return
     metrics = [m for m in ds.METRICS if m[0] in FIGURE_METRICS]
+    label = " and ".join(f"{d[3]:g}" for d in group)
+    what = "the pool" if len(group) > 1 else f"{label} thick"
 
     def rows_of(got, side):
         return np.array([[ds.value(x, key, per_area, side) for key, _, per_area in metrics] for x in got.values()])
 
     ref = np.vstack([rows_of(g, gside) for _, gside, _, _, g in group])
+    if widen:
+        ref = widened(ref)
     rng = np.random.default_rng(seed)
     for name, side, nd, t, got in data:
-        if t in pool_t:
+        if t in ref_t:
             continue
         own = rows_of(got, side)
-        print(f"\nChance that a fresh study of n samples a side shows {t:g} thick within 10 % of the pool "
+        if widen:
+            own = widened(own)
+        print(f"\nChance that a fresh study of n samples a side shows {t:g} thick within 10 % of {what} "
               f"at {k} abraded (90 % intervals, one look; {draws} bootstrap draws from {len(own)} and "
-              f"{len(ref)} samples):\n")
+              f"{len(ref)} samples{', spreads widened by sqrt(m/(m-1))' if widen else ''}):\n")
         print("| n a side | " + " | ".join(label for _, label, _ in metrics) + " | all four |")
         print("|---|" + "---|" * (len(metrics) + 1))
         # a metric the summaries lack (fewer than two values a side) has no verdict: "–"
@@ -348,8 +377,12 @@ def main():
                          "reference thickness and the figure keep 90 %%")
     ap.add_argument("--power", default="",
                     help="sample sizes n (e.g. 23,40,60): the chance that a fresh study of n a side, "
-                         "against the --pool group, shows each metric within 10 %% (a bootstrap "
-                         "from the samples measured)")
+                         "against the --pool group (or, without one, the --reference thickness "
+                         "alone), shows each metric within 10 %% (a bootstrap from the samples "
+                         "measured, at the first -k)")
+    ap.add_argument("--widen", action="store_true",
+                    help="with --power: widen each side's spreads by sqrt(m/(m-1)) before drawing, "
+                         "to undo the bootstrap's (m-1)/m bias")
     ap.add_argument("--figure", default=None, help="draws the curves and the differences into this PNG")
     ap.add_argument("--pipelines", default=",".join(v[0] for v in ds.BONDED),
                     help="the thickness pipelines (names in domain_study.py's BONDED, or NAME:SIDE:THICKNESS)")
@@ -387,7 +420,9 @@ def main():
             if level != 0.90:
                 pooled_table(k, data, pool_t, None, level)
             if a.power and k == ks[0]:
-                power_table(k, data, pool_t, [int(x) for x in a.power.split(",")])
+                power_table(k, data, pool_t, [int(x) for x in a.power.split(",")], widen=a.widen)
+        elif a.power and k == ks[0]:
+            power_table(k, data, [a.reference], [int(x) for x in a.power.split(",")], widen=a.widen)
         ref = [d for d in data if d[3] == a.reference]
         if not ref:
             continue

@@ -354,6 +354,16 @@ fn the_abraded_study_compares_thicknesses_at_equal_abrasion() {
     assert!(table.contains("| 4 | "), "{table}");
     assert!(table.contains("| 400 | 100% | 0% | 100% | 100% | 0% |"), "{table}");
     assert_eq!(script("abraded_study.py", &power), out);
+    // without --pool the reference thickness alone is the other side (30 against 70: broken
+    // joints +5 %, cracks +12 %), and --widen (spreads × sqrt(m/(m−1))) says so in the title
+    let alone: Vec<&str> = args.iter().copied().chain(["--power", "400", "--widen"]).collect();
+    let out = script("abraded_study.py", &alone);
+    let table = out
+        .split("Chance that a fresh study of n samples a side shows 30 thick within 10 % of 70 thick")
+        .nth(1)
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!(table.contains("from 4 and 4 samples, spreads widened"), "{table}");
+    assert!(table.contains("| 400 | 100% | 0% | 100% | 100% | 0% |"), "{table}");
     let zero: Vec<&str> = pooled.iter().copied().chain(["--looks", "0"]).collect();
     let refused = std::process::Command::new(python())
         .arg(format!("{}/scripts/abraded_study.py", env!("CARGO_MANIFEST_DIR")))

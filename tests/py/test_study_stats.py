@@ -94,6 +94,26 @@ def test_combined_table_prints_the_covariance_interval():
     assert lo1 < lo0 and hi1 > hi0, (lo0, hi0, lo1, hi1)
 
 
+
+def test_widened_spread_undoes_the_bootstrap_bias():
+    """`abraded_study.widened` scales each column's deviations so that the spread a bootstrap
+    draws (ddof = 0) equals the measured sample variance (ddof = 1); means and missing values
+    stay."""
+    import abraded_study as ab
+
+    rng = np.random.default_rng(3)
+    rows = rng.normal(1.0, 0.2, (7, 2))
+    rows[2, 1] = np.nan
+    w = ab.widened(rows)
+    for c in range(2):
+        ok = np.isfinite(rows[:, c])
+        assert np.isnan(w[~ok, c]).all()
+        assert abs(w[ok, c].mean() - rows[ok, c].mean()) < 1e-12
+        assert abs(np.var(w[ok, c]) / np.var(rows[ok, c], ddof=1) - 1) < 1e-12
+    # dropping the factor (a plain copy) would fail the check above
+    assert abs(np.var(rows[:, 0]) / np.var(rows[:, 0], ddof=1) - 1) > 0.1
+
+
 if __name__ == "__main__":
     for name, fn in list(globals().items()):
         if name.startswith("test_"):
