@@ -324,37 +324,95 @@ def bottom_coordination(snapshot, lo=2.0, hi=12.0):
 REGRESSED = [("n_broken", "broken joints per R²", True), ("n_cracks", "cracks per R²", True), ("abrasion_time", "abrasion time to the state", False)]
 
 
+def same_run(a, b):
+    """Whether two samples (thickness, coordination, summary, …, seed, …) are one run
+    analysed twice: the same thickness and seed, and the same broken joints, cracks and
+    abrasion time. Two pipelines can share a run (seeds 1 and 6 of domain48t50 and
+    domain48t50u1 stopped their unloading at the same step)."""
+    keys = ("n_broken", "n_cracks", "abrasion_time")
+    return a[0] == b[0] and a[4] == b[4] and all(a[2].get(k) == b[2].get(k) for k in keys)
+
+
+def distinct_runs(samples):
+    """`samples` with every repeat of a run (`same_run`) left out, and how many were."""
+    kept = []
+    for x in samples:
+        if not any(same_run(x, y) for y in kept):
+            kept.append(x)
+    return kept, len(samples) - len(kept)
+
+
+def least_squares(X, y, clusters):
+    """Coefficients of y on X and their standard errors. Where some clusters (the loose
+    sample each run was bonded from: thickness and seed) hold more than one run, those runs
+    share their packing, so the errors are cluster-robust (the sandwich estimator with the
+    CR1 factor G/(G − 1) · (n − 1)/(n − k)); otherwise the classical ones. Returns
+    (b, se, G)."""
+    b, *_ = np.linalg.lstsq(X, y, rcond=None)
+    r = y - X @ b
+    n, k = X.shape
+    inv = np.linalg.inv(X.T @ X)
+    groups = {}
+    for i, c in enumerate(clusters):
+        groups.setdefault(c, []).append(i)
+    if len(groups) == n or len(groups) <= k:
+        return b, np.sqrt(np.diag(r @ r / (n - k) * inv)), len(groups)
+    meat = np.zeros((k, k))
+    for idx in groups.values():
+        g = X[idx].T @ r[idx]
+        meat += np.outer(g, g)
+    factor = len(groups) / (len(groups) - 1) * (n - 1) / (n - k)
+    return b, np.sqrt(np.diag(factor * inv @ meat @ inv)), len(groups)
+
+
 def coordination_regression(samples):
     """Least squares of each damage metric on the coordination under the surface and the
-    first body's thickness, over samples (thickness, coordination, summary) of 48 x 48:
-    separates what the sintered material does from what the thickness does. Prints the
-    coefficients with their standard errors; returns them, metric key → (b0, b_coord, b_thick)."""
+    first body's thickness, over samples (thickness, coordination, summary, label, seed,
+    name) of 48 x 48: separates what the sintered material does from what the thickness
+    does. A run that two pipelines share enters once (`distinct_runs`); runs bonded from
+    one loose sample are one cluster of the errors (`least_squares`). Prints the
+    coefficients with their standard errors; returns them, metric key → (b0, b_coord,
+    b_thick)."""
+    samples, repeats = distinct_runs(samples)
     t = np.array([x[0] for x in samples], dtype=float)
     c = np.array([x[1] for x in samples])
-    print(f"\n| metric (48 × 48, n = {len(samples)}) | at coordination 5.6, thickness 35 | per +0.1 coordination | per +10 R of thickness |")
-    print("|---|---|---|---|")
+    clusters = [(x[0], x[4]) for x in samples]
     fits = {}
+    rows = []
+    g = len(samples)
     for key, label, per_area in REGRESSED:
         y = np.array([value(x[2], key, per_area, 48) for x in samples])
         X = np.c_[np.ones(len(y)), c - 5.6, t - 35.0]
-        b, *_ = np.linalg.lstsq(X, y, rcond=None)
-        r = y - X @ b
-        se = np.sqrt(np.diag(r @ r / (len(y) - 3) * np.linalg.inv(X.T @ X)))
+        b, se, g = least_squares(X, y, clusters)
         rel = lambda v, e: f"{v:+.3g} ± {e:.2g} ({v / b[0]:+.1%})"
-        print(f"| {label} | {b[0]:.4g} ± {se[0]:.2g} | {rel(0.1 * b[1], 0.1 * se[1])} | {rel(10 * b[2], 10 * se[2])} |")
+        rows.append(f"| {label} | {b[0]:.4g} ± {se[0]:.2g} | {rel(0.1 * b[1], 0.1 * se[1])} | {rel(10 * b[2], 10 * se[2])} |")
         fits[key] = b
+    notes = [f"n = {len(samples)}"]
+    if repeats:
+        notes.append(f"{repeats} repeated run{'s' if repeats > 1 else ''} left out")
+    if g < len(samples):
+        notes.append(f"{g} loose samples, cluster-robust errors")
+    print(f"\n| metric (48 × 48, {', '.join(notes)}) | at coordination 5.6, thickness 35 | per +0.1 coordination | per +10 R of thickness |")
+    print("|---|---|---|---|")
+    print("\n".join(rows))
     return fits
 
 
-def predicted(fits, samples):
+def predicted(fits, samples, seen=()):
     """Prints, per metric, the mean that `fits` predicts for `samples` (their own coordination
-    and thickness) against the mean measured: a test of the fit on samples it did not see."""
-    print(f"\n| metric | predicted mean | measured mean (n = {len(samples)}) | measured − predicted |")
+    and thickness) against the mean measured: a test of the fit on samples it did not see.
+    A sample that is a run of `seen` (the fit's own samples, `same_run`) is left out."""
+    fresh = [x for x in samples if not any(same_run(x, y) for y in seen)]
+    if len(fresh) < 2:
+        return
+    left = len(samples) - len(fresh)
+    note = f"; {left} run{'s' if left > 1 else ''} the fit saw left out" if left else ""
+    print(f"\n| metric | predicted mean | measured mean (n = {len(fresh)}{note}) | measured − predicted |")
     print("|---|---|---|---|")
     for key, label, per_area in REGRESSED:
         b = fits[key]
-        pred = np.mean([b[0] + b[1] * (x[1] - 5.6) + b[2] * (x[0] - 35.0) for x in samples])
-        y = np.array([value(x[2], key, per_area, 48) for x in samples])
+        pred = np.mean([b[0] + b[1] * (x[1] - 5.6) + b[2] * (x[0] - 35.0) for x in fresh])
+        y = np.array([value(x[2], key, per_area, 48) for x in fresh])
         se = y.std(ddof=1) / math.sqrt(len(y))
         print(f"| {label} | {pred:.4g} | {y.mean():.4g} ± {se:.2g} | {y.mean() / pred - 1:+.1%} |")
 
@@ -623,7 +681,7 @@ def main():
                 group = [x for x in samples if x[5] == name]
                 if len(group) >= 2:
                     print(f"\nThat fit, on the samples of {name} (bonded at one pressure), which it did not see:")
-                    predicted(fits, group)
+                    predicted(fits, group, old)
         if any(x[3] == "bonded at one pressure" for x in samples) and fittable(samples):
             print("\nThe same regression, all samples:")
             coordination_regression(samples)

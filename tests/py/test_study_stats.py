@@ -114,6 +114,41 @@ def test_widened_spread_undoes_the_bootstrap_bias():
     assert abs(np.var(rows[:, 0]) / np.var(rows[:, 0], ddof=1) - 1) > 0.1
 
 
+
+def test_repeated_runs_enter_the_regression_once():
+    """`distinct_runs` leaves out a run that two pipelines share (same thickness, seed and
+    results), and keeps a different run of the same loose sample."""
+    run = {"n_broken": 2000.0, "n_cracks": 1100.0, "abrasion_time": 2100.0}
+    other = dict(run, n_cracks=1090.0)
+    samples = [(50, 5.6, run, "a", 1, "domain48t50"), (50, 5.7, dict(run), "b", 1, "domain48t50u1"),
+               (50, 5.7, other, "b", 6, "domain48t50u1"), (30, 5.5, dict(run), "a", 1, "domain48")]
+    kept, repeats = ds.distinct_runs(samples)
+    assert repeats == 1 and [x[5] for x in kept] == ["domain48t50", "domain48t50u1", "domain48"], kept
+
+
+def test_cluster_robust_errors_match_the_scatter():
+    """`least_squares` with runs bonded twice from one loose sample (a shared effect on the
+    pair, and a regressor set by the sample): its cluster-robust standard error of the slope
+    matches the scatter of the slope over many draws, where the classical one is too small.
+    With every cluster a single run it gives the classical error."""
+    rng = np.random.default_rng(11)
+    g = 40
+    slopes, robust, classical = [], [], []
+    for _ in range(2000):
+        x = np.repeat(rng.normal(0, 1, g), 2) + rng.normal(0, 0.1, 2 * g)
+        y = 1.0 + 0.5 * x + np.repeat(rng.normal(0, 1, g), 2) + rng.normal(0, 0.3, 2 * g)
+        X = np.c_[np.ones(2 * g), x]
+        b, se, groups = ds.least_squares(X, y, np.repeat(np.arange(g), 2))
+        assert groups == g
+        _, plain, _ = ds.least_squares(X, y, np.arange(2 * g))
+        slopes.append(b[1])
+        robust.append(se[1])
+        classical.append(plain[1])
+    scatter = float(np.std(slopes, ddof=1))
+    assert abs(np.mean(robust) / scatter - 1) < 0.08, (np.mean(robust), scatter)
+    assert np.mean(classical) / scatter < 0.85, (np.mean(classical), scatter)
+
+
 if __name__ == "__main__":
     for name, fn in list(globals().items()):
         if name.startswith("test_"):
