@@ -14,6 +14,9 @@ the mean as a line and the range (min to max) as a band. PNG files go to DIR
 
 ``paper_fig7.png``   N_d and N_bj against abrasion time, four cases: the whole
                      run, and (below) up to the time every run reached N_d = 300.
+                     In the whole-run panels (here and in Fig. 8) the band ends
+                     with the shortest run, and each longer run goes on as a thin
+                     line.
 ``paper_fig8.png``   N_bj against N_d, four cases (whole run, and N_d <= 300),
                      with the ideal line of slope 5 (the paper's mean joints
                      per particle), the sample's own joints per particle, and
@@ -95,6 +98,27 @@ def band(ax, x, ys, color, label, log=False):
     ax.plot(x, mean, color=color, label=label, linewidth=1.6)
 
 
+def ensemble(ax, curves, color, label, cap=None, n=400):
+    """The runs' curves (x, y), x rising from 0, as `band` over the range every run covers
+    (up to `cap` where given). Without a cap, the part of each run past the shortest run's
+    end is drawn too, as a thin line, so that no run is cut: the mean and the band stop
+    where a run stops, since beyond it they would be over the runs still going. Returns the
+    x where the band ends."""
+    common = min(x[-1] for x, _ in curves)
+    top = common if cap is None else min(common, cap)
+    grid = np.linspace(0.0, top, n)
+    band(ax, grid, [np.interp(grid, x, y) for x, y in curves], color, label)
+    if cap is None:
+        for x, y in curves:
+            if x[-1] > common:
+                g = np.linspace(common, x[-1], n)
+                ax.plot(g, np.interp(g, x, y), color=color, linewidth=0.7, alpha=0.7)
+                if not getattr(ax, "_ssdem_tail", False):  # one legend entry, in no case's colour
+                    ax.plot([], [], color="0.4", linewidth=0.7, label="thin: one run, past the shortest")
+                    ax._ssdem_tail = True
+    return top
+
+
 def runs(work, ks, case, name):
     """The existing files `name` of `case` over the seeds ks; for a run that blew up,
     abrade.blowup.h5 and the analyses of its milestones (NAME.from_blowup.h5)."""
@@ -115,26 +139,22 @@ def fig7(work, ks, out, zoom_nd=300):
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
     data = {c: [series(p) for p in runs(work, ks, case=c, name="abrade.h5")] for c in CASES}
     reach = [t[np.argmax(d >= zoom_nd)] for ser in data.values() for t, d, _ in ser if (d >= zoom_nd).any()]
-    t_zoom = max(reach) if reach else None
+    # with no run at N_d = zoom_nd, the lower row shows the common part of the runs
+    t_zoom = max(reach) if reach else np.inf
     for row, tmax_cap in ((0, None), (1, t_zoom)):
         a1, a2 = axes[row]
         for case in CASES:
             ser = data[case]
             if not ser:
                 continue
-            tmax = min(s[0][-1] for s in ser)
-            if tmax_cap is not None:
-                tmax = min(tmax, tmax_cap)
-            grid = np.linspace(0.0, tmax, 400)
-            nd = [np.interp(grid, t, d) for t, d, _ in ser]
-            nb = [np.interp(grid, t, b) for t, _, b in ser]
             lab = f"{case} ({len(ser)} seeds)"
-            band(a1, grid, nd, COLORS[case], lab)
-            band(a2, grid, nb, COLORS[case], lab)
-        part = "whole run" if tmax_cap is None else f"until every run has N_d ≥ {zoom_nd}"
+            ensemble(a1, [(t, d) for t, d, _ in ser], COLORS[case], lab, tmax_cap)
+            ensemble(a2, [(t, b) for t, _, b in ser], COLORS[case], lab, tmax_cap)
+        part = ("whole run" if tmax_cap is None else f"until every run has N_d ≥ {zoom_nd}" if reach
+                else f"none at N_d = {zoom_nd}: common part")
         a1.set(xlabel="abrasion time t (T)", ylabel="detached particles N_d", title=f"Fig. 7: detachment ({part})")
         a2.set(xlabel="abrasion time t (T)", ylabel="broken joints N_bj", title=f"Fig. 7: broken joints ({part})")
-        if tmax_cap is not None:
+        if tmax_cap is not None and reach:
             a1.axhline(150, color="k", linestyle=":", linewidth=1, label="N_d = 150 (Fig. 10)")
             a1.set_ylim(0, zoom_nd * 1.6)
         for a in (a1, a2):
@@ -155,18 +175,14 @@ def fig8(work, ks, out, zoom_nd=300):
             ser = data[case]
             if not ser:
                 continue
-            top = min(d[-1] for _, d, _ in ser)
-            if cap is not None:
-                top = min(top, cap)
-            nmax = max(nmax, top)
-            grid = np.linspace(0.0, top, 200)
             curves = []
             for _, d, b in ser:
                 # N_d is non-decreasing; take the largest N_bj seen at each N_d
                 dd, first = np.unique(d, return_index=True)
                 last = np.r_[first[1:] - 1, len(d) - 1]
-                curves.append(np.interp(grid, dd, b[last]))
-            band(ax, grid, curves, COLORS[case], f"{case} ({len(ser)} seeds)")
+                curves.append((dd, b[last]))
+            ensemble(ax, curves, COLORS[case], f"{case} ({len(ser)} seeds)", cap, n=200)
+            nmax = max(nmax, max(d[-1] for _, d, _ in ser) if cap is None else min(cap, min(d[-1] for _, d, _ in ser)))
         x = np.linspace(0, nmax, 2)
         ax.plot(x, 5 * x, "k--", linewidth=1, label="ideal, slope 5 (paper)")
         if jpp:
