@@ -10,8 +10,11 @@ static TEMPORARIES: AtomicU64 = AtomicU64::new(0);
 
 /// A fresh temporary name for writing `path`: `.NAME.tmpPID-K` beside it, with K counted
 /// per process, so that two writers (a snapshot and an MCAP stream, say) never share one,
-/// even when they write the same final path.
+/// even when they write the same final path. What dead writers of `path` left is removed
+/// first ([`remove_stale_temporaries`]), so that a side file (a `--json` summary, an MCAP
+/// stream, an XDMF index) is swept like the output whose lock sweeps it.
 pub fn temp_path(path: &Path) -> PathBuf {
+    remove_stale_temporaries(path);
     let name = path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     let k = TEMPORARIES.fetch_add(1, Ordering::Relaxed);
     path.with_file_name(format!(".{name}.tmp{}-{k}", std::process::id()))
@@ -22,6 +25,12 @@ pub fn temp_path(path: &Path) -> PathBuf {
 /// MCAP stream. Those of live processes, this one included, stay. The caller holds the
 /// path's lock or is its only writer (a checkpoint's owner). Returns how many it removed.
 pub fn remove_stale_temporaries(path: &Path) -> usize {
+    remove_left_by_the_dead(path, "tmp", true)
+}
+
+/// Removes the files `.NAME.TAGPID` beside `path` (`.NAME.TAGPID-K` where `counted`) whose
+/// process PID no longer runs (see [`remove_stale_temporaries`]). Returns how many.
+fn remove_left_by_the_dead(path: &Path, tag: &str, counted: bool) -> usize {
     let Some(name) = path.file_name().map(|s| s.to_string_lossy().to_string()) else {
         return 0;
     };
@@ -29,17 +38,25 @@ pub fn remove_stale_temporaries(path: &Path) -> usize {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let prefix = format!(".{name}.tmp");
+    let prefix = format!(".{name}.{tag}");
     let Ok(entries) = std::fs::read_dir(dir) else {
         return 0;
     };
     let mut removed = 0;
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().to_string();
-        let Some((pid, k)) = file.strip_prefix(&prefix).and_then(|rest| rest.split_once('-')) else {
+        let Some(rest) = file.strip_prefix(&prefix) else {
             continue;
         };
-        let (Ok(pid), Ok(_)) = (pid.parse::<u32>(), k.parse::<u64>()) else {
+        let pid = if counted {
+            match rest.split_once('-') {
+                Some((pid, k)) if k.parse::<u64>().is_ok() => pid,
+                _ => continue,
+            }
+        } else {
+            rest
+        };
+        let Ok(pid) = pid.parse::<u32>() else {
             continue;
         };
         let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
@@ -184,6 +201,9 @@ impl OutputLock {
         let me = std::process::id();
         let mine = path.with_file_name(format!(".{name}.pid{me}"));
         let aside = path.with_file_name(format!(".{name}.stale{me}"));
+        // what writers killed while taking or freeing a lock left: their pid files
+        remove_left_by_the_dead(&path, "pid", false);
+        remove_left_by_the_dead(&path, "stale", false);
         std::fs::write(&mine, me.to_string()).with_context(|| format!("{}: cannot write the lock", path.display()))?;
         let result = (|| {
             for _ in 0..3 {
@@ -266,6 +286,36 @@ mod tests {
             .collect();
         left.sort();
         let mut want = names[2..].to_vec();
+        want.sort();
+        assert_eq!(left, want);
+    }
+
+    /// A temporary name is handed out only after the dead writers' temporaries of that path
+    /// are gone, so side files that no lock covers (a `--json` summary, an MCAP stream) are
+    /// swept too; taking a lock also removes the pid files of writers killed while taking one.
+    #[test]
+    fn writing_a_path_sweeps_what_dead_writers_of_it_left() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let own = std::process::id();
+        let dead = [
+            ".summary.json.tmp999999999-0",
+            ".out.h5.lock.pid999999999",
+            ".out.h5.lock.stale999999999",
+        ];
+        let kept = [format!(".summary.json.tmp{own}-900"), ".out.h5.lock.pidx".to_string()];
+        for n in dead.iter().map(|s| s.to_string()).chain(kept.iter().cloned()) {
+            std::fs::write(d.join(n), b"x").unwrap();
+        }
+        write_atomically(&d.join("summary.json"), |t| Ok(std::fs::write(t, b"{}")?)).unwrap();
+        drop(OutputLock::acquire(&d.join("out.h5")).unwrap());
+        let mut left: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        left.sort();
+        let mut want: Vec<String> = kept.to_vec();
+        want.push("summary.json".into());
         want.sort();
         assert_eq!(left, want);
     }
