@@ -41,9 +41,10 @@ def cracks(path):
             k = int(np.flatnonzero(steps == at["step"])[0])
             pos = f["ssdem/milestones/position"][k]
             status = f["ssdem/milestones/status"][k]
-        elif at["point"] == "final":
+        elif at["point"] == "final" or at.get("source") == "final_state":
             # the final state itself, in full precision (the trajectory's frames are samples
-            # of the run, and its first frame may be long before the end)
+            # of the run, and its first frame may be long before the end); also the state
+            # `--at-*` falls back to when no milestone was kept and no frame follows the mark
             pos = f["ssdem/state/position"][:]
             status = f["ssdem/state/status"][:]
         elif at.get("source") == "frame":

@@ -18,6 +18,11 @@ fn analyze_at(d: &std::path::Path, input: &str, name: &str, extra: &[&str]) -> S
     ssdem(&[&["analyze", &at(d, input), "-o", &out, "--json", &json][..], extra].concat())
 }
 
+/// A summary's `at`: whether the state is exact, and where it came from.
+fn at_source(z: &serde_json::Value) -> (Option<bool>, Option<&str>) {
+    (z["at"]["exact"].as_bool(), z["at"]["source"].as_str())
+}
+
 #[test]
 fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     let (dir, c) = tiny_chain();
@@ -64,11 +69,7 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
     assert!(late.sys.milestones.get(ssdem::model::Mark::Time(200.0)).is_some());
     analyze_at(d, "late.h5", "zl", &["--at-time", "100"]);
     let zl: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("zl.json")).unwrap()).unwrap();
-    assert_eq!(
-        (zl["at"]["exact"].as_bool(), zl["at"]["source"].as_str()),
-        (Some(false), Some("frame")),
-        "{zl}"
-    );
+    assert_eq!(at_source(&zl), (Some(false), Some("frame")), "{zl}");
     // its tool travel is the frame's, not the final state's
     let frame_step = zl["at"]["step"].as_i64().unwrap();
     let travel = late.scene.abrade.velocity * (frame_step - late.sys.abrade_start.0) as f64 * late.scene.integration.dt;
@@ -77,6 +78,30 @@ fn a_milestone_is_the_state_where_the_run_first_reached_it() {
         (got - travel).abs() <= 1e-9 * travel && got < late.sys.walls.tool_x,
         "{got} against {travel}"
     );
+    // with no frame after the mark (none at all here), the state taken is the final one, and
+    // the summary's `at` says so: the analysis is the final state's
+    ssdem(&[
+        "abrade",
+        &c,
+        "-o",
+        &at(d, "nf.h5"),
+        "--steps",
+        "400",
+        "--set",
+        "output.frame_every=0",
+        "--quiet",
+    ]);
+    let warned = analyze_at(d, "nf.h5", "znf", &["--at-time", "1"]);
+    assert!(warned.contains("no frame follows it: the state taken is the final one"), "{warned}");
+    analyze_at(d, "nf.h5", "znf0", &[]);
+    let znf: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("znf.json")).unwrap()).unwrap();
+    let nf = ssdem::io::read(&d.join("nf.h5")).unwrap();
+    assert_eq!(
+        (at_source(&znf), znf["at"]["step"].as_i64()),
+        ((Some(false), Some("final_state")), Some(nf.sys.step)),
+        "{znf}"
+    );
+    assert_eq!(summary(&d.join("znf.json")), summary(&d.join("znf0.json")));
     ssdem(&[&["abrade", &c, "-o", &at(d, "u.h5")][..], &ms[..], &long[..]].concat());
     assert_same_state(&d.join("b.h5"), &d.join("u.h5"));
     let b = ssdem::io::read(&d.join("b.h5")).unwrap();

@@ -7,7 +7,8 @@
 //! or abrasion time T: exactly, from the milestone `abrade` kept for it
 //! (`output.milestones_detached`, `output.milestones_abraded`, `output.milestones_time`),
 //! or else, with a warning giving the lag, from the first trajectory frame at or after that
-//! point. The summary says which (`at`).
+//! point, or the final state when no frame follows it. The summary says which (`at`: its
+//! `source` is `milestone`, `frame` or `final_state`).
 
 use super::{check_output, load, parent_described, Common};
 use crate::analysis::{detach, profiles};
@@ -80,7 +81,9 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
         );
     };
     let f = sys.frames.step.partition_point(|&s| s < first);
-    let (step, time, position, status) = if f < sys.frames.len() {
+    // the nearest frame at or after it, else (no frame follows it) the final state
+    let from_frame = f < sys.frames.len();
+    let (step, time, position, status) = if from_frame {
         (
             sys.frames.step[f],
             sys.frames.time[f],
@@ -91,8 +94,9 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
         (sys.step, sys.time, sys.particles.pos.clone(), sys.particles.status.clone())
     };
     crate::say!(
-        "analyze: warning: {fp} holds no milestone {} (recorded: {recorded:?}); the series first shows it at step {first}, and the nearest frame at or after it is step {step} ({} steps later). Add it to output.milestones_* before abrading for the exact state.",
+        "analyze: warning: {fp} holds no milestone {} (recorded: {recorded:?}); the series first shows it at step {first}, and {} is step {step} ({} steps later). Add it to output.milestones_* before abrading for the exact state.",
         mark.label(),
+        if from_frame { "the nearest frame at or after it" } else { "no frame follows it: the state taken is the final one, which" },
         step - first
     );
     // The walls at the frame: the upper wall from the series row of that step (else the
@@ -111,7 +115,13 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
         position,
         status,
     };
-    let d = json!({"point": mark.label(), "exact": false, "source": "frame", "step": step, "first_step_in_series": first});
+    // the final state is kept in full precision: exact when the run ended at that very step
+    let (source, exact) = if from_frame {
+        ("frame", false)
+    } else {
+        ("final_state", step == first)
+    };
+    let d = json!({"point": mark.label(), "exact": exact, "source": source, "step": step, "first_step_in_series": first});
     Ok((Some(sys.at_milestone(&m)), d))
 }
 
