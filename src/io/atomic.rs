@@ -1,5 +1,11 @@
 //! Atomic outputs: write under a temporary name in the same directory, fsync, rename, fsync
 //! the directory. A reader never sees a half-written file under the final name.
+//!
+//! The temporaries, the output locks and their pid files name their writer: its pid and the
+//! machine it runs on (`PID@HOST`, see [`writer`]). A writer is known dead only when it ran on
+//! this machine and no process of its pid runs here; the files of a writer on another machine
+//! that shares the directory (a cluster's network file system) are never swept, and its lock
+//! is held until it frees it or someone removes it by hand.
 
 use crate::error::{Context, Result};
 use std::path::{Path, PathBuf};
@@ -8,28 +14,75 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// Temporary names handed out by this process so far (see [`temp_path`]).
 static TEMPORARIES: AtomicU64 = AtomicU64::new(0);
 
-/// A fresh temporary name for writing `path`: `.NAME.tmpPID-K` beside it, with K counted
-/// per process, so that two writers (a snapshot and an MCAP stream, say) never share one,
-/// even when they write the same final path. What dead writers of `path` left is removed
-/// first ([`remove_stale_temporaries`]), so that a side file (a `--json` summary, an MCAP
-/// stream, an XDMF index) is swept like the output whose lock sweeps it.
+/// This machine's name as the file names carry it: the kernel's host name, with any
+/// character but letters, digits, `.`, `_` and `-` made `_`; empty when it cannot be read.
+fn host() -> &'static str {
+    static HOST: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    HOST.get_or_init(|| {
+        let name = ["/proc/sys/kernel/hostname", "/etc/hostname"]
+            .iter()
+            .find_map(|p| std::fs::read_to_string(p).ok().filter(|n| !n.trim().is_empty()))
+            .unwrap_or_default();
+        name.trim()
+            .chars()
+            .take(64)
+            .map(|c| if c.is_ascii_alphanumeric() || ".-_".contains(c) { c } else { '_' })
+            .collect()
+    })
+}
+
+/// This process as its files name it: `PID@HOST` (`PID` alone when the host is unknown).
+pub fn writer() -> String {
+    let me = std::process::id();
+    match host() {
+        "" => me.to_string(),
+        h => format!("{me}@{h}"),
+    }
+}
+
+/// The pid and host of a writer named `text` (`PID` or `PID@HOST`; a bare pid is one of this
+/// machine, as older ssdem wrote them). None when it names no writer.
+fn parse_writer(text: &str) -> Option<(u32, Option<&str>)> {
+    let (pid, host) = match text.split_once('@') {
+        Some((pid, host)) => (pid, Some(host)),
+        None => (text, None),
+    };
+    Some((pid.parse().ok()?, host))
+}
+
+/// Whether the writer `pid` of `host` may still be running: a writer of another machine
+/// cannot be seen from here and is taken as running, as is any when this machine shows no
+/// processes (no `/proc`); one of this machine runs while `/proc/PID` exists.
+fn may_run(pid: u32, host: Option<&str>) -> bool {
+    let elsewhere = host.is_some_and(|h| h != self::host());
+    elsewhere || pid == std::process::id() || !Path::new("/proc/self").exists() || Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// A fresh temporary name for writing `path`: `.NAME.tmpPID-K@HOST` beside it, with K
+/// counted per process, so that two writers (a snapshot and an MCAP stream, say) never
+/// share one, even when they write the same final path. What dead writers of `path` left is
+/// removed first ([`remove_stale_temporaries`]), so that a side file (a `--json` summary, an
+/// MCAP stream, an XDMF index) is swept like the output whose lock sweeps it.
 pub fn temp_path(path: &Path) -> PathBuf {
     remove_stale_temporaries(path);
     let name = path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     let k = TEMPORARIES.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.tmp{}-{k}", std::process::id()))
+    let (me, host) = (std::process::id(), host());
+    let at = if host.is_empty() { String::new() } else { format!("@{host}") };
+    path.with_file_name(format!(".{name}.tmp{me}-{k}{at}"))
 }
 
-/// Removes the temporaries of `path` (`.NAME.tmpPID-K`, see [`temp_path`]) that processes
-/// no longer running left behind: a run killed while it wrote a snapshot, a checkpoint or an
-/// MCAP stream. Those of live processes, this one included, stay. The caller holds the
-/// path's lock or is its only writer (a checkpoint's owner). Returns how many it removed.
+/// Removes the temporaries of `path` (`.NAME.tmpPID-K@HOST`, see [`temp_path`]) that
+/// processes no longer running left behind: a run killed while it wrote a snapshot, a
+/// checkpoint or an MCAP stream. Those of live processes, this one included, and those of
+/// other machines stay (see [`may_run`]). Returns how many it removed.
 pub fn remove_stale_temporaries(path: &Path) -> usize {
     remove_left_by_the_dead(path, "tmp", true)
 }
 
-/// Removes the files `.NAME.TAGPID` beside `path` (`.NAME.TAGPID-K` where `counted`) whose
-/// process PID no longer runs (see [`remove_stale_temporaries`]). Returns how many.
+/// Removes the files `.NAME.TAGPID@HOST` beside `path` (`.NAME.TAGPID-K@HOST` where
+/// `counted`; `@HOST` absent in older names) whose writer no longer runs (see
+/// [`remove_stale_temporaries`]). Returns how many.
 fn remove_left_by_the_dead(path: &Path, tag: &str, counted: bool) -> usize {
     let Some(name) = path.file_name().map(|s| s.to_string_lossy().to_string()) else {
         return 0;
@@ -48,19 +101,22 @@ fn remove_left_by_the_dead(path: &Path, tag: &str, counted: bool) -> usize {
         let Some(rest) = file.strip_prefix(&prefix) else {
             continue;
         };
+        let (numbers, host) = match rest.split_once('@') {
+            Some((n, h)) => (n, Some(h)),
+            None => (rest, None),
+        };
         let pid = if counted {
-            match rest.split_once('-') {
+            match numbers.split_once('-') {
                 Some((pid, k)) if k.parse::<u64>().is_ok() => pid,
                 _ => continue,
             }
         } else {
-            rest
+            numbers
         };
         let Ok(pid) = pid.parse::<u32>() else {
             continue;
         };
-        let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
-        if !alive && std::fs::remove_file(entry.path()).is_ok() {
+        if !may_run(pid, host) && std::fs::remove_file(entry.path()).is_ok() {
             removed += 1;
         }
     }
@@ -128,9 +184,9 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
-/// A lock on an output path (`OUT.lock`, holding the writer's pid), so that two processes
-/// never write the same output. Released on drop; a lock left by a dead process is taken
-/// over.
+/// A lock on an output path (`OUT.lock`, holding the writer, `PID@HOST`), so that two
+/// processes never write the same output. Released on drop; a lock left by a dead process of
+/// this machine is taken over.
 pub struct OutputLock {
     path: PathBuf,
 }
@@ -142,31 +198,44 @@ impl OutputLock {
         out.with_file_name(format!("{name}.lock"))
     }
 
-    /// The live ssdem process that holds the lock of `out`, if any (0: a lock whose pid is
-    /// not readable, taken as held while it is young; see [`Self::holder_of`]).
-    fn holder(out: &Path) -> Option<u32> {
+    /// Who holds the lock of `out`, if a live process does: "pid P", "pid P on host H", or
+    /// "" for a lock whose writer is not readable, taken as held while it is young (see
+    /// [`Self::holder_of`]).
+    fn holder(out: &Path) -> Option<String> {
         let path = Self::lock_path(out);
         let text = std::fs::read_to_string(&path).ok()?;
-        match text.trim().parse::<u32>() {
-            Ok(pid) => Self::holder_of(pid),
+        match Self::holder_of(text.trim()) {
+            Some(held) => held,
             // no pid: a lock an older ssdem was still writing, or garbage; held while young
-            Err(_) => {
+            None => {
                 let age = std::fs::metadata(&path).and_then(|m| m.modified()).ok()?.elapsed().ok()?;
-                (age < std::time::Duration::from_secs(10)).then_some(0)
+                (age < std::time::Duration::from_secs(10)).then(String::new)
             }
         }
     }
 
-    /// `pid` if it is a live ssdem process other than this one. A pid that runs another
-    /// program (reused after the writer died) is stale: a process holds a lock only if it
-    /// runs this executable or one named ssdem, or cannot be told apart.
-    fn holder_of(pid: u32) -> Option<u32> {
+    /// The writer named `text` (`PID` or `PID@HOST`) if it holds a lock: Some(Some(who))
+    /// when it is a live ssdem process other than this one, or one of another machine (which
+    /// cannot be seen from here); Some(None) when it is not; None when `text` names no
+    /// writer. A pid that runs another program (reused after the writer died) is stale: a
+    /// process holds a lock only if it runs this executable or one named ssdem, or cannot be
+    /// told apart.
+    fn holder_of(text: &str) -> Option<Option<String>> {
+        let (pid, host) = parse_writer(text)?;
+        if let Some(h) = host.filter(|h| *h != self::host()) {
+            return Some(Some(format!("pid {pid} on host {h}")));
+        }
+        Some(Self::runs_ssdem(pid).then(|| format!("pid {pid}")))
+    }
+
+    /// Whether `pid` is a live ssdem process of this machine other than this one.
+    fn runs_ssdem(pid: u32) -> bool {
         let proc = PathBuf::from(format!("/proc/{pid}"));
-        if pid == std::process::id() || !proc.exists() {
-            return None;
+        if pid == std::process::id() || !may_run(pid, None) {
+            return false;
         }
         let Ok(cmdline) = std::fs::read(proc.join("cmdline")) else {
-            return Some(pid); // cannot be read: taken as held
+            return true; // cannot be read (or no /proc): taken as held
         };
         let argv0 = cmdline.split(|&b| b == 0).next().unwrap_or_default();
         let named_ssdem = String::from_utf8_lossy(argv0)
@@ -177,34 +246,42 @@ impl OutputLock {
             .ok()
             .zip(std::env::current_exe().ok())
             .is_some_and(|(a, b)| a == b);
-        (named_ssdem || same_exe).then_some(pid)
+        named_ssdem || same_exe
     }
 
     /// Fails when a live process holds the lock of `out`.
     pub fn check(out: &Path) -> Result<()> {
         match Self::holder(out) {
-            Some(0) => anyhow::bail!("{}: another ssdem is writing this output (its lock is being taken)", out.display()),
-            Some(pid) => anyhow::bail!("{}: another ssdem (pid {pid}) is writing this output", out.display()),
+            Some(who) if who.is_empty() => {
+                anyhow::bail!("{}: another ssdem is writing this output (its lock is being taken)", out.display())
+            }
+            Some(who) => anyhow::bail!(
+                "{}: another ssdem ({who}) is writing this output (if it no longer runs, remove {})",
+                out.display(),
+                Self::lock_path(out).display()
+            ),
             None => Ok(()),
         }
     }
 
     /// Takes the lock of `out`.
     ///
-    /// The pid is written to a file of this process's own first and then linked under the
-    /// lock's name, which fails if the name exists: no reader ever sees a lock without its
-    /// pid, and of two processes only one links. A stale lock is first renamed aside (one
-    /// process gets it), and put back if what was taken turns out to be held after all.
+    /// The writer (`PID@HOST`) is written to a file of this process's own first and then
+    /// linked under the lock's name, which fails if the name exists: no reader ever sees a
+    /// lock without its writer, and of two processes only one links. A stale lock is first
+    /// renamed aside (one process gets it), and put back if what was taken turns out to be
+    /// held after all.
     pub fn acquire(out: &Path) -> Result<OutputLock> {
         let path = Self::lock_path(out);
         let name = path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-        let me = std::process::id();
+        let me = writer();
         let mine = path.with_file_name(format!(".{name}.pid{me}"));
         let aside = path.with_file_name(format!(".{name}.stale{me}"));
         // what writers killed while taking or freeing a lock left: their pid files
         remove_left_by_the_dead(&path, "pid", false);
         remove_left_by_the_dead(&path, "stale", false);
-        std::fs::write(&mine, me.to_string()).with_context(|| format!("{}: cannot write the lock", path.display()))?;
+        let write_mine = || std::fs::write(&mine, &me).with_context(|| format!("{}: cannot write the lock", path.display()));
+        write_mine()?;
         let result = (|| {
             for _ in 0..3 {
                 match std::fs::hard_link(&mine, &path) {
@@ -218,15 +295,18 @@ impl OutputLock {
                         // left by a process that no longer runs: taken aside by one process only
                         if std::fs::rename(&path, &aside).is_ok() {
                             let taken = std::fs::read_to_string(&aside).unwrap_or_default();
-                            if let Some(pid) = taken.trim().parse().ok().and_then(Self::holder_of) {
+                            if let Some(Some(who)) = Self::holder_of(taken.trim()) {
                                 // a live writer's fresh lock, taken in a race: given back
                                 let _ = std::fs::hard_link(&aside, &path);
                                 let _ = std::fs::remove_file(&aside);
-                                anyhow::bail!("{}: another ssdem (pid {pid}) is writing this output", out.display());
+                                anyhow::bail!("{}: another ssdem ({who}) is writing this output", out.display());
                             }
                             let _ = std::fs::remove_file(&aside);
                         }
                     }
+                    // this process's own file gone (removed by hand, or by a process that could
+                    // not see this one run): written again
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound && !mine.exists() => write_mine()?,
                     // a file system without hard links: create it in place, pid at once
                     Err(_) => {
                         use std::io::Write;
@@ -251,7 +331,7 @@ impl OutputLock {
 impl Drop for OutputLock {
     /// Removes the lock if it is still this process's (never another writer's).
     fn drop(&mut self) {
-        let ours = std::fs::read_to_string(&self.path).is_ok_and(|t| t.trim() == std::process::id().to_string());
+        let ours = std::fs::read_to_string(&self.path).is_ok_and(|t| t.trim() == writer());
         if ours {
             let _ = std::fs::remove_file(&self.path);
         }
@@ -371,7 +451,7 @@ mod tests {
         std::fs::remove_file(&lock).unwrap();
         // taken, the lock holds this pid, and nothing else is left beside it
         let held = OutputLock::acquire(&out).unwrap();
-        assert_eq!(std::fs::read_to_string(&lock).unwrap(), std::process::id().to_string());
+        assert_eq!(std::fs::read_to_string(&lock).unwrap(), writer());
         let names: Vec<String> = std::fs::read_dir(dir.path())
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
@@ -381,6 +461,41 @@ mod tests {
         std::fs::write(&lock, "1").unwrap();
         drop(held);
         assert_eq!(std::fs::read_to_string(&lock).unwrap(), "1");
+    }
+
+    /// A writer of another machine sharing the directory cannot be seen from here: its
+    /// temporaries stay and its lock is held (the error says how to free it); those of this
+    /// machine's dead writers go, whether their names carry the host or not.
+    #[test]
+    fn what_writers_of_other_machines_left_is_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let here = host();
+        let elsewhere = format!("{here}-elsewhere");
+        let kept = format!(".out.h5.tmp999999999-0@{elsewhere}");
+        for n in [
+            kept.clone(),
+            format!(".out.h5.tmp999999999-1@{here}"),
+            ".out.h5.tmp999999999-2".into(),
+        ] {
+            std::fs::write(d.join(n), b"x").unwrap();
+        }
+        assert_eq!(remove_stale_temporaries(&d.join("out.h5")), 2);
+        let left: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        assert_eq!(left, vec![kept], "{left:?}");
+        let out = d.join("o.h5");
+        let lock = OutputLock::lock_path(&out);
+        std::fs::write(&lock, format!("999999999@{elsewhere}")).unwrap();
+        let e = OutputLock::acquire(&out).err().expect("held").to_string();
+        assert!(e.contains(&format!("(pid 999999999 on host {elsewhere})")), "{e}");
+        assert!(e.contains(&format!("remove {}", lock.display())), "{e}");
+        // the same pid on this machine is dead: its lock is taken over
+        std::fs::write(&lock, format!("999999999@{here}")).unwrap();
+        drop(OutputLock::acquire(&out).unwrap());
+        assert!(!lock.exists());
     }
 
     #[test]
