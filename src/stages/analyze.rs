@@ -81,8 +81,9 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
         );
     };
     let f = sys.frames.step.partition_point(|&s| s < first);
-    // the nearest frame at or after it, else (no frame follows it) the final state
-    let from_frame = f < sys.frames.len();
+    // the nearest frame at or after it, else (no frame follows it, or the one that does is
+    // the final state's own) the final state
+    let from_frame = f < sys.frames.len() && sys.frames.step[f] != sys.step;
     let (step, time, position, status) = if from_frame {
         (
             sys.frames.step[f],
@@ -115,13 +116,10 @@ fn select(sys: &System, at: At, dt: f64, path: &Path) -> Result<(Option<System>,
         position,
         status,
     };
-    // the final state is kept in full precision: exact when the run ended at that very step
-    let (source, exact) = if from_frame {
-        ("frame", false)
-    } else {
-        ("final_state", step == first)
-    };
-    let d = json!({"point": mark.label(), "exact": exact, "source": source, "step": step, "first_step_in_series": first});
+    // never exact: the series samples the steps (every output.series_every), so the run may
+    // have reached the mark up to that many steps before `first`
+    let source = if from_frame { "frame" } else { "final_state" };
+    let d = json!({"point": mark.label(), "exact": false, "source": source, "step": step, "first_step_in_series": first});
     Ok((Some(sys.at_milestone(&m)), d))
 }
 
