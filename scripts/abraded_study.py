@@ -322,6 +322,9 @@ def power_table(k, data, ref_t, ns, draws=2000, seed=1, widen=False):
     (`widened`)."""
     group = [d for d in data if d[3] in ref_t]
     if not group or sum(len(d[4]) for d in group) < 2:
+        have = sum(len(d[4]) for d in group)
+        print(f"\n(no power table: the reference group ({' and '.join(f'{t:g}' for t in ref_t)} thick) "
+              f"has {have} sample{'' if have == 1 else 's'} at {k} abraded; it needs 2 or more)")
         return
     metrics = [m for m in ds.METRICS if m[0] in FIGURE_METRICS]
     label = " and ".join(f"{d[3]:g}" for d in group)
@@ -333,7 +336,6 @@ def power_table(k, data, ref_t, ns, draws=2000, seed=1, widen=False):
     ref = np.vstack([rows_of(g, gside) for _, gside, _, _, g in group])
     if widen:
         ref = widened(ref)
-    rng = np.random.default_rng(seed)
     for name, side, nd, t, got in data:
         if t in ref_t:
             continue
@@ -348,6 +350,9 @@ def power_table(k, data, ref_t, ns, draws=2000, seed=1, widen=False):
         # a metric the summaries lack (fewer than two values a side) has no verdict: "–"
         known = [np.isfinite(own[:, m]).sum() >= 2 and np.isfinite(ref[:, m]).sum() >= 2 for m in range(len(metrics))]
         for n in ns:
+            # a generator of its own per thickness and n: each figure is the same whichever
+            # others the command asks for
+            rng = np.random.default_rng([seed, int(round(t * 1000)), n])
             passed = np.zeros((draws, len(metrics)), dtype=bool)
             for r in range(draws):
                 a = own[rng.integers(0, len(own), n)]
@@ -399,6 +404,9 @@ def main():
         side, nd, t = (int(rest[0]), None, float(rest[1])) if rest else known[name]
         sets.append((name, side, nd, t))
     ks = [int(x) for x in a.k.split(",")]
+    pool_t = [float(x) for x in a.pool.split(",") if x]
+    if len(pool_t) == 1:
+        raise SystemExit(f"--pool {a.pool}: a pool needs two thicknesses or more (for one thickness, use --reference {pool_t[0]:g})")
     diffs = []  # (thickness, metric label, "abraded" or "one", rel, lo, hi), at the first K
     for k in ks:
         data = [(name, side, nd, t, load(a.work, archive, name, k)) for name, side, nd, t in sets]
@@ -414,7 +422,6 @@ def main():
             nd0 = [x.get("n_detached_at_abrade_start", float("nan")) for x in s]
             cells = [mean_se([ds.value(x, key, per_area, side) for x in s]) for key, _, per_area in ds.METRICS]
             print(f"| {t:g} ({len(s)}) | {mean_se(nd0)} | " + " | ".join(cells) + " |")
-        pool_t = [float(x) for x in a.pool.split(",") if x]
         if len(pool_t) > 1:
             pooled_table(k, data, pool_t, diffs if k == ks[0] else None)
             if level != 0.90:

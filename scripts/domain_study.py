@@ -330,7 +330,12 @@ def same_run(a, b):
     abrasion time. Two pipelines can share a run (seeds 1 and 6 of domain48t50 and
     domain48t50u1 stopped their unloading at the same step)."""
     keys = ("n_broken", "n_cracks", "abrasion_time")
-    return a[0] == b[0] and a[4] == b[4] and all(a[2].get(k) == b[2].get(k) for k in keys)
+
+    def equal(u, v):  # a value both lack (None, or NaN) is the same in both
+        nan = lambda w: w is None or (isinstance(w, float) and math.isnan(w))
+        return u == v or (nan(u) and nan(v))
+
+    return a[0] == b[0] and a[4] == b[4] and all(equal(a[2].get(k), b[2].get(k)) for k in keys)
 
 
 def distinct_runs(samples):
@@ -346,8 +351,9 @@ def least_squares(X, y, clusters):
     """Coefficients of y on X and their standard errors. Where some clusters (the loose
     sample each run was bonded from: thickness and seed) hold more than one run, those runs
     share their packing, so the errors are cluster-robust (the sandwich estimator with the
-    CR1 factor G/(G − 1) · (n − 1)/(n − k)); otherwise the classical ones. Returns
-    (b, se, G)."""
+    CR1 factor G/(G − 1) · (n − 1)/(n − k)); otherwise (every run its own cluster, or too
+    few clusters, G ≤ k, for the sandwich) the classical ones. Returns (b, se, G, robust),
+    `robust` saying which errors these are."""
     b, *_ = np.linalg.lstsq(X, y, rcond=None)
     r = y - X @ b
     n, k = X.shape
@@ -356,13 +362,13 @@ def least_squares(X, y, clusters):
     for i, c in enumerate(clusters):
         groups.setdefault(c, []).append(i)
     if len(groups) == n or len(groups) <= k:
-        return b, np.sqrt(np.diag(r @ r / (n - k) * inv)), len(groups)
+        return b, np.sqrt(np.diag(r @ r / (n - k) * inv)), len(groups), False
     meat = np.zeros((k, k))
     for idx in groups.values():
         g = X[idx].T @ r[idx]
         meat += np.outer(g, g)
     factor = len(groups) / (len(groups) - 1) * (n - 1) / (n - k)
-    return b, np.sqrt(np.diag(factor * inv @ meat @ inv)), len(groups)
+    return b, np.sqrt(np.diag(factor * inv @ meat @ inv)), len(groups), True
 
 
 def coordination_regression(samples):
@@ -379,11 +385,11 @@ def coordination_regression(samples):
     clusters = [(x[0], x[4]) for x in samples]
     fits = {}
     rows = []
-    g = len(samples)
+    g, robust = len(samples), False
     for key, label, per_area in REGRESSED:
         y = np.array([value(x[2], key, per_area, 48) for x in samples])
         X = np.c_[np.ones(len(y)), c - 5.6, t - 35.0]
-        b, se, g = least_squares(X, y, clusters)
+        b, se, g, robust = least_squares(X, y, clusters)
         rel = lambda v, e: f"{v:+.3g} ± {e:.2g} ({v / b[0]:+.1%})"
         rows.append(f"| {label} | {b[0]:.4g} ± {se[0]:.2g} | {rel(0.1 * b[1], 0.1 * se[1])} | {rel(10 * b[2], 10 * se[2])} |")
         fits[key] = b
@@ -391,22 +397,27 @@ def coordination_regression(samples):
     if repeats:
         notes.append(f"{repeats} repeated run{'s' if repeats > 1 else ''} left out")
     if g < len(samples):
-        notes.append(f"{g} loose samples, cluster-robust errors")
+        notes.append(f"{g} loose samples, " + ("cluster-robust errors" if robust else "too few for cluster-robust errors: classical ones"))
     print(f"\n| metric (48 × 48, {', '.join(notes)}) | at coordination 5.6, thickness 35 | per +0.1 coordination | per +10 R of thickness |")
     print("|---|---|---|---|")
     print("\n".join(rows))
     return fits
 
 
-def predicted(fits, samples, seen=()):
-    """Prints, per metric, the mean that `fits` predicts for `samples` (their own coordination
-    and thickness) against the mean measured: a test of the fit on samples it did not see.
-    A sample that is a run of `seen` (the fit's own samples, `same_run`) is left out."""
-    fresh = [x for x in samples if not any(same_run(x, y) for y in seen)]
-    if len(fresh) < 2:
-        return
+def predicted(fits, samples, seen, title):
+    """Prints `title`, then, per metric, the mean that `fits` predicts for `samples` (their
+    own coordination and thickness) against the mean measured: a test of the fit on samples
+    it did not see. A sample bonded from a loose sample (thickness and seed) that one of
+    `seen` (the fit's own samples) was bonded from is left out: the two share their packing,
+    as a run the fit saw would (`same_run`)."""
+    used = {(y[0], y[4]) for y in seen}
+    fresh = [x for x in samples if (x[0], x[4]) not in used]
     left = len(samples) - len(fresh)
-    note = f"; {left} run{'s' if left > 1 else ''} the fit saw left out" if left else ""
+    print(f"\n{title}")
+    if len(fresh) < 2:
+        print(f"(none to test: {left} of its {len(samples)} samples were bonded from loose samples the fit saw, {len(fresh)} left)")
+        return
+    note = f"; {left} bonded from loose samples the fit saw left out" if left else ""
     print(f"\n| metric | predicted mean | measured mean (n = {len(fresh)}{note}) | measured − predicted |")
     print("|---|---|---|---|")
     for key, label, per_area in REGRESSED:
@@ -680,8 +691,8 @@ def main():
             for name in dict.fromkeys(x[5] for x in samples if x[3] == "bonded at one pressure"):
                 group = [x for x in samples if x[5] == name]
                 if len(group) >= 2:
-                    print(f"\nThat fit, on the samples of {name} (bonded at one pressure), which it did not see:")
-                    predicted(fits, group, old)
+                    title = f"That fit, on the samples of {name} (bonded at one pressure), which it did not see:"
+                    predicted(fits, group, old, title)
         if any(x[3] == "bonded at one pressure" for x in samples) and fittable(samples):
             print("\nThe same regression, all samples:")
             coordination_regression(samples)

@@ -150,7 +150,10 @@ def fig7(work, ks, out, zoom_nd=300):
             lab = f"{case} ({len(ser)} seeds)"
             ensemble(a1, [(t, d) for t, d, _ in ser], COLORS[case], lab, tmax_cap)
             ensemble(a2, [(t, b) for t, _, b in ser], COLORS[case], lab, tmax_cap)
-        part = ("whole run" if tmax_cap is None else f"until every run has N_d ≥ {zoom_nd}" if reach
+        total = sum(len(ser) for ser in data.values())
+        part = ("whole run" if tmax_cap is None
+                else f"until every run has N_d ≥ {zoom_nd}" if len(reach) == total
+                else f"until N_d ≥ {zoom_nd} in the {len(reach)} of {total} runs that reach it" if reach
                 else f"none at N_d = {zoom_nd}: common part")
         a1.set(xlabel="abrasion time t (T)", ylabel="detached particles N_d", title=f"Fig. 7: detachment ({part})")
         a2.set(xlabel="abrasion time t (T)", ylabel="broken joints N_bj", title=f"Fig. 7: broken joints ({part})")

@@ -410,7 +410,7 @@ fn paper_verdicts_follow_their_criteria() {
 #[test]
 fn study_intervals_match_their_scatter() {
     let text = py_test("test_study_stats.py");
-    assert_eq!(text.matches(": ok").count(), 3, "{text}");
+    assert!(text.contains("test_cluster_robust_errors_are_the_cr1_sandwich: ok"), "{text}");
 }
 
 /// The fresh thickness study stays one look: `scripts/fresh_study.py` prints no metric before
@@ -420,7 +420,7 @@ fn study_intervals_match_their_scatter() {
 #[test]
 fn the_fresh_study_prints_no_metric_before_its_one_look() {
     let text = py_test("test_fresh_study.py");
-    assert_eq!(text.matches(": ok").count(), 7, "{text}");
+    assert!(text.contains(": ok"), "{text}");
 }
 
 /// Runs the script test `tests/py/NAME` with [`python`]; asserts that it succeeded and
@@ -430,5 +430,15 @@ fn py_test(name: &str) -> String {
     let out = std::process::Command::new(python()).arg(&path).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{path}: {text}");
+    // every test the file defines (`def test_…`, run by its main) ran and passed
+    let defined = std::fs::read_to_string(&path)
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("def test_"))
+        .count();
+    assert!(
+        defined == 0 || text.matches(": ok").count() == defined,
+        "{path}: {defined} tests defined\n{text}"
+    );
     text
 }

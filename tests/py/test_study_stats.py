@@ -138,15 +138,99 @@ def test_cluster_robust_errors_match_the_scatter():
         x = np.repeat(rng.normal(0, 1, g), 2) + rng.normal(0, 0.1, 2 * g)
         y = 1.0 + 0.5 * x + np.repeat(rng.normal(0, 1, g), 2) + rng.normal(0, 0.3, 2 * g)
         X = np.c_[np.ones(2 * g), x]
-        b, se, groups = ds.least_squares(X, y, np.repeat(np.arange(g), 2))
-        assert groups == g
-        _, plain, _ = ds.least_squares(X, y, np.arange(2 * g))
+        b, se, groups, is_robust = ds.least_squares(X, y, np.repeat(np.arange(g), 2))
+        assert groups == g and is_robust
+        _, plain, _, is_robust = ds.least_squares(X, y, np.arange(2 * g))
+        assert not is_robust
         slopes.append(b[1])
         robust.append(se[1])
         classical.append(plain[1])
     scatter = float(np.std(slopes, ddof=1))
     assert abs(np.mean(robust) / scatter - 1) < 0.08, (np.mean(robust), scatter)
     assert np.mean(classical) / scatter < 0.85, (np.mean(classical), scatter)
+
+
+def test_cluster_robust_errors_are_the_cr1_sandwich():
+    """On a small fixed design with clusters of 1, 2 and 3 runs, `least_squares` gives the
+    CR1 sandwich written out by hand, factor G/(G − 1) · (n − 1)/(n − k) included (without
+    it the errors are 12 % smaller here); with every run its own cluster, or no more clusters
+    than coefficients, the classical s²(X'X)⁻¹."""
+    x = np.array([0.3, -1.2, 0.8, 2.0, -0.5, 1.1, -0.9, 0.4, 1.6])
+    y = np.array([1.4, 0.2, 1.9, 2.8, 0.7, 1.5, 0.1, 1.6, 2.2])
+    clusters = ["a", "b", "b", "c", "c", "c", "d", "e", "e"]
+    X = np.c_[np.ones(len(x)), x]
+    b, se, groups, is_robust = ds.least_squares(X, y, clusters)
+    n, k, G = 9, 2, 5
+    inv = np.linalg.inv(X.T @ X)
+    r = y - X @ inv @ X.T @ y
+    meat = sum(np.outer(X[idx].T @ r[idx], X[idx].T @ r[idx])
+               for idx in ([0], [1, 2], [3, 4, 5], [6], [7, 8]))
+    want = np.sqrt(np.diag(G / (G - 1) * (n - 1) / (n - k) * inv @ meat @ inv))
+    assert groups == G and is_robust
+    assert np.allclose(se, want, rtol=1e-12, atol=0), (se, want)
+    assert np.sqrt(G / (G - 1) * (n - 1) / (n - k)) > 1.12
+    classical = np.sqrt(np.diag(r @ r / (n - k) * inv))
+    for singles in (list(range(n)), ["a"] * 5 + ["b"] * 4):
+        _, se, _, is_robust = ds.least_squares(X, y, singles)
+        assert not is_robust and np.allclose(se, classical, rtol=1e-12, atol=0), (se, classical)
+
+
+def test_a_shared_run_with_missing_values_is_one_run():
+    """`same_run` takes two missing values (None or NaN) of a key as equal: a run two
+    pipelines share whose summary lacks a value still enters once."""
+    run = {"n_broken": 2000.0, "n_cracks": float("nan"), "abrasion_time": 2100.0}
+    a = (50, 5.6, run, "a", 1, "domain48t50")
+    b = (50, 5.6, dict(run), "b", 1, "domain48t50u1")
+    assert ds.same_run(a, b)
+    assert not ds.same_run(a, (50, 5.6, dict(run, n_cracks=1.0), "b", 1, "domain48t50u1"))
+
+
+def test_predictions_leave_out_what_the_fit_saw():
+    """`predicted` tests a fit only on samples bonded from loose samples (thickness, seed)
+    the fit did not see, and says how many it left out; with fewer than two left it says
+    there is none to test instead of printing an empty table."""
+    fits = {key: np.array([1.0, 0.0, 0.0]) for key, _, _ in ds.REGRESSED}
+    summary = lambda v: {key: v * (48.0 * 48.0 if per_area else 1.0) for key, _, per_area in ds.REGRESSED}
+    seen = [(30, 5.6, summary(1.0), "old", seed, "domain48") for seed in (1, 2)]
+    # seeds 1 and 2 rebonded (far off the fit) and seeds 3, 4 new (on it)
+    group = [(30, 5.6, summary(9.0 if seed < 3 else 1.0), "new", seed, "domain48t30u1") for seed in (1, 2, 3, 4)]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        ds.predicted(fits, group, seen, "title")
+        ds.predicted(fits, group[:3], seen, "title")
+    text = out.getvalue()
+    assert "measured mean (n = 2; 2 bonded from loose samples the fit saw left out)" in text, text
+    assert "| 1 | 1 ± 0 | +0.0% |" in text, text
+    assert "(none to test: 2 of its 3 samples were bonded from loose samples the fit saw, 1 left)" in text, text
+
+
+def test_widening_lowers_the_power_of_a_marginal_study():
+    """`power_table --widen` draws from the widened spreads of both sides: for a metric whose
+    difference sits near the 10 % bound, wider spreads lower its chance to pass, and each
+    figure is the same whichever other n the table lists (a generator per thickness and n)."""
+    import abraded_study as ab
+
+    rng = np.random.default_rng(5)
+    keys = {key: per_area for key, _, per_area in ds.METRICS if key in ab.FIGURE_METRICS}
+
+    def got(mean, n):
+        return {seed: {key: float(v) * (48.0 * 48.0 if per_area else 1.0) for key, per_area in keys.items()}
+                for seed, v in enumerate(rng.normal(mean, 0.06 * mean, n), 1)}
+
+    data = [("domain48t30u1", 48, None, 30.0, got(1.04, 5)), ("domain48t70u1", 48, None, 70.0, got(1.0, 5))]
+
+    def table(ns, widen):
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            ab.power_table(168, data, [70.0], ns, draws=400, widen=widen)
+        return {line.split("|")[1].strip(): line for line in out.getvalue().splitlines() if line.startswith("| ") and line[2].isdigit()}
+
+    def cell(row):
+        return int(row.split("|")[2].strip().rstrip("%"))
+
+    plain, wide = table([6, 30], False), table([6, 30], True)
+    assert table([6], False)["6"] == plain["6"]
+    assert cell(wide["6"]) < cell(plain["6"]), (plain, wide)
 
 
 if __name__ == "__main__":
