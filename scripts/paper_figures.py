@@ -99,14 +99,15 @@ def band(ax, x, ys, color, label, log=False):
 
 
 def ensemble(ax, curves, color, label, cap=None, n=400):
-    """The runs' curves (x, y), x rising from 0, as `band` over the range every run covers
-    (up to `cap` where given). Without a cap, the part of each run past the shortest run's
+    """The runs' curves (x, y), x rising, as `band` over the range every run covers (up to
+    `cap` where given): from the latest start, since before a run's first point there is
+    nothing to draw (N_d starts at N_d0, the spheres that were never bonded). Without a cap, the part of each run past the shortest run's
     end is drawn too, as a thin line, so that no run is cut: the mean and the band stop
     where a run stops, since beyond it they would be over the runs still going. Returns the
     x where the band ends."""
     common = min(x[-1] for x, _ in curves)
     top = common if cap is None else min(common, cap)
-    grid = np.linspace(0.0, top, n)
+    grid = np.linspace(max(x[0] for x, _ in curves), top, n)
     band(ax, grid, [np.interp(grid, x, y) for x, y in curves], color, label)
     if cap is None:
         for x, y in curves:
@@ -117,6 +118,13 @@ def ensemble(ax, curves, color, label, cap=None, n=400):
                     ax.plot([], [], color="0.4", linewidth=0.7, label="thin: one run, past the shortest")
                     ax._ssdem_tail = True
     return top
+
+
+def legend(ax, **kw):
+    """The axes' legend, with the entry for the thin lines of `ensemble` (if any) last."""
+    h, l = ax.get_legend_handles_labels()
+    order = sorted(range(len(l)), key=lambda i: l[i].startswith("thin:"))
+    ax.legend([h[i] for i in order], [l[i] for i in order], **kw)
 
 
 def runs(work, ks, case, name):
@@ -162,7 +170,7 @@ def fig7(work, ks, out, zoom_nd=300):
             a1.set_ylim(0, zoom_nd * 1.6)
         for a in (a1, a2):
             a.grid(alpha=0.3)
-            a.legend(fontsize=8)
+            legend(a, fontsize=8)
     return save(fig, out, "paper_fig7.png")
 
 
@@ -195,7 +203,7 @@ def fig8(work, ks, out, zoom_nd=300):
         part = "whole run" if cap is None else f"N_d ≤ {cap}"
         ax.set(xlabel="detached particles N_d", ylabel="broken joints N_bj", title=f"Fig. 8: broken joints against detachment ({part})")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        legend(ax, fontsize=7)
     return save(fig, out, "paper_fig8.png")
 
 
