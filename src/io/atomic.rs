@@ -14,14 +14,20 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// Temporary names handed out by this process so far (see [`temp_path`]).
 static TEMPORARIES: AtomicU64 = AtomicU64::new(0);
 
-/// This machine's name as the file names carry it: the kernel's host name, with any
-/// character but letters, digits, `.`, `_` and `-` made `_`; empty when it cannot be read.
+/// This machine's name as the file names carry it: `SSDEM_HOST` where set (for a container
+/// whose host name changes at every start), else the kernel's host name, with any character
+/// but letters, digits, `.`, `_` and `-` made `_`; empty when it cannot be read.
 fn host() -> &'static str {
     static HOST: std::sync::OnceLock<String> = std::sync::OnceLock::new();
     HOST.get_or_init(|| {
-        let name = ["/proc/sys/kernel/hostname", "/etc/hostname"]
-            .iter()
-            .find_map(|p| std::fs::read_to_string(p).ok().filter(|n| !n.trim().is_empty()))
+        let name = std::env::var("SSDEM_HOST")
+            .ok()
+            .filter(|n| !n.trim().is_empty())
+            .or_else(|| {
+                ["/proc/sys/kernel/hostname", "/etc/hostname"]
+                    .iter()
+                    .find_map(|p| std::fs::read_to_string(p).ok().filter(|n| !n.trim().is_empty()))
+            })
             .unwrap_or_default();
         name.trim()
             .chars()
@@ -40,14 +46,20 @@ pub fn writer() -> String {
     }
 }
 
-/// The pid and host of a writer named `text` (`PID` or `PID@HOST`; a bare pid is one of this
-/// machine, as older ssdem wrote them). None when it names no writer.
+/// The pid and host of a writer named `text` (`PID` or `PID@HOST`; a bare pid, or an empty
+/// host, is one of this machine, as older ssdem wrote them). None when it names no writer.
 fn parse_writer(text: &str) -> Option<(u32, Option<&str>)> {
-    let (pid, host) = match text.split_once('@') {
-        Some((pid, host)) => (pid, Some(host)),
-        None => (text, None),
-    };
+    let (pid, host) = split_host(text);
     Some((pid.parse().ok()?, host))
+}
+
+/// `text` split at its `@`: what comes before, and the host after it (None when there is
+/// none, or it is empty).
+fn split_host(text: &str) -> (&str, Option<&str>) {
+    match text.split_once('@') {
+        Some((before, host)) => (before, Some(host).filter(|h| !h.is_empty())),
+        None => (text, None),
+    }
 }
 
 /// Whether the writer `pid` of `host` may still be running: a writer of another machine
@@ -101,10 +113,7 @@ fn remove_left_by_the_dead(path: &Path, tag: &str, counted: bool) -> usize {
         let Some(rest) = file.strip_prefix(&prefix) else {
             continue;
         };
-        let (numbers, host) = match rest.split_once('@') {
-            Some((n, h)) => (n, Some(h)),
-            None => (rest, None),
-        };
+        let (numbers, host) = split_host(rest);
         let pid = if counted {
             match numbers.split_once('-') {
                 Some((pid, k)) if k.parse::<u64>().is_ok() => pid,
@@ -255,11 +264,13 @@ impl OutputLock {
             Some(who) if who.is_empty() => {
                 anyhow::bail!("{}: another ssdem is writing this output (its lock is being taken)", out.display())
             }
-            Some(who) => anyhow::bail!(
-                "{}: another ssdem ({who}) is writing this output (if it no longer runs, remove {})",
+            // one of another machine cannot be seen from here: the user must say it is gone
+            Some(who) if who.contains(" on host ") => anyhow::bail!(
+                "{}: another ssdem ({who}) is writing this output (if it no longer runs there, remove {})",
                 out.display(),
                 Self::lock_path(out).display()
             ),
+            Some(who) => anyhow::bail!("{}: another ssdem ({who}) is writing this output", out.display()),
             None => Ok(()),
         }
     }
@@ -342,6 +353,8 @@ impl Drop for OutputLock {
 mod tests {
     use super::*;
 
+    // the sweeping tests need /proc to tell a dead writer (elsewhere, none is swept)
+    #[cfg(target_os = "linux")]
     #[test]
     fn only_the_temporaries_of_dead_writers_are_removed() {
         let dir = tempfile::tempdir().unwrap();
@@ -373,18 +386,27 @@ mod tests {
     /// A temporary name is handed out only after the dead writers' temporaries of that path
     /// are gone, so side files that no lock covers (a `--json` summary, an MCAP stream) are
     /// swept too; taking a lock also removes the pid files of writers killed while taking one.
+    #[cfg(target_os = "linux")]
     #[test]
     fn writing_a_path_sweeps_what_dead_writers_of_it_left() {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
         let own = std::process::id();
+        let h = host();
         let dead = [
-            ".summary.json.tmp999999999-0",
-            ".out.h5.lock.pid999999999",
-            ".out.h5.lock.stale999999999",
+            ".summary.json.tmp999999999-0".to_string(),
+            format!(".summary.json.tmp999999999-1@{h}"),
+            ".out.h5.lock.pid999999999".to_string(),
+            format!(".out.h5.lock.pid999999999@{h}"),
+            ".out.h5.lock.stale999999999".to_string(),
+            format!(".out.h5.lock.stale999999999@{h}"),
         ];
-        let kept = [format!(".summary.json.tmp{own}-900"), ".out.h5.lock.pidx".to_string()];
-        for n in dead.iter().map(|s| s.to_string()).chain(kept.iter().cloned()) {
+        let kept = [
+            format!(".summary.json.tmp{own}-900"),
+            ".out.h5.lock.pidx".to_string(),
+            format!(".out.h5.lock.pid999999999@{h}-elsewhere"),
+        ];
+        for n in dead.iter().chain(kept.iter()).cloned() {
             std::fs::write(d.join(n), b"x").unwrap();
         }
         write_atomically(&d.join("summary.json"), |t| Ok(std::fs::write(t, b"{}")?)).unwrap();
@@ -429,6 +451,10 @@ mod tests {
         std::fs::write(OutputLock::lock_path(&out), ssdem.id().to_string()).unwrap();
         let e = OutputLock::check(&out).unwrap_err().to_string();
         assert!(e.contains(&format!("another ssdem (pid {})", ssdem.id())), "{e}");
+        assert!(
+            !e.contains("remove"),
+            "a live writer of this machine is seen: no hint to remove its lock: {e}"
+        );
         assert!(OutputLock::acquire(&out).is_err());
         for c in [&mut other, &mut ssdem] {
             c.kill().unwrap();
@@ -466,6 +492,7 @@ mod tests {
     /// A writer of another machine sharing the directory cannot be seen from here: its
     /// temporaries stay and its lock is held (the error says how to free it); those of this
     /// machine's dead writers go, whether their names carry the host or not.
+    #[cfg(target_os = "linux")]
     #[test]
     fn what_writers_of_other_machines_left_is_kept() {
         let dir = tempfile::tempdir().unwrap();
@@ -492,10 +519,13 @@ mod tests {
         let e = OutputLock::acquire(&out).err().expect("held").to_string();
         assert!(e.contains(&format!("(pid 999999999 on host {elsewhere})")), "{e}");
         assert!(e.contains(&format!("remove {}", lock.display())), "{e}");
-        // the same pid on this machine is dead: its lock is taken over
-        std::fs::write(&lock, format!("999999999@{here}")).unwrap();
-        drop(OutputLock::acquire(&out).unwrap());
-        assert!(!lock.exists());
+        // the same pid on this machine is dead, with the host named or left empty: its lock is
+        // taken over
+        for dead in [format!("999999999@{here}"), "999999999@".to_string()] {
+            std::fs::write(&lock, dead).unwrap();
+            drop(OutputLock::acquire(&out).unwrap());
+            assert!(!lock.exists());
+        }
     }
 
     #[test]
