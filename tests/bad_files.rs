@@ -120,6 +120,30 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
         &swapped,
         "dataset /particles/all/position/step: expected steps that rise from frame to frame, found",
     );
+    // a history after the state (a frame later than the state's step) and a series that
+    // goes back: analyze would measure a negative lag, or miss the first row of a mark
+    let state_step = ssdem::io::read(framed).unwrap().sys.step;
+    let future = damaged(d, framed, "future.h5", |f| {
+        let ds = f.dataset("particles/all/position/step").unwrap();
+        let mut v = ds.read_1d::<i64>().unwrap();
+        *v.last_mut().unwrap() = state_step + 10;
+        ds.write(&v).unwrap();
+    });
+    refuse(
+        &future,
+        &format!(
+            "dataset /particles/all/position/step: expected steps at or before the state's (step {state_step}), found {}",
+            state_step + 10
+        ),
+    );
+    let back = damaged(d, framed, "back.h5", |f| {
+        let ds = f.dataset("ssdem/series/step").unwrap();
+        let mut v = ds.read_1d::<i64>().unwrap();
+        assert!(v.len() >= 2, "two series rows at least: {v:?}");
+        v[1] = v[0] - 1;
+        ds.write(&v).unwrap();
+    });
+    refuse(&back, "dataset /ssdem/series/step: expected steps that do not go back, found");
     let frame_status = damaged(d, framed, "framestatus.h5", |f| {
         let ds = f.dataset("particles/all/status/value").unwrap();
         let mut v = ds.read_2d::<u8>().unwrap();

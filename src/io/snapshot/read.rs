@@ -21,6 +21,7 @@ pub fn read(path: &Path) -> Result<Snapshot> {
     let series = read_series(&r)?;
     let (frames, last) = read_frames(&r, particles.len())?;
     let milestones = read_milestones(&r, particles.len())?;
+    check_history(&r.path, step, &series, &frames, &milestones)?;
     let scene = read_scene(&r, &particles, last)?;
     let provenance = read_provenance(&r)?;
     let analysis = read_analysis(&r)?;
@@ -295,6 +296,31 @@ fn read_series(r: &Reader) -> Result<crate::model::Series> {
         })
         .collect();
     Ok(series)
+}
+
+/// The history is of the state's past: the series rows, frames and milestones lie at or
+/// before the state's step, and the series does not go back (analyze looks for the first
+/// row that reached a mark, and measures how far its state lags).
+fn check_history(fp: &str, step: i64, series: &crate::model::Series, frames: &Frames, milestones: &crate::model::Milestones) -> Result<()> {
+    if let Some(w) = series.windows(2).position(|w| w[1].step < w[0].step) {
+        bail!(
+            "{fp}: dataset /ssdem/series/step: expected steps that do not go back, found {} then {} (rows {w} and {})",
+            series[w].step,
+            series[w + 1].step,
+            w + 1
+        );
+    }
+    let later = [
+        ("/ssdem/series/step", series.iter().map(|r| r.step).max()),
+        ("/particles/all/position/step", frames.step.iter().copied().max()),
+        ("/ssdem/milestones/step", milestones.list.iter().map(|m| m.step).max()),
+    ];
+    for (name, last) in later {
+        if let Some(last) = last.filter(|&l| l > step) {
+            bail!("{fp}: dataset {name}: expected steps at or before the state's (step {step}), found {last}");
+        }
+    }
+    Ok(())
 }
 
 /// `/ssdem/config`, the resolved scene, checked against the last frame's box (`last`) and the
