@@ -353,6 +353,16 @@ impl Drop for OutputLock {
 mod tests {
     use super::*;
 
+    /// The names of the files in `d`, sorted.
+    fn names_in(d: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        names.sort();
+        names
+    }
+
     // the sweeping tests need /proc to tell a dead writer (elsewhere, none is swept)
     #[cfg(target_os = "linux")]
     #[test]
@@ -373,11 +383,7 @@ mod tests {
             std::fs::write(d.join(n), b"x").unwrap();
         }
         assert_eq!(remove_stale_temporaries(&d.join("out.h5")), 2);
-        let mut left: Vec<String> = std::fs::read_dir(d)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .collect();
-        left.sort();
+        let left = names_in(d);
         let mut want = names[2..].to_vec();
         want.sort();
         assert_eq!(left, want);
@@ -411,11 +417,7 @@ mod tests {
         }
         write_atomically(&d.join("summary.json"), |t| Ok(std::fs::write(t, b"{}")?)).unwrap();
         drop(OutputLock::acquire(&d.join("out.h5")).unwrap());
-        let mut left: Vec<String> = std::fs::read_dir(d)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .collect();
-        left.sort();
+        let left = names_in(d);
         let mut want: Vec<String> = kept.to_vec();
         want.push("summary.json".into());
         want.sort();
@@ -478,10 +480,7 @@ mod tests {
         // taken, the lock holds this pid, and nothing else is left beside it
         let held = OutputLock::acquire(&out).unwrap();
         assert_eq!(std::fs::read_to_string(&lock).unwrap(), writer());
-        let names: Vec<String> = std::fs::read_dir(dir.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .collect();
+        let names = names_in(dir.path());
         assert_eq!(names, vec!["out.h5.lock".to_string()], "{names:?}");
         // a lock that another writer took meanwhile is not removed when this one is dropped
         std::fs::write(&lock, "1").unwrap();
@@ -508,10 +507,7 @@ mod tests {
             std::fs::write(d.join(n), b"x").unwrap();
         }
         assert_eq!(remove_stale_temporaries(&d.join("out.h5")), 2);
-        let left: Vec<String> = std::fs::read_dir(d)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .collect();
+        let left = names_in(d);
         assert_eq!(left, vec![kept], "{left:?}");
         let out = d.join("o.h5");
         let lock = OutputLock::lock_path(&out);
