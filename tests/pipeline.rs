@@ -38,6 +38,9 @@ fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {
         "decay_length",
         "decay_fit_r2",
         "decay_length_ml",
+        "ssd_decay_length",
+        "ssd_decay_fit_r2",
+        "ssd_decay_length_ml",
         "ssd_depth_p90",
         "mean_surface",
         "crack_depth_p90",
@@ -51,14 +54,23 @@ fn quick_pipeline_runs_checks_and_skips_when_up_to_date() {
     assert!(num("time") > 0.0 && num("step") > 0.0);
     // (the roughness may be 0: the bins below the bulk reach 90 % of its density at once)
     assert!((0.0..40.0).contains(&num("roughness_thickness")), "{}", num("roughness_thickness"));
-    for key in ["ssd_thickness", "decay_length", "decay_length_ml", "crack_depth_p90"] {
+    for key in [
+        "ssd_thickness",
+        "decay_length",
+        "decay_length_ml",
+        "ssd_decay_length",
+        "ssd_decay_length_ml",
+        "crack_depth_p90",
+    ] {
         assert!(
             num(key) > 0.0 && num(key) < 40.0,
             "{key}: {} (the body is about 16 thick)",
             num(key)
         );
     }
-    assert!((0.0..=1.0).contains(&num("decay_fit_r2")), "R² {}", num("decay_fit_r2"));
+    for key in ["decay_fit_r2", "ssd_decay_fit_r2"] {
+        assert!((0.0..=1.0).contains(&num(key)), "{key} {}", num(key));
+    }
     // the profiles: one value per bin of depth, the depths rising by the bin (1 R)
     let profile = |key: &str| -> Vec<f64> {
         let a = summary["profiles"][key].as_array().unwrap_or_else(|| panic!("profiles lack {key}"));

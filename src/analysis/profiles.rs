@@ -24,6 +24,11 @@
 //!   per bin as Poisson counts, empty bins included ([`exp_ml`]). Each bin weighs by what it
 //!   holds, so a tail bin with one broken joint no longer pulls the slope as hard as a bin of
 //!   hundreds; between samples it scatters about half as much (docs/accuracy.md §6d).
+//! - Sub-surface decay lengths (`ssd_decay_*`): both fits again, over the sub-surface only
+//!   (MODEL.md: h ≥ h_r), from the broken joints at h ≥ h_r. The fits above run from h = 0,
+//!   through the roughness part, where missing material holds the density down, and through
+//!   the first bin's debris; a profile whose roughness part is thin in broken joints can give
+//!   them a decay length many times the sub-surface one.
 
 use crate::math::separation;
 use crate::model::{joints, Species, Status, System};
@@ -69,6 +74,15 @@ pub struct Profiles {
     pub decay_length_ml: f64,
     /// Its standard error from the Fisher information (Poisson counts).
     pub decay_length_ml_se: f64,
+    /// Decay length λ of the broken-joint density over the sub-surface, the bins from h_r up
+    /// (NaN when the fit is impossible).
+    pub ssd_decay_length: f64,
+    /// R² of that fit.
+    pub ssd_decay_fit_r2: f64,
+    /// Maximum-likelihood decay length of the broken-joint counts over the sub-surface.
+    pub ssd_decay_length_ml: f64,
+    /// Its standard error.
+    pub ssd_decay_length_ml_se: f64,
 }
 
 /// Computes the profiles of `sys` given the attached flags, in bins of `bin`; the bulk
@@ -112,6 +126,8 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64, t
     let mut counts = vec![0.0; nbins];
     let mut cd = vec![0.0; nbins];
     let mut crack_heights = Vec::new();
+    // every counted broken joint's height, unclamped, for the sub-surface fits
+    let mut broken_heights = Vec::new();
     let j = &sys.joints;
     for b in 0..j.len() {
         if j.broken[b] == 0 || j.kind[b] != joints::SILICA {
@@ -125,6 +141,7 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64, t
         let d = separation(&p.pos[i], &p.pos[m], sys.lx, sys.ly);
         let h = p.pos[i][2] + 0.5 * d.z - h0;
         let crack = attached[i] && attached[m];
+        broken_heights.push(h);
         // broken joints below the lowest attached centre count in the first bin
         let k = bin_of(h.max(0.0)).expect("clamped");
         bd[k] += 1.0 / vol;
@@ -165,6 +182,16 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64, t
     let ssd = if highest.is_finite() { (highest - h_r).max(0.0) } else { 0.0 };
     let (decay_length, r2) = exp_fit(&h, &bd);
     let (decay_length_ml, decay_length_ml_se) = exp_ml(&h, &counts);
+    // the sub-surface: bins from the first dense one, h_r its lower edge, holding the broken
+    // joints at h ≥ h_r (none of the first bin's debris below h = 0)
+    let mut sub_counts = vec![0.0; nbins - first_dense];
+    for &hb in broken_heights.iter().filter(|&&hb| hb >= h_r) {
+        let k = bin_of(hb).expect("above h_r ≥ 0").max(first_dense);
+        sub_counts[k - first_dense] += 1.0;
+    }
+    let sub_density: Vec<f64> = sub_counts.iter().map(|n| n / vol).collect();
+    let (ssd_decay_length, ssd_decay_fit_r2) = exp_fit(&h[first_dense..], &sub_density);
+    let (ssd_decay_length_ml, ssd_decay_length_ml_se) = exp_ml(&h[first_dense..], &sub_counts);
     Profiles {
         h,
         particle_density: pd,
@@ -183,6 +210,10 @@ pub fn profiles(sys: &System, attached: &[bool], bin: f64, bulk_fraction: f64, t
         decay_fit_r2: r2,
         decay_length_ml,
         decay_length_ml_se,
+        ssd_decay_length,
+        ssd_decay_fit_r2,
+        ssd_decay_length_ml,
+        ssd_decay_length_ml_se,
     }
 }
 
@@ -367,6 +398,80 @@ mod tests {
         assert_eq!(pr.roughness_thickness, 2.0);
         assert!((pr.mean_surface - 1.35).abs() < 1e-12, "{}", pr.mean_surface);
         assert!((pr.crack_depth_p90 - 4.15).abs() < 1e-12, "{}", pr.crack_depth_p90);
+    }
+
+    #[test]
+    fn the_sub_surface_decay_length_leaves_out_the_roughness_part() {
+        // h_r = 3 (layers 0–2 thinned); below it, 20 broken joints in bin 0 (debris and the
+        // roughness part); above it, 32, 16, 8, 4, 2, 1 in bins 3–8: a decay of ratio 1/2
+        // per bin, λ = 1/ln 2, fitted exactly by least squares on the nonzero bins
+        let mut sys = thinned_lattice([0.25, 0.5, 0.75]);
+        sys.joints = Default::default();
+        let layer = |z: usize| -> usize { [0, 25, 75, 150][z.min(3)] + 100 * z.saturating_sub(3) };
+        let mut joined = |z: usize, count: usize| {
+            for n in 0..count {
+                sys.joints
+                    .push(layer(z) + n, layer(z + 1) + n, joints::SILICA, [0.0; 3], [0.0; 3], 1.0);
+                let last = sys.joints.len() - 1;
+                sys.joints.broken[last] = 1;
+            }
+        };
+        joined(0, 20);
+        for (k, count) in [32, 16, 8, 4, 2, 1].into_iter().enumerate() {
+            joined(3 + k, count);
+        }
+        let pr = profiles(&sys, &vec![true; sys.particles.len()], 1.0, 0.9, 2.0);
+        assert_eq!(pr.roughness_thickness, 3.0);
+        assert!((pr.broken_density.iter().sum::<f64>() - 0.83).abs() < 1e-12);
+        let lambda = 1.0 / 2f64.ln();
+        assert!((pr.ssd_decay_length - lambda).abs() < 1e-12, "{}", pr.ssd_decay_length);
+        assert!((pr.ssd_decay_fit_r2 - 1.0).abs() < 1e-12, "{}", pr.ssd_decay_fit_r2);
+        // the likelihood fit over bins 3–20, with the empty bins above 8 (the truncated
+        // geometric counts lie a little lower than the untruncated model), against exp_ml
+        // given those bins by hand
+        let x: Vec<f64> = (3..21).map(|k| k as f64 + 0.5).collect();
+        let mut n = vec![0.0; 18];
+        n[..6].copy_from_slice(&[32.0, 16.0, 8.0, 4.0, 2.0, 1.0]);
+        assert_eq!((pr.ssd_decay_length_ml, pr.ssd_decay_length_ml_se), exp_ml(&x, &n));
+        assert!((pr.ssd_decay_length_ml / lambda - 1.0).abs() < 0.1, "{}", pr.ssd_decay_length_ml);
+        // from h = 0 the pile in bin 0 and the empty bins 1–2 bend both fits away
+        assert!((pr.decay_length / lambda - 1.0).abs() > 0.2, "{}", pr.decay_length);
+        assert!(pr.decay_fit_r2 < 0.9, "{}", pr.decay_fit_r2);
+        assert!(
+            (pr.decay_length_ml / pr.ssd_decay_length_ml - 1.0).abs() > 0.2,
+            "{}",
+            pr.decay_length_ml
+        );
+        // with no roughness part (h_r = 0), a broken joint of detached debris below the
+        // lowest attached centre counts in bin 0 of the profile, but is no part of the
+        // sub-surface: 32, 16, …, 1 in bins 0–5 still give λ = 1/ln 2 exactly
+        let mut sys = thinned_lattice([1.0; 3]);
+        sys.joints = Default::default();
+        let mut joined = |z: usize, count: usize| {
+            for n in 0..count {
+                sys.joints
+                    .push(100 * z + n, 100 * (z + 1) + n, joints::SILICA, [0.0; 3], [0.0; 3], 1.0);
+                let last = sys.joints.len() - 1;
+                sys.joints.broken[last] = 1;
+            }
+        };
+        for (k, count) in [32, 16, 8, 4, 2, 1].into_iter().enumerate() {
+            joined(k, count);
+        }
+        let debris = sys.particles.len();
+        sys.particles.push([0.5, 0.5, 98.0], 0.5, Species::Silica, -1);
+        sys.particles.push([0.5, 0.5, 97.0], 0.5, Species::Silica, -1);
+        sys.joints.push(debris, debris + 1, joints::SILICA, [0.0; 3], [0.0; 3], 1.0);
+        let last = sys.joints.len() - 1;
+        sys.joints.broken[last] = 1;
+        let mut attached = vec![true; sys.particles.len()];
+        attached[debris] = false;
+        attached[debris + 1] = false;
+        let pr = profiles(&sys, &attached, 1.0, 0.9, 2.0);
+        assert_eq!(pr.roughness_thickness, 0.0);
+        assert!((pr.broken_density[0] - 0.33).abs() < 1e-12, "{}", pr.broken_density[0]);
+        assert!((pr.ssd_decay_length - lambda).abs() < 1e-12, "{}", pr.ssd_decay_length);
+        assert!((pr.decay_length - lambda).abs() > 1e-3, "{}", pr.decay_length);
     }
 
     #[test]

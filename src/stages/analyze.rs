@@ -174,6 +174,10 @@ pub fn summarize(snap: &io::Snapshot) -> (serde_json::Value, profiles::Profiles)
         "decay_fit_r2": num(pr.decay_fit_r2),
         "decay_length_ml": num(pr.decay_length_ml),
         "decay_length_ml_se": num(pr.decay_length_ml_se),
+        "ssd_decay_length": num(pr.ssd_decay_length),
+        "ssd_decay_fit_r2": num(pr.ssd_decay_fit_r2),
+        "ssd_decay_length_ml": num(pr.ssd_decay_length_ml),
+        "ssd_decay_length_ml_se": num(pr.ssd_decay_length_ml_se),
         "tool_travel": sys.walls.tool_x,
         "abrasive": {
             "grains": s.abrasive.grains,

@@ -444,6 +444,13 @@ fn run_stages(
             num("decay_length_ml"),
             num("decay_length_ml_se")
         );
+        crate::tell!(
+            "  from h_r up           {:.2} (R² {:.2}); ML {:.2} ± {:.2}",
+            num("ssd_decay_length"),
+            num("ssd_decay_fit_r2"),
+            num("ssd_decay_length_ml"),
+            num("ssd_decay_length_ml_se")
+        );
     }
     Ok(outputs)
 }
