@@ -261,8 +261,16 @@ def fig10(work, ks, out):
         if not prof:
             continue
         h, pad = common_grid(prof)
+        # the sub-surface fit (h >= h_r), and the fit from h = 0 through the roughness part
+        sub = [p["summary"].get("ssd_decay_length") for p in prof]
+        sub = [x for x in sub if x is not None]
         lam = [p["summary"]["decay_length"] for p in prof if p["summary"]["decay_length"] is not None]
-        lab = f"{case}: decay length {np.mean(lam):.1f}" if lam else case
+        lab = case
+        if sub:
+            lab += f": decay length {np.mean(sub):.1f} from h_r"
+            lab += f" ({np.mean(lam):.1f} from 0)" if lam else ""
+        elif lam:
+            lab += f": decay length {np.mean(lam):.1f}"
         band(ax, h, [pad(p["broken"]) for p in prof], COLORS[case], lab, log=True)
     ax.set_yscale("log")
     ax.axvspan(5, 15, color="0.9", zorder=0, label="depths 5-15")

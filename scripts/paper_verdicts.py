@@ -51,6 +51,13 @@ count as detached from the start), second N_d 50 -> 150 (rate
 100 / (t_150 - t_50)), the stretch over which the paper compares the cases.
 They are printed beside the fixed verdicts, never instead of them.
 
+Supplementary verdict 5b, defined on 2026-12-22 after a review found that the
+decay fits of 5 run from h = 0, through the roughness part and the first bin's
+loose debris (LayerOfBig seed 3: decay length 73.6, R² 0.001): the same
+criterion on the summaries' sub-surface fits, `ssd_decay_length` and
+`ssd_decay_fit_r2`, over the broken joints at h >= h_r. Printed beside 5,
+never instead of it.
+
 Only numpy and the standard library are used.
 """
 
@@ -235,18 +242,8 @@ def verdicts(runs, progress=False):
     out.append((4, "Bulk density ≈ 0.15; roughness ≈ 4; SSD ≈ 14 (LayerOfLittle)",
                 "means within 10 % (bulk) and 25 % (roughness, SSD) of the paper's values", lines, ok4))
 
-    # 5. exponential decay
-    lines, ok5 = [], True
-    for c in CASES:
-        ss = [r["at_detached"] for r in runs[c]]
-        good = [s for s in ss if s["decay_length"] is not None and math.isfinite(s["decay_length"]) and s["decay_length"] > 0
-                and s["decay_fit_r2"] is not None and s["decay_fit_r2"] >= 0.8]
-        lam = mean_se([s["decay_length"] for s in ss if s["decay_length"] is not None])
-        r2 = mean_se([s["decay_fit_r2"] for s in ss if s["decay_fit_r2"] is not None])
-        lines.append(f"{c}: decay length {fmt(*lam[:2])}, R² {fmt(*r2[:2])}, fit good in {len(good)} of {len(ss)}")
-        ok5 &= len(ss) > 0 and len(good) >= min(MAJORITY, len(ss))
-    out.append((5, "Broken-joint density decays exponentially with depth",
-                "decay length > 0 and R² ≥ 0.8 in ≥ 4/5 seeds of every case (N_d = 150)", lines, ok5))
+    # 5. exponential decay (5b: fitted over the sub-surface alone)
+    out.append(decay_verdict(runs, "ssd_" if progress else ""))
 
     # 6. big abrasive: 2-10x more damage at depths 5-15
     dmg = {c: mean_se([damage_5_15(r["at_detached"]) for r in runs[c]]) for c in CASES}
@@ -277,9 +274,28 @@ def verdicts(runs, progress=False):
                 "|density| > |size| effect on the detachment rate, and |size| > |density| effect on the damage at 5–15",
                 lines, abs(rd) > abs(rs) and abs(ds) > abs(dd)))
     if progress:
-        note = " (regimes by detachment progress: N_d0→50 and 50→150)"
-        out = [(f"{v[0]}b", v[1], v[2] + note, v[3], v[4]) for v in out if v[0] in (1, 2, 7)]
+        note = {5: " (fitted over the sub-surface alone, h ≥ h_r: `ssd_decay_length`, `ssd_decay_fit_r2`)"}
+        note.update(dict.fromkeys((1, 2, 7), " (regimes by detachment progress: N_d0→50 and 50→150)"))
+        out = [(f"{v[0]}b", v[1], v[2] + note[v[0]], v[3], v[4]) for v in sorted(out, key=lambda v: v[0]) if v[0] in note]
     return out
+
+
+def decay_verdict(runs, prefix):
+    """Finding 5 on the decay fits of the summaries' keys `{prefix}decay_length` and
+    `{prefix}decay_fit_r2` at N_d = 150 (a summary without them counts as no fit)."""
+    lines, ok = [], True
+    for c in CASES:
+        ss = [r["at_detached"] for r in runs[c]]
+        lam_of = [s.get(prefix + "decay_length") for s in ss]
+        r2_of = [s.get(prefix + "decay_fit_r2") for s in ss]
+        good = [1 for lam, r2 in zip(lam_of, r2_of)
+                if lam is not None and math.isfinite(lam) and lam > 0 and r2 is not None and r2 >= 0.8]
+        lam = mean_se([x for x in lam_of if x is not None])
+        r2 = mean_se([x for x in r2_of if x is not None])
+        lines.append(f"{c}: decay length {fmt(*lam[:2])}, R² {fmt(*r2[:2])}, fit good in {len(good)} of {len(ss)}")
+        ok &= len(ss) > 0 and len(good) >= min(MAJORITY, len(ss))
+    return (5, "Broken-joint density decays exponentially with depth",
+            "decay length > 0 and R² ≥ 0.8 in ≥ 4/5 seeds of every case (N_d = 150)", lines, ok)
 
 
 def case_table(runs):
@@ -328,7 +344,9 @@ def markdown(runs, vs, extra, figures, path, discussion):
     lines += ["", f"## Supplementary verdicts: {sum(1 for v in extra if v[4])} of {len(extra)} agree", "",
               "Defined after the first runs showed every sample consumed before abrasion time 1e4 (see the discussion): "
               "findings 1, 2 and 7 with the two regimes measured in detachment progress (N_d0 → 50, 50 → 150) "
-              "instead of the fixed time windows. They do not replace the verdicts above.", ""]
+              "instead of the fixed time windows; and, defined on 2026-12-22 after a review found that the decay fits of 5 "
+              "run from h = 0 through the roughness part and the first bin's loose debris, finding 5 on the fits over "
+              "the sub-surface alone (h ≥ h_r). They do not replace the verdicts above.", ""]
     lines += verdict_table(extra)
     lines += ["", "## Numbers per case (mean ± standard error over the seeds)", ""] + case_table(runs)
     lines += ["", "## Figures (mean line, min–max band over the seeds)", ""]

@@ -2,7 +2,7 @@
 """The verdict logic of scripts/paper_verdicts.py on synthetic ensembles with known answers.
 
 A base ensemble (four cases, five seeds) is built so that every one of the seven findings,
-and the supplementary 1b, 2b and 7b, agrees. Each perturbation then breaks exactly one
+and the supplementary 1b, 2b, 5b and 7b, agrees. Each perturbation then breaks exactly one
 criterion; the test asserts that this verdict, and no other, turns to "disagree". Run by
 tests/paper_scripts.rs (or directly: python3 tests/py/test_paper_verdicts.py).
 """
@@ -42,7 +42,7 @@ def run(case, seed):
         "series": {"abrasion_time": [2000.0 * k for k in range(len(n))], "detached": n, "broken": [5 * x + seed for x in n]},
         "at_detached": {
             "n_broken": 750, "n_detached": 150, "joints_per_particle": 5.5,
-            "decay_length": 2.0, "decay_fit_r2": 0.9,
+            "decay_length": 2.0, "decay_fit_r2": 0.9, "ssd_decay_length": 1.8, "ssd_decay_fit_r2": 0.95,
             "profiles": {"h": h, "broken_density": broken},
         },
         "at_time": {"bulk_density": 0.15, "roughness_thickness": 4.0, "ssd_thickness": 14.0},
@@ -71,21 +71,25 @@ def perturbed(f):
 
 def main():
     base = agreeing(ensemble())
-    assert all(base.values()) and len(base) == 10, base
-    cases = {
+    assert all(base.values()) and len(base) == 11, base
+    cases = [
         # 1: the first regime no faster than twice the second (by time; progress unchanged)
-        "1": lambda runs: each(runs, lambda c, r: r["rates"].update(detach_first=1.5 * r["rates"]["detach_second"])),
+        ("1", lambda runs: each(runs, lambda c, r: r["rates"].update(detach_first=1.5 * r["rates"]["detach_second"]))),
         # 3: one run whose broken joints fall as detachment grows
-        "3": lambda runs: runs["LayerOfBig"][2]["series"].update(broken=list(range(100, 84, -1))),
+        ("3", lambda runs: runs["LayerOfBig"][2]["series"].update(broken=list(range(100, 84, -1)))),
         # 4: the LayerOfLittle bulk density 20 % off
-        "4": lambda runs: [s["at_time"].update(bulk_density=0.18) for s in runs["LayerOfLittle"]],
+        ("4", lambda runs: [s["at_time"].update(bulk_density=0.18) for s in runs["LayerOfLittle"]]),
         # 5: two of five DiscreteLittle fits poor
-        "5": lambda runs: [runs["DiscreteLittle"][k]["at_detached"].update(decay_fit_r2=0.5) for k in (0, 3)],
+        ("5", lambda runs: [runs["DiscreteLittle"][k]["at_detached"].update(decay_fit_r2=0.5) for k in (0, 3)]),
+        # 5b: the same for the sub-surface fits alone; and a summary without them (collected
+        # before they existed) is no fit
+        ("5b", lambda runs: [runs["DiscreteLittle"][k]["at_detached"].update(ssd_decay_fit_r2=0.5) for k in (0, 3)]),
+        ("5b", lambda runs: [runs["LayerOfBig"][k]["at_detached"].pop("ssd_decay_length") for k in (1, 2)]),
         # 6: big only 1.5x little at both densities
-        "6": lambda runs: each(runs, lambda c, r: pv.SIZE[c] == "little" and r["at_detached"]["profiles"].update(
-            broken_density=[x * 4 / 1.5 for x in r["at_detached"]["profiles"]["broken_density"]])),
-    }
-    for finding, f in cases.items():
+        ("6", lambda runs: each(runs, lambda c, r: pv.SIZE[c] == "little" and r["at_detached"]["profiles"].update(
+            broken_density=[x * 4 / 1.5 for x in r["at_detached"]["profiles"]["broken_density"]]))),
+    ]
+    for finding, f in cases:
         got = agreeing(perturbed(f))
         flipped = sorted(k for k in got if got[k] != base[k])
         assert flipped == [finding], f"breaking finding {finding} flipped {flipped}"
