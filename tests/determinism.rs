@@ -253,7 +253,16 @@ fn a_compaction_continued_from_its_output_ends_as_one_run() {
     let msg = ssdem(&["compact", &first, "-o", &again, "--quiet"]);
     assert!(msg.contains(&format!("compact: {every} steps, at rest")), "{msg}");
     assert_same_state(&c, std::path::Path::new(&again));
-    // its grains stay as they were: a changed seed has no effect, and says so
-    let msg = ssdem(&["compact", &first, "-o", &at(d, "c_seed.h5"), "--set", "seed=99", "--quiet"]);
+    // its grains stay as they were: a --set of the seed that placed them is refused, and
+    // the same from a --config document is kept with a warning
+    let e = ssdem_fails(&["compact", &first, "-o", &at(d, "c_seed.h5"), "--set", "seed=99", "--quiet"]);
+    assert!(
+        e.contains("--set seed = 99: expected") && e.contains("compact used") && e.lines().count() == 1,
+        "{e}"
+    );
+    assert!(!std::path::Path::new(&at(d, "c_seed.h5")).exists());
+    let cfg = at(d, "seed.json");
+    std::fs::write(&cfg, r#"{"seed": 99}"#).unwrap();
+    let msg = ssdem(&["compact", &first, "-o", &at(d, "c_seed.h5"), "--config", &cfg, "--quiet"]);
     assert!(msg.contains("warning: compact: seed = 99 has no effect"), "{msg}");
 }

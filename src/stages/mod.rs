@@ -102,9 +102,9 @@ fn refuse_checkpoint(path: &Path, snap: &Snapshot) -> Result<()> {
 }
 
 /// Reads `path`, resolves the scene from its document plus the configs and sets, and
-/// prepares the provenance of the output of `stage`. A used-up key (see [`used_up`]) that
-/// the configs or sets change is kept with a warning; `analyze` refuses every key but its own
-/// ([`used_up::refused_in`]).
+/// prepares the provenance of the output of `stage`. A used-up key (see [`used_up`]) that a
+/// `--set` changes is refused; one that a `--config` document changes is kept with a warning.
+/// `analyze` refuses every key but its own ([`used_up::refused_in`]).
 pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
     let mut snap = io::read(path)?;
     refuse_checkpoint(path, &snap)?;
@@ -130,6 +130,28 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
         );
     }
     let kept = used_up::keep_used_up(&old, &mut new, &used_up::used_up_before(stage, &parent_stage));
+    // a --set asks for that one key: if it cannot take effect, the stage refuses; a --config
+    // document (a whole scene, say) may carry used-up keys, which are kept with a warning
+    let set_keys: Vec<&str> = c
+        .set
+        .iter()
+        .map(|s| s.split_once('=').map_or(s.as_str(), |(k, _)| k).trim())
+        .collect();
+    let by_set: Vec<String> = kept
+        .iter()
+        .filter(|(key, _, _)| set_keys.iter().any(|k| key == k || key.starts_with(&format!("{k}."))))
+        .map(|(key, was, asked)| {
+            let by = used_up::used_by(key).unwrap_or("an earlier stage");
+            format!("--set {key} = {asked}: expected {was}, the value {by} used to make this sample")
+        })
+        .collect();
+    if !by_set.is_empty() {
+        bail!(
+            "{}: {stage} cannot change what an earlier stage has used up: {}; leave it out, or change it where it is used (a new sample from that stage's input)",
+            path.display(),
+            by_set.join("; ")
+        );
+    }
     if !kept.is_empty() {
         for (key, was, asked) in &kept {
             crate::say!(

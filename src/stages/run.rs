@@ -787,6 +787,26 @@ mod tests {
             e.starts_with("p.json: stage 0 (abrade): \"set\": abrade.velocty: unknown key"),
             "{e}"
         );
+        // a key the stages upstream used up: refused before any stage runs, unless it keeps
+        // the value they used (here the default box, 64)
+        let compact = |set: serde_json::Value| serde_json::json!({"stage": "compact", "in": "s.h5", "out": "c.h5", "set": set});
+        let e = check(serde_json::json!({"stages": [gen, sinter, compact(serde_json::json!({"domain.lx": 20.0, "abrasive.grains": 3}))]}))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("stage 2 (compact): \"set\": domain.lx = 20.0: expected 64.0, the value generate used to make its input")
+                && !e.contains("abrasive.grains"),
+            "{e}"
+        );
+        assert!(check(serde_json::json!({"stages": [gen, sinter, compact(serde_json::json!({"domain.lx": 64.0}))]})).is_ok());
+        let seeded = serde_json::json!({"stage": "abrade", "in": "c.h5", "out": "a.h5", "set": {"seed": 8}});
+        let e = check(serde_json::json!({"stages": [gen, sinter, compact(serde_json::json!({})), seeded]}))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("stage 3 (abrade): \"set\": seed = 8") && e.contains("compact used"),
+            "{e}"
+        );
     }
 
     #[test]

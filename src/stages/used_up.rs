@@ -2,8 +2,9 @@
 //! `generate` has placed the spheres, the sintering keys once the joints are made, the tool,
 //! the grains, the wall mass and the seed of their placement once `compact` has inserted
 //! them. A `--config` or `--set` that changes such a key on a later stage cannot take
-//! effect; [`keep_used_up`] keeps the value that was used, so that the output's scene
-//! document says what was simulated, and the stage warns.
+//! effect: a `--set` of one is refused (`stages::load`); from a `--config` document,
+//! [`keep_used_up`] keeps the value that was used, so that the output's scene document says
+//! what was simulated, and the stage warns.
 
 use serde_json::Value;
 

@@ -171,12 +171,37 @@ pub(super) fn check_scenes(pipeline: &Path, pl: &Pipeline) -> Result<()> {
                 s.stage,
                 format!("{e:#}").replace("--set ", "")
             ));
+        } else if !external {
+            errs.extend(used_up_sets(pl, k, &doc, &origin, &sets));
         }
     }
     if !errs.is_empty() {
         bail!("{}: {}", pipeline.display(), errs.join("; "));
     }
     Ok(())
+}
+
+/// The keys that stage `k`'s own `"set"` changes although the stages that made its input used
+/// them up (the stage refuses such a `--set`: [`crate::stages::load`]), given the pipeline's
+/// scene `doc` and the sets of the chain up to and including `k`, `sets`.
+fn used_up_sets(pl: &Pipeline, k: usize, doc: &serde_json::Value, origin: &str, sets: &[String]) -> Vec<String> {
+    let stage = pl.stages[k].stage.as_str();
+    let Some(parent) = producer(pl, k).and_then(|up| state_made(pl, up)) else {
+        return Vec::new();
+    };
+    let keys = crate::stages::used_up::used_up_before(stage, parent);
+    let own = pl.stages[k].set.len();
+    let resolved = |sets: &[String]| crate::scene::merge::resolve_named(Some(doc.clone()), origin, &[], sets).map(|s| s.to_value());
+    let (Ok(before), Ok(mut after)) = (resolved(&sets[..sets.len() - own]), resolved(sets)) else {
+        return Vec::new();
+    };
+    crate::stages::used_up::keep_used_up(&before, &mut after, &keys)
+        .into_iter()
+        .map(|(key, was, asked)| {
+            let by = crate::stages::used_up::used_by(&key).unwrap_or("an earlier stage");
+            format!("stage {k} ({stage}): \"set\": {key} = {asked}: expected {was}, the value {by} used to make its input; set it on that stage instead")
+        })
+        .collect()
 }
 
 /// Stage `k` and the stages whose outputs it reads, directly or through others, oldest
