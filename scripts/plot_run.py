@@ -329,6 +329,18 @@ def draw_decay(ax, prof, summary):
         ax.semilogy(hs, amp * np.exp(-hs / ml), ":", color="tab:blue",
                     label=(f"maximum likelihood: λ = {ml:.3g}"
                            f" ± {fmt(se, '.2g')}"))
+    sub = number(summary, "ssd_decay_length")
+    rough = number(summary, "roughness_thickness")
+    if sub is not None and sub > 0 and rough is not None:
+        # the sub-surface fit, over the bins from h_r up (summary key ssd_decay_length)
+        sel = pos & (h >= rough)
+        if sel.any():
+            amp = decay_amplitude(h[sel], rho[sel], sub)
+            hs = np.linspace(h[sel].min(), h[sel].max(), 200)
+            r2 = number(summary, "ssd_decay_fit_r2")
+            ax.semilogy(hs, amp * np.exp(-hs / sub), "-.", color="tab:green",
+                        label=(f"fit from h_r = {rough:.3g}: λ = {sub:.3g}, "
+                               f"R² = {fmt(r2, '.2f')}"))
     if decay is None or decay <= 0 or not pos.any():
         why = ("decay_length null" if pos.any()
                else "no bin with broken joints")
@@ -376,6 +388,10 @@ def text_summary(summary):
         f" (R² {fmt(number(summary, 'decay_fit_r2'), '.2f')})",
         f"decay length ML {fmt(number(summary, 'decay_length_ml'), '.2f', ' R')}"
         f" ± {fmt(number(summary, 'decay_length_ml_se'), '.2f')}",
+        f"from h_r up     {fmt(number(summary, 'ssd_decay_length'), '.2f', ' R')}"
+        f" (R² {fmt(number(summary, 'ssd_decay_fit_r2'), '.2f')});"
+        f" ML {fmt(number(summary, 'ssd_decay_length_ml'), '.2f', ' R')}"
+        f" ± {fmt(number(summary, 'ssd_decay_length_ml_se'), '.2f')}",
     ])
 
 
