@@ -342,9 +342,9 @@ def draw_decay(ax, prof, summary):
                         label=(f"fit from h_r = {rough:.3g}: λ = {sub:.3g}, "
                                f"R² = {fmt(r2, '.2f')}"))
     if decay is None or decay <= 0 or not pos.any():
-        why = ("decay_length null" if pos.any()
-               else "no bin with broken joints")
-        ax.text(0.5, 0.5, f"no exponential fit ({why})",
+        what = ("no exponential fit from h = 0 (decay_length null)" if pos.any()
+                else "no exponential fit (no bin with broken joints)")
+        ax.text(0.5, 0.5, what,
                 transform=ax.transAxes, ha="center", fontsize="small")
     ax.set_xlabel("height h (R)")
     ax.set_ylabel("broken-joint density (1/R³)")

@@ -265,4 +265,24 @@ fn a_compaction_continued_from_its_output_ends_as_one_run() {
     std::fs::write(&cfg, r#"{"seed": 99}"#).unwrap();
     let msg = ssdem(&["compact", &first, "-o", &at(d, "c_seed.h5"), "--config", &cfg, "--quiet"]);
     assert!(msg.contains("warning: compact: seed = 99 has no effect"), "{msg}");
+    // a --set of the same section that changes nothing used up is not blamed for the
+    // config's change
+    let ly = ssdem::io::read(std::path::Path::new(&first)).unwrap().scene.domain.ly;
+    std::fs::write(&cfg, r#"{"domain": {"lx": 20}}"#).unwrap();
+    let same = format!("domain={{\"ly\": {ly:?}}}");
+    let msg = ssdem(&[
+        "compact",
+        &first,
+        "-o",
+        &at(d, "c_box.h5"),
+        "--config",
+        &cfg,
+        "--set",
+        &same,
+        "--quiet",
+    ]);
+    assert!(
+        msg.contains("warning: compact: domain.lx = 20") && !msg.contains("domain.ly"),
+        "{msg}"
+    );
 }

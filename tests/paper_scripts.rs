@@ -35,9 +35,9 @@ fn the_paper_scripts_run_on_a_miniature_study() {
     }
     let md = at(d, "paper.md");
     let said = script("paper_verdicts.py", &[&data, "--markdown", &md, "--figures", &figs]);
-    // the seven fixed verdicts, then the three supplementary ones (1b, 2b, 7b)
-    assert_eq!(said.matches("verdict: ").count(), 10, "{said}");
-    assert!(said.contains("\n7b. "), "{said}");
+    // the seven fixed verdicts, then the four supplementary ones (1b, 2b, 5b, 7b)
+    assert_eq!(said.matches("verdict: ").count(), 11, "{said}");
+    assert!(said.contains("\n5b. ") && said.contains("\n7b. "), "{said}");
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(text.contains("findings agree") && text.contains("Supplementary verdicts"), "{text}");
     assert_eq!(text.matches("![Fig.").count(), 4, "{text}");

@@ -270,7 +270,7 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
         })?;
     }
     crate::say!(
-        "analyze: {}abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; crack depth p90 {:.1} below the mean surface {:.2}; decay length {:.2} (R² {:.2}; maximum likelihood {:.2} ± {:.2}) -> {}",
+        "analyze: {}abrasion time {:.1}; N_d = {}, N_bj = {}, cracks {}; bulk density {:.4}; roughness {:.1}; SSD thickness {:.1}; crack depth p90 {:.1} below the mean surface {:.2}; decay length {:.2} (R² {:.2}; maximum likelihood {:.2} ± {:.2}), from h_r up {:.2} (R² {:.2}) -> {}",
         if at == At::Final { String::new() } else { format!("{} (step {}): ", summary["at"]["point"].as_str().unwrap_or(""), summary["step"]) },
         summary["abrasion_time"].as_f64().unwrap_or(f64::NAN),
         summary["n_detached"],
@@ -285,6 +285,8 @@ pub fn run(input: &Path, out: &Path, json_out: Option<&Path>, at: At, c: &Common
         pr.decay_fit_r2,
         pr.decay_length_ml,
         pr.decay_length_ml_se,
+        pr.ssd_decay_length,
+        pr.ssd_decay_fit_r2,
         out.display()
     );
     Ok(())

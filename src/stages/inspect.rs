@@ -259,7 +259,7 @@ fn analysis_line(summary: &str) -> String {
         None => String::new(),
     };
     format!(
-        "{at}: abrasion time {}; N_d {}{abraded}; N_bj {}; cracks {}; SSD thickness {} R; crack depth p90 {} R below the mean surface; ML decay length {} ± {} R; bulk density {}",
+        "{at}: abrasion time {}; N_d {}{abraded}; N_bj {}; cracks {}; SSD thickness {} R; crack depth p90 {} R below the mean surface; ML decay length {} ± {} R ({} R from h_r up); bulk density {}",
         num("abrasion_time", 1),
         s["n_detached"],
         s["n_broken"],
@@ -268,6 +268,7 @@ fn analysis_line(summary: &str) -> String {
         num("crack_depth_p90", 2),
         num("decay_length_ml", 2),
         num("decay_length_ml_se", 2),
+        num("ssd_decay_length_ml", 2),
         num("bulk_density", 4)
     )
 }

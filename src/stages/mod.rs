@@ -129,19 +129,21 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
             what.join("; ")
         );
     }
-    let kept = used_up::keep_used_up(&old, &mut new, &used_up::used_up_before(stage, &parent_stage));
-    // a --set asks for that one key: if it cannot take effect, the stage refuses; a --config
-    // document (a whole scene, say) may carry used-up keys, which are kept with a warning
-    let set_keys: Vec<&str> = c
-        .set
-        .iter()
-        .map(|s| s.split_once('=').map_or(s.as_str(), |(k, _)| k).trim())
-        .collect();
-    let by_set: Vec<String> = kept
-        .iter()
-        .filter(|(key, _, _)| set_keys.iter().any(|k| key == k || key.starts_with(&format!("{k}."))))
+    let used_up_keys = used_up::used_up_before(stage, &parent_stage);
+    // a --set asks for its keys: if one cannot take effect, the stage refuses; a --config
+    // document (a whole scene, say) may carry used-up keys, which are kept with a warning.
+    // What the sets change is told against the document that the configs alone give.
+    let set_changes = if c.set.is_empty() || used_up_keys.is_empty() {
+        Vec::new()
+    } else {
+        let origin = format!("{}'s /ssdem/config", path.display());
+        let configs_only = scene::merge::resolve_named(Some(old.clone()), &origin, &configs, &[])?;
+        used_up::keep_used_up(&configs_only.to_value(), &mut new.clone(), &used_up_keys)
+    };
+    let by_set: Vec<String> = set_changes
+        .into_iter()
         .map(|(key, was, asked)| {
-            let by = used_up::used_by(key).unwrap_or("an earlier stage");
+            let by = used_up::used_by(&key).unwrap_or("an earlier stage");
             format!("--set {key} = {asked}: expected {was}, the value {by} used to make this sample")
         })
         .collect();
@@ -152,6 +154,7 @@ pub fn load(path: &Path, stage: &str, c: &Common) -> Result<Input> {
             by_set.join("; ")
         );
     }
+    let kept = used_up::keep_used_up(&old, &mut new, &used_up_keys);
     if !kept.is_empty() {
         for (key, was, asked) in &kept {
             crate::say!(

@@ -45,7 +45,9 @@ pub fn used_up_before(stage: &str, parent: &str) -> Vec<&'static str> {
 /// given to it can only be a mistake, a physics key (`abrade.velocity`, `integration.dt`)
 /// would make its output's document describe a run that never happened (and its summary
 /// report that velocity), and its output must still be a snapshot ssdem reads (the box, for
-/// one, must stay the box of the spheres). The stepping stages refuse nothing.
+/// one, must stay the box of the spheres). The stepping stages refuse nothing here: they keep
+/// a used-up key that a `--config` document changes, with a warning, and refuse one that a
+/// `--set` changes (`stages::load`).
 pub fn refused_in(stage: &str, scene: &Value) -> Vec<String> {
     match (stage, scene) {
         ("analyze", Value::Object(sections)) => sections
@@ -147,7 +149,10 @@ mod tests {
         let mut asked = json!({"seed": 3, "domain": {"lx": 12.0}, "abrade": {"velocity": 0.02}, "analyze": {"bin": 2.0}});
         let got = keep_used_up(&scene, &mut asked, &refused);
         assert_eq!(got, vec![("abrade.velocity".to_string(), json!(0.01), json!(0.02))]);
-        assert!(refused_in("abrade", &scene).is_empty(), "the stepping stages warn instead");
+        assert!(
+            refused_in("abrade", &scene).is_empty(),
+            "the stepping stages refuse only a --set, in load"
+        );
         assert_eq!(used_by("domain.lx"), Some("generate"));
         assert_eq!(used_by("seed"), Some("compact"));
         assert_eq!(used_by("analyze.bin"), None);

@@ -137,7 +137,9 @@ pub(super) fn check_stages(pipeline: &Path, pl: &Pipeline) -> Result<()> {
 /// of the wrong type or out of range is reported at once, naming the pipeline and the stage,
 /// and not when the stage is reached after the ones before it have run. (The sets of a
 /// stage whose input no stage makes are checked for their keys and types only: the values
-/// they meet are that file's.)
+/// they meet are that file's, and so are the keys its stages have used up, which the stage
+/// refuses to change when it is reached.) A stage's set of a key that the stages upstream
+/// used up is refused here too ([`used_up_sets`]).
 pub(super) fn check_scenes(pipeline: &Path, pl: &Pipeline) -> Result<()> {
     let mut doc = crate::scene::Scene::default().to_value();
     if pl.scene.is_object() {
