@@ -224,11 +224,42 @@ fn a_checkpoint_of_another_command_is_refused() {
     let (ok, _) = interrupted_run(&c, &out, &d.join("x.ckpt.h5"), "-TERM");
     assert!(!ok && d.join("x.ckpt.h5").exists());
     let e = ssdem_fails(&["abrade", &c, "-o", &out, "--steps", "777", "--resume", "--quiet"]);
-    // naming the command whose it is
+    // naming the command whose it is, and what differs
     assert!(
-        e.contains("belongs to another command") && e.contains(&format!("--steps {STEPS}")),
+        e.contains("belongs to another command: the same input and scene, so its stop condition differs")
+            && e.contains(&format!("--steps {STEPS}")),
         "{e}"
     );
+    let resume = |extra: &[&str]| {
+        let mut args = vec![
+            "abrade",
+            &c,
+            "-o",
+            &out,
+            "--steps",
+            STEPS,
+            "--checkpoint-every",
+            "300",
+            "--resume",
+            "--quiet",
+        ];
+        args.extend_from_slice(extra);
+        ssdem_fails(&args)
+    };
+    let e = resume(&["--set", "abrade.velocity=0.02"]);
+    assert!(e.contains("its scene differs: abrade.velocity 0.01 then, 0.02 now;"), "{e}");
+    // the input's bytes changed since: resuming the same command cannot help
+    let mut snap = ssdem::io::read(Path::new(&c)).unwrap();
+    snap.provenance.command.push_str(" (edited)");
+    ssdem::io::write(Path::new(&c), &snap).unwrap();
+    let e = resume(&[]);
+    assert!(
+        e.contains("its input has changed since (SHA-256")
+            && e.contains("remove it to start from the input")
+            && !e.contains("resume the command"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "{e}");
 }
 
 /// A checkpoint records the executable that wrote it; resumed by another build, the stage

@@ -100,7 +100,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         resumed = true;
         began = serde_json::from_value(state["began"].clone()).ok();
     }
-    let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
+    let mut ck = Checkpointer::new(out, c.checkpoint_every, &key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(snap, drive);
         let continuing = e.sys.abrade_start.0 >= 0 && e.sys.step > e.sys.abrade_start.0;

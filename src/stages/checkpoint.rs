@@ -24,15 +24,57 @@ pub fn path_for(out: &Path) -> PathBuf {
     super::beside(out, "ckpt.h5")
 }
 
-/// Identity of a command for `--resume`: the stage, its input's bytes, its stop condition and
-/// the resolved scene.
-pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> String {
+/// Identity of a command for `--resume` (the SHA-256 of the stage, its input's bytes, its stop
+/// condition and the resolved scene), with the input's SHA-256 and the scene, so that a
+/// checkpoint of another command can be refused with what differs.
+pub struct CommandKey {
+    /// The identity, stored in a checkpoint's provenance as `resume_key`.
+    pub key: String,
+    input_sha: String,
+    scene: serde_json::Value,
+}
+
+/// The [`CommandKey`] of a stage's command.
+pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> CommandKey {
     use sha2::{Digest, Sha256};
     let doc = serde_json::json!({"stage": stage, "input": input_sha, "stop": stop, "scene": scene});
-    Sha256::digest(doc.to_string().as_bytes())
+    let key = Sha256::digest(doc.to_string().as_bytes())
         .iter()
         .map(|b| format!("{b:02x}"))
-        .collect()
+        .collect();
+    CommandKey {
+        key,
+        input_sha: input_sha.to_string(),
+        scene: scene.to_value(),
+    }
+}
+
+/// What makes the checkpoint `snap` another command's than `key`: its input's bytes, the
+/// scene keys that differ, or else the stop condition.
+fn what_differs(snap: &Snapshot, key: &CommandKey) -> String {
+    let short = |s: &str| s.chars().take(12).collect::<String>();
+    let then = &snap.provenance.parent_sha256;
+    if !then.is_empty() && *then != key.input_sha {
+        return format!(
+            "its input has changed since (SHA-256 {}… then, {}… now)",
+            short(then),
+            short(&key.input_sha)
+        );
+    }
+    let old = snap.scene.to_value();
+    let sections: Vec<String> = match &old {
+        serde_json::Value::Object(m) => m
+            .iter()
+            .map(|(k, v)| if v.is_object() { format!("{k}.") } else { k.clone() })
+            .collect(),
+        _ => Vec::new(),
+    };
+    let changed = super::used_up::keep_used_up(&old, &mut key.scene.clone(), &sections);
+    if !changed.is_empty() {
+        let each: Vec<String> = changed.iter().map(|(k, was, now)| format!("{k} {was} then, {now} now")).collect();
+        return format!("its scene differs: {}", each.join(", "));
+    }
+    "the same input and scene, so its stop condition differs (--steps, --until-*)".into()
 }
 
 /// The SHA-256 of this process's executable, read once ("" when it cannot be read).
@@ -73,7 +115,7 @@ pub use super::interrupt::INTERRUPT_AT_STEP;
 impl Checkpointer {
     /// Checkpoints of `out`, every `every` steps (None: every [`DEFAULT_INTERVAL`]); SIGINT
     /// and SIGTERM are caught from now on.
-    pub fn new(out: &Path, every: Option<u64>, key: String, start_step: i64) -> Result<Checkpointer> {
+    pub fn new(out: &Path, every: Option<u64>, key: &CommandKey, start_step: i64) -> Result<Checkpointer> {
         let interrupt = Interrupt::catch()?;
         // the output's lock is held: the checkpoint's temporaries that dead runs left go too
         crate::io::atomic::remove_stale_temporaries(&path_for(out));
@@ -82,7 +124,7 @@ impl Checkpointer {
             path: path_for(out),
             every,
             last: Instant::now(),
-            key,
+            key: key.key.clone(),
             start_step,
         })
     }
@@ -147,13 +189,13 @@ impl Checkpointer {
 /// `ssdem run` (which always resumes) it is what an edited pipeline or a redone upstream stage
 /// leaves: it is moved aside to `OUT.ckpt.h5.stale` with a warning, and the stage starts from
 /// its input, so that the run goes on.
-pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Result<Option<(Snapshot, i64, serde_json::Value)>> {
+pub fn try_resume(stage: &str, out: &Path, key: &CommandKey, c: &super::Common) -> Result<Option<(Snapshot, i64, serde_json::Value)>> {
     let path = path_for(out);
     if !c.resume {
         // the run would write its own checkpoints over it: the work it holds is not
         // thrown away without being asked
         if path.exists() {
-            let same = own(&path)?.provenance.resume_key == key;
+            let same = own(&path)?.provenance.resume_key == key.key;
             if !same {
                 // another command's (or unreadable): this one could not continue it
                 set_aside(&path, "the checkpoint of another command (other input, stop condition or scene)")?;
@@ -170,7 +212,7 @@ pub fn try_resume(stage: &str, out: &Path, key: &str, c: &super::Common) -> Resu
         return Ok(None);
     }
     let found = match path.exists().then(|| own(&path)).transpose()? {
-        Some(snap) if snap.provenance.resume_key != key && !c.pipeline_key.is_empty() => {
+        Some(snap) if snap.provenance.resume_key != key.key && !c.pipeline_key.is_empty() => {
             set_aside(
                 &path,
                 "the checkpoint of another command (the pipeline or an earlier stage changed)",
@@ -238,18 +280,25 @@ fn read(path: &Path) -> Result<Option<Snapshot>> {
 /// Loads the checkpoint of `out` if it belongs to the command `key`; returns the snapshot
 /// and the step at which the command started (the loop state is in its provenance's
 /// `resume_state`).
-pub fn load(out: &Path, key: &str) -> Result<Option<(Snapshot, i64)>> {
+pub fn load(out: &Path, key: &CommandKey) -> Result<Option<(Snapshot, i64)>> {
     let path = path_for(out);
     read(&path)?.map(|snap| checked(snap, &path, key)).transpose()
 }
 
-/// A checkpoint's snapshot and start step, refused if it belongs to another command than `key`.
-fn checked(snap: Snapshot, path: &Path, key: &str) -> Result<(Snapshot, i64)> {
-    if snap.provenance.resume_key != key {
+/// A checkpoint's snapshot and start step, refused, with what differs, if it belongs to
+/// another command than `key`.
+fn checked(snap: Snapshot, path: &Path, key: &CommandKey) -> Result<(Snapshot, i64)> {
+    if snap.provenance.resume_key != key.key {
         let by = &snap.provenance.command;
-        let by = if by.is_empty() { String::new() } else { format!(", `{by}`") };
+        let by = if by.is_empty() { String::new() } else { format!(" (`{by}`)") };
+        let why = what_differs(&snap, key);
+        let how = if why.starts_with("its input") {
+            "remove it to start from the input".to_string()
+        } else {
+            format!("resume the command that wrote it{by} with --resume, or remove it to start from the input")
+        };
         return Err(anyhow!(
-            "{}: this checkpoint belongs to another command{by} (other input, stop condition or scene); remove it or rerun that command",
+            "{}: this checkpoint belongs to another command: {why}; {how}",
             path.display()
         ));
     }

@@ -224,7 +224,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         wall_drag: s.compact.wall_drag,
         ..Default::default()
     };
-    let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
+    let mut ck = Checkpointer::new(out, c.checkpoint_every, &key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
         if continuing {

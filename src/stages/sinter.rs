@@ -167,7 +167,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         },
         ..Default::default()
     };
-    let mut ck = Checkpointer::new(out, c.checkpoint_every, key, start_step)?;
+    let mut ck = Checkpointer::new(out, c.checkpoint_every, &key, start_step)?;
     c.in_pool(|| {
         let (mut e, s, prov) = engine_for(inp.snap, drive);
         let mut live = super::live::Live::start(c, &e.sys)?;
