@@ -392,7 +392,7 @@ fn common(c: CommonArgs) -> Common {
         quiet: c.quiet,
         force: c.force,
         unstable: c.force,
-        command: std::env::args().collect::<Vec<_>>().join(" "),
+        command: shell_words::join(std::env::args()),
         pipeline_key: String::new(),
         resume: c.ck.resume,
         checkpoint_every: c.ck.checkpoint_every,

@@ -131,6 +131,22 @@ fn threads_and_continuations_give_the_same_bits() {
     assert!(b.provenance.branched && b.provenance.parent.ends_with("h1.h5"));
     assert_eq!(b.provenance.parent_sha256, ssdem::io::snapshot::sha256(&d.join("h1.h5")).unwrap());
     assert_eq!(b.scene.abrade.pressure, 2e-5);
+    // the command it records runs again as given: arguments with spaces are quoted
+    let spaced = at(d, "branch 2 (é).h5");
+    let args = [
+        "abrade",
+        &at(d, "h1.h5"),
+        "-o",
+        &spaced,
+        "--steps",
+        "10",
+        "--set",
+        "output.milestones_detached=[5, 10]",
+        "--quiet",
+    ];
+    ssdem(&args);
+    let said = shell_words::split(&ssdem::io::read(std::path::Path::new(&spaced)).unwrap().provenance.command).unwrap();
+    assert_eq!(said[1..], args, "{said:?}");
 }
 
 #[test]
