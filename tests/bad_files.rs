@@ -512,6 +512,12 @@ fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
     let e = ssdem_fails(&["export", "xdmf", &x, "--force"]);
     assert!(e.contains("v.xdmf") && e.contains("expected a snapshot named *.h5"), "{e}");
     assert_eq!(sha(&x), before);
+    // nor under a name its references cannot hold (FILE:/dataset): nothing written
+    let colon = at(d, "run:1.h5");
+    std::fs::copy(&c, &colon).unwrap();
+    let e = ssdem_fails(&["export", "xdmf", &colon]);
+    assert!(e.contains("run:1.h5") && e.contains("without ':'"), "{e}");
+    assert!(!d.join("run:1.xdmf").exists());
     // the summary: not over the snapshot output, nor over the input
     let out = at(d, "out3.h5");
     let e = ssdem_fails(&["analyze", &victim, "-o", &out, "--json", &at(d, "./out3.h5")]);
@@ -715,6 +721,24 @@ fn a_directory_a_byte_order_mark_and_a_pipeline_given_as_a_scene() {
         "--quiet",
     ]);
     assert_eq!(ssdem::io::read(&d.join("g.h5")).unwrap().scene.domain.lx, 12.0);
+    // a snapshot given as a scene: said so, not a UTF-8 decoding error
+    let e = ssdem_fails(&["generate", "-o", &at(d, "s.h5"), "--config", &at(d, "g.h5")]);
+    assert!(e.contains("g.h5: an HDF5 file (a snapshot?), not a scene"), "{e}");
+    // a snapshot that another program holds open for writing is not called unreadable
+    // (where HDF5 locks files: a file system without locks lets the reader through)
+    {
+        let _writer = hdf5::File::open_rw(d.join("g.h5")).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_ssdem"))
+            .args(["inspect", &at(d, "g.h5")])
+            .env_remove("HDF5_USE_FILE_LOCKING")
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            out.status.success() || e.contains("g.h5: open for writing in another program (HDF5's file lock)"),
+            "{e}"
+        );
+    }
     // a pipeline given as a scene: pointed to `ssdem run`
     let pipeline = concat!(env!("CARGO_MANIFEST_DIR"), "/pipelines/quick.json");
     let e = ssdem_fails(&["generate", "-o", &at(d, "p.h5"), "--config", pipeline]);

@@ -60,7 +60,15 @@ impl Reader {
         if path.is_dir() {
             bail!("{p}: is a directory; expected an ssdem snapshot (.h5)");
         }
-        let file = hdf5::File::open(path).map_err(|e| anyhow!("{p}: not a readable HDF5 file ({e})"))?;
+        let file = hdf5::File::open(path).map_err(|e| {
+            let e = e.to_string();
+            // HDF5 locks a file that a writer holds open (errno 11: EAGAIN)
+            if e.contains("unable to lock file") {
+                anyhow!("{p}: open for writing in another program (HDF5's file lock); close it there, or set HDF5_USE_FILE_LOCKING=FALSE to read it anyway ({e})")
+            } else {
+                anyhow!("{p}: not a readable HDF5 file ({e})")
+            }
+        })?;
         Ok(Reader { file, path: p })
     }
 

@@ -146,7 +146,16 @@ fn plain_expected(e: &str) -> String {
 
 /// Reads a JSON document from a file, with an error that names the file.
 pub fn read_doc(path: &Path) -> Result<Value> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    // the first eight bytes of an HDF5 file (a snapshot given where a scene is expected)
+    if bytes.starts_with(b"\x89HDF\r\n\x1a\n") {
+        bail!(
+            "{}: an HDF5 file (a snapshot?), not a scene; expected a JSON scene document (a stage reads a snapshot as its input, IN.h5)",
+            path.display()
+        );
+    }
+    let text = String::from_utf8(bytes)
+        .map_err(|e| anyhow::anyhow!("{}: not UTF-8 text ({e}); expected a JSON scene document", path.display()))?;
     // a byte-order mark, which some editors write, is no part of the JSON
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let v: Value = super::json::parse(text).map_err(|e| anyhow::anyhow!("{}: malformed JSON: {e}", path.display()))?;

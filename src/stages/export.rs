@@ -36,6 +36,13 @@ pub fn xdmf(input: &Path, c: &Common) -> Result<()> {
             input.display()
         );
     }
+    // XDMF names a dataset FILE:/PATH, split at the first colon
+    if input.file_name().is_some_and(|n| n.to_string_lossy().contains(':')) {
+        bail!(
+            "{}: export xdmf cannot name this file in its references (FILE:/dataset, split at the first ':'); expected a snapshot name without ':' (copy or link it under another name)",
+            input.display()
+        );
+    }
     let _lock = check_output(&out, Some(input), c)?;
     let out = io::xdmf::export(input)?;
     c.say(format!("export: -> {}", out.display()));
