@@ -44,6 +44,21 @@ impl Stop {
         t.join(if self.all { " and " } else { " or " })
     }
 
+    /// The `--until-*` targets not reached at abrasion time `t` with `n_d` detached, `n_a` of
+    /// them by the abrasion, in words: with `--until-all`, those still missing; otherwise
+    /// all of them (the run would have stopped at the first one reached).
+    fn unmet(&self, t: f64, n_d: usize, n_a: usize) -> String {
+        if !self.all {
+            return self.targets();
+        }
+        let t = [
+            self.until_time.filter(|&u| t < u).map(|u| format!("abrasion time {u}")),
+            self.until_detached.filter(|&m| n_d < m).map(|m| format!("N_d = {m}")),
+            self.until_abraded.filter(|&m| n_a < m).map(|m| format!("N_d − N_d0 = {m}")),
+        ];
+        t.into_iter().flatten().collect::<Vec<_>>().join(" and ")
+    }
+
     /// Whether the run stops now: `done` steps made by this command, abrasion time `t`
     /// (plus half a step, so that a time is reached by the step nearest to it), `n_d`
     /// detached, `n_a` of them by the abrasion.
@@ -223,7 +238,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             };
             crate::say!(
                 "warning: abrade: stopped at {cap} before {}; continue from {} or {raise}",
-                stop.targets(),
+                stop.unmet(t_now, e.n_detached, e.sys.abraded(e.n_detached)),
                 out.display()
             );
         }
@@ -234,10 +249,11 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         ck.remove();
         // the whole command's steps and changes, resumed or not; the rate is this process's
         crate::say!(
-            "abrade: {} steps to abrasion time {:.1} (tool travel {:.2}); detached {} (+{}; {} by the abrasion), broken joints {} (+{}); {} -> {}",
+            "abrade: {} steps to abrasion time {:.1} (tool travel {:.2}, {:.2} in all); detached {} (+{}; {} by the abrasion), broken joints {} (+{}); {} -> {}",
             done(&e),
             e.sys.abrasion_time(),
             (e.sys.time - t0) * s.abrade.velocity,
+            e.sys.walls.tool_x,
             e.n_detached,
             e.n_detached - d0,
             e.sys.abraded(e.n_detached),
@@ -281,5 +297,19 @@ mod tests {
             !Stop::default().reached(1_000_000, 1e9, 1_000_000, 1_000_000),
             "nothing asked: never"
         );
+    }
+
+    #[test]
+    fn a_capped_run_names_only_the_targets_it_missed() {
+        let s = Stop {
+            until_time: Some(310.0),
+            until_detached: Some(1000),
+            ..Default::default()
+        };
+        // the first target reached would have stopped it: all are missed
+        assert_eq!(s.unmet(320.0, 5, 0), "abrasion time 310 or N_d = 1000");
+        let all = Stop { all: true, ..s };
+        assert_eq!(all.unmet(320.0, 5, 0), "N_d = 1000");
+        assert_eq!(all.unmet(300.0, 5, 0), "abrasion time 310 and N_d = 1000");
     }
 }
