@@ -536,3 +536,40 @@ fn a_new_frame_cadence_warns_that_the_input_frames_are_not_carried() {
         "the input's frames carried on"
     );
 }
+
+/// A run killed on another machine sharing the directory leaves the output's lock and its
+/// checkpoint's: both are named in the first refusal, so that the user removes them at once.
+#[test]
+fn the_locks_of_a_writer_on_another_machine_are_named_together() {
+    let (dir, c) = tiny_chain();
+    let d = dir.path();
+    let out = d.join("q.h5");
+    for lock in ["q.h5.lock", "q.ckpt.h5.lock"] {
+        std::fs::write(d.join(lock), "999999999@host-a").unwrap();
+    }
+    let res = Command::new(env!("CARGO_BIN_EXE_ssdem"))
+        .args([
+            "abrade",
+            &c.display().to_string(),
+            "-o",
+            &out.display().to_string(),
+            "--steps",
+            "10",
+            "--quiet",
+        ])
+        .env("SSDEM_HOST", "host-b")
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success() && e.lines().count() == 1, "{e}");
+    assert!(
+        e.contains("(pid 999999999 on host host-a)")
+            && e.contains(&format!("remove {}", d.join("q.h5.lock").display()))
+            && e.contains(&format!(
+                "its checkpoint's lock {} is there too",
+                d.join("q.ckpt.h5.lock").display()
+            )),
+        "{e}"
+    );
+    assert!(!out.exists() && d.join("q.h5.lock").exists() && d.join("q.ckpt.h5.lock").exists());
+}

@@ -229,12 +229,25 @@ pub fn check_stepping_output(
             input.display()
         );
     }
-    let lock = check_output(out, Some(input), c)?;
     // the checkpoint is named by the output's stem (`-o a.h5` and `-o a.hdf5` share
     // `a.ckpt.h5`): it has a lock of its own, so that two stages never share one
     let ckpt = checkpoint::path_for(out);
-    let ckpt_lock = crate::io::atomic::OutputLock::acquire(&ckpt)
-        .map_err(|e| anyhow::anyhow!("{}: its checkpoint {} is another stage's ({e})", out.display(), ckpt.display()))?;
+    let ckpt_lock_file = crate::io::atomic::OutputLock::lock_path(&ckpt);
+    let lock = check_output(out, Some(input), c).map_err(|e| {
+        // a writer that held the output held its checkpoint too: both locks are named at once
+        if ckpt_lock_file.exists() {
+            anyhow::anyhow!("{e:#}; its checkpoint's lock {} is there too", ckpt_lock_file.display())
+        } else {
+            e
+        }
+    })?;
+    let ckpt_lock = crate::io::atomic::OutputLock::acquire(&ckpt).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: its checkpoint {} is held by another writer, which may be another stage writing an output of the same stem ({e})",
+            out.display(),
+            ckpt.display()
+        )
+    })?;
     Ok((lock, ckpt_lock))
 }
 
