@@ -230,21 +230,11 @@ fn a_checkpoint_of_another_command_is_refused() {
             && e.contains(&format!("--steps {STEPS}")),
         "{e}"
     );
+    // the interrupted command again (abrade_cmd), with `extra`: refused
     let resume = |extra: &[&str]| {
-        let mut args = vec![
-            "abrade",
-            &c,
-            "-o",
-            &out,
-            "--steps",
-            STEPS,
-            "--checkpoint-every",
-            "300",
-            "--resume",
-            "--quiet",
-        ];
-        args.extend_from_slice(extra);
-        ssdem_fails(&args)
+        let res = abrade_cmd(&c, &out).args(extra).output().unwrap();
+        assert!(!res.status.success());
+        String::from_utf8_lossy(&res.stderr).to_string()
     };
     let e = resume(&["--set", "abrade.velocity=0.02"]);
     assert!(e.contains("its scene differs: abrade.velocity 0.01 then, 0.02 now;"), "{e}");
