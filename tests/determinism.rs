@@ -269,6 +269,16 @@ fn a_compaction_continued_from_its_output_ends_as_one_run() {
     let msg = ssdem(&["compact", &first, "-o", &again, "--quiet"]);
     assert!(msg.contains(&format!("compact: {every} steps, at rest")), "{msg}");
     assert_same_state(&c, std::path::Path::new(&again));
+    // continued once more, at rest: no step, the same state, and a file that reads (its
+    // quiet checks had been counted on to 4, which the reader refuses)
+    let rested = at(d, "c_rested.h5");
+    let msg = ssdem(&["compact", &again, "-o", &rested, "--quiet"]);
+    assert!(
+        msg.contains("is at rest already (3 quiet checks in a row): no step was taken"),
+        "{msg}"
+    );
+    assert_same_state(&c, std::path::Path::new(&rested));
+    assert_eq!(ssdem::io::read(std::path::Path::new(&rested)).unwrap().sys.compact_calm, 3);
     // its grains stay as they were: a --set of the seed that placed them is refused, and
     // the same from a --config document is kept with a warning
     let e = ssdem_fails(&["compact", &first, "-o", &at(d, "c_seed.h5"), "--set", "seed=99", "--quiet"]);

@@ -242,9 +242,17 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         let bar = Progress::new("compact", Some(s.compact.max_steps), c.quiet);
         let broken0 = broken0.unwrap_or(e.n_broken);
         let done = |e: &crate::engine::Engine| (e.sys.step - start_step) as u64;
-        let mut at_rest = false;
+        // a compact output that came to rest has nothing left to settle: no step is taken
+        let mut at_rest = continuing && calm >= 3;
+        if at_rest {
+            crate::say!(
+                "warning: compact: {} is at rest already ({calm} quiet checks in a row): no step was taken, and {} holds its state",
+                input.display(),
+                out.display()
+            );
+        }
         let mut last = last_check;
-        while done(&e) < s.compact.max_steps {
+        while !at_rest && done(&e) < s.compact.max_steps {
             e.step();
             live.after_step(&e.sys)?;
             let steps = done(&e);
