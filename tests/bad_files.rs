@@ -517,6 +517,8 @@ fn exports_and_the_summary_never_replace_the_input_or_the_snapshot() {
     std::fs::copy(&c, &colon).unwrap();
     let e = ssdem_fails(&["export", "xdmf", &colon]);
     assert!(e.contains("run:1.h5") && e.contains("without ':'"), "{e}");
+    let e = ssdem_fails(&["export", "xdmf", &at(d, "gone:1.h5")]);
+    assert!(e.contains("gone:1.h5: no such file"), "{e}");
     assert!(!d.join("run:1.xdmf").exists());
     // the summary: not over the snapshot output, nor over the input
     let out = at(d, "out3.h5");
@@ -724,6 +726,8 @@ fn a_directory_a_byte_order_mark_and_a_pipeline_given_as_a_scene() {
     // a snapshot given as a scene: said so, not a UTF-8 decoding error
     let e = ssdem_fails(&["generate", "-o", &at(d, "s.h5"), "--config", &at(d, "g.h5")]);
     assert!(e.contains("g.h5: an HDF5 file (a snapshot?), not a scene"), "{e}");
+    let e = ssdem_fails(&["run", &at(d, "g.h5")]);
+    assert!(e.contains("g.h5: an HDF5 file (a snapshot?), not a pipeline"), "{e}");
     // a snapshot that another program holds open for writing is not called unreadable
     // (where HDF5 locks files: a file system without locks lets the reader through)
     {

@@ -238,6 +238,30 @@ fn a_checkpoint_of_another_command_is_refused() {
     };
     let e = resume(&["--set", "abrade.velocity=0.02"]);
     assert!(e.contains("its scene differs: abrade.velocity 0.01 then, 0.02 now;"), "{e}");
+    // the command it names already resumes: run again, not "with --resume" twice
+    assert!(e.contains("--resume --quiet --threads 2`) again, or remove it"), "{e}");
+    // another input: the command that wrote it can still continue it
+    let other = at(d, "other.h5");
+    let mut snap = ssdem::io::read(Path::new(&c)).unwrap();
+    snap.provenance.command.push_str(" (other)");
+    ssdem::io::write(Path::new(&other), &snap).unwrap();
+    let res = abrade_cmd(&other, &out).output().unwrap();
+    let e = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        e.contains(&format!("it continues another input, {c} (this command's is {other})")) && e.contains("run the command that wrote it"),
+        "{e}"
+    );
+    // another stage's checkpoint (one of compact, say, under this output's name)
+    let ckpt = d.join("x.ckpt.h5");
+    let kept = std::fs::read(&ckpt).unwrap();
+    let mut snap = ssdem::io::read(&ckpt).unwrap();
+    snap.provenance.stage = "compact".into();
+    snap.provenance.state_stage = "compact".into();
+    snap.provenance.resume_key = "0".repeat(64);
+    ssdem::io::write(&ckpt, &snap).unwrap();
+    let e = resume(&[]);
+    assert!(e.contains("it is the checkpoint of a compact command, this is abrade"), "{e}");
+    std::fs::write(&ckpt, kept).unwrap();
     // the input's bytes changed since: resuming the same command cannot help
     let mut snap = ssdem::io::read(Path::new(&c)).unwrap();
     snap.provenance.command.push_str(" (edited)");
@@ -562,4 +586,7 @@ fn the_locks_of_a_writer_on_another_machine_are_named_together() {
         "{e}"
     );
     assert!(!out.exists() && d.join("q.h5.lock").exists() && d.join("q.ckpt.h5.lock").exists());
+    // any other refusal is said alone
+    let e = ssdem_fails(&["abrade", &at(d, "nope.h5"), "-o", &out.display().to_string()]);
+    assert!(e.contains("nope.h5: no such file") && !e.contains("there too"), "{e}");
 }

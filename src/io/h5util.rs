@@ -62,9 +62,12 @@ impl Reader {
         }
         let file = hdf5::File::open(path).map_err(|e| {
             let e = e.to_string();
-            // HDF5 locks a file that a writer holds open (errno 11: EAGAIN)
-            if e.contains("unable to lock file") {
-                anyhow!("{p}: open for writing in another program (HDF5's file lock); close it there, or set HDF5_USE_FILE_LOCKING=FALSE to read it anyway ({e})")
+            // HDF5 locks a file that a writer holds open (errno 11: EAGAIN); a file system
+            // without locks (NFS, Lustre: ENOSYS) fails the lock too
+            if e.contains("unable to lock file, errno = 11") {
+                anyhow!("{p}: open for writing in another program (HDF5's file lock); close it there, or set HDF5_USE_FILE_LOCKING=FALSE to read it anyway, at the risk of reading it half-written ({e})")
+            } else if e.contains("unable to lock file") {
+                anyhow!("{p}: HDF5 cannot lock files on this file system; set HDF5_USE_FILE_LOCKING=FALSE ({e})")
             } else {
                 anyhow!("{p}: not a readable HDF5 file ({e})")
             }

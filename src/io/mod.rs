@@ -9,3 +9,7 @@ pub mod snapshot;
 pub mod xdmf;
 
 pub use snapshot::{read, write, Provenance, Snapshot};
+
+/// The first eight bytes of every HDF5 file, to name a snapshot given where a JSON document
+/// is expected.
+pub const HDF5_SIGNATURE: &[u8] = b"\x89HDF\r\n\x1a\n";

@@ -148,7 +148,7 @@ fn plain_expected(e: &str) -> String {
 pub fn read_doc(path: &Path) -> Result<Value> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
     // the first eight bytes of an HDF5 file (a snapshot given where a scene is expected)
-    if bytes.starts_with(b"\x89HDF\r\n\x1a\n") {
+    if bytes.starts_with(crate::io::HDF5_SIGNATURE) {
         bail!(
             "{}: an HDF5 file (a snapshot?), not a scene; expected a JSON scene document (a stage reads a snapshot as its input, IN.h5)",
             path.display()

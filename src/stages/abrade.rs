@@ -103,7 +103,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
         steps: stop.steps.or(Some(s.abrade.steps)),
         ..stop
     };
-    let key = checkpoint::command_key("abrade", &inp.snap.provenance.parent_sha256, &format!("{stop:?}"), &s);
+    let key = checkpoint::command_key("abrade", &inp.snap.provenance, &format!("{stop:?}"), &s);
     let mut snap = inp.snap;
     let mut start_step = snap.sys.step;
     // where the command started (N_d, N_bj, time), for its closing report: a checkpoint keeps it

@@ -25,18 +25,22 @@ pub fn path_for(out: &Path) -> PathBuf {
 }
 
 /// Identity of a command for `--resume` (the SHA-256 of the stage, its input's bytes, its stop
-/// condition and the resolved scene), with the input's SHA-256 and the scene, so that a
-/// checkpoint of another command can be refused with what differs.
+/// condition and the resolved scene), with its parts, so that a checkpoint of another command
+/// can be refused with what differs.
 pub struct CommandKey {
     /// The identity, stored in a checkpoint's provenance as `resume_key`.
     pub key: String,
+    stage: String,
+    input: String,
     input_sha: String,
     scene: serde_json::Value,
 }
 
-/// The [`CommandKey`] of a stage's command.
-pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> CommandKey {
+/// The [`CommandKey`] of a stage's command on the input that `input` (the output's
+/// provenance: the input's path and SHA-256) describes.
+pub fn command_key(stage: &str, input: &Provenance, stop: &str, scene: &Scene) -> CommandKey {
     use sha2::{Digest, Sha256};
+    let input_sha = &input.parent_sha256;
     let doc = serde_json::json!({"stage": stage, "input": input_sha, "stop": stop, "scene": scene});
     let key = Sha256::digest(doc.to_string().as_bytes())
         .iter()
@@ -44,21 +48,40 @@ pub fn command_key(stage: &str, input_sha: &str, stop: &str, scene: &Scene) -> C
         .collect();
     CommandKey {
         key,
-        input_sha: input_sha.to_string(),
+        stage: stage.to_string(),
+        input: input.parent.clone(),
+        input_sha: input_sha.clone(),
         scene: scene.to_value(),
     }
 }
 
-/// What makes the checkpoint `snap` another command's than `key`: its input's bytes, the
-/// scene keys that differ, or else the stop condition.
-fn what_differs(snap: &Snapshot, key: &CommandKey) -> String {
+/// What makes the checkpoint `snap` another command's than `key`, and whether resuming that
+/// command could still continue it: its stage, its input (another file, or the same one
+/// changed since), the scene keys that differ, another build, or else the stop condition.
+fn what_differs(snap: &Snapshot, key: &CommandKey) -> (String, bool) {
     let short = |s: &str| s.chars().take(12).collect::<String>();
-    let then = &snap.provenance.parent_sha256;
-    if !then.is_empty() && *then != key.input_sha {
-        return format!(
-            "its input has changed since (SHA-256 {}… then, {}… now)",
-            short(then),
-            short(&key.input_sha)
+    let pv = &snap.provenance;
+    if !pv.stage.is_empty() && pv.stage != key.stage {
+        return (
+            format!("it is the checkpoint of a {} command, this is {}", pv.stage, key.stage),
+            true,
+        );
+    }
+    if !pv.parent_sha256.is_empty() && pv.parent_sha256 != key.input_sha {
+        let (then, now) = (Path::new(&pv.parent), Path::new(&key.input));
+        if pv.parent != key.input && !crate::io::atomic::same_file(then, now) {
+            return (
+                format!("it continues another input, {} (this command's is {})", pv.parent, key.input),
+                true,
+            );
+        }
+        return (
+            format!(
+                "its input has changed since (SHA-256 {}… then, {}… now)",
+                short(&pv.parent_sha256),
+                short(&key.input_sha)
+            ),
+            false,
         );
     }
     let old = snap.scene.to_value();
@@ -72,9 +95,22 @@ fn what_differs(snap: &Snapshot, key: &CommandKey) -> String {
     let changed = super::used_up::keep_used_up(&old, &mut key.scene.clone(), &sections);
     if !changed.is_empty() {
         let each: Vec<String> = changed.iter().map(|(k, was, now)| format!("{k} {was} then, {now} now")).collect();
-        return format!("its scene differs: {}", each.join(", "));
+        return (format!("its scene differs: {}", each.join(", ")), true);
     }
-    "the same input and scene, so its stop condition differs (--steps, --until-*)".into()
+    let wrote = &pv.resume_binary;
+    if !wrote.is_empty() && !this_binary().is_empty() && wrote != this_binary() {
+        return (
+            "it was written by another build of ssdem, which identifies its commands otherwise".into(),
+            false,
+        );
+    }
+    if key.stage == "abrade" {
+        return (
+            "the same input and scene, so its stop condition differs (--steps, --until-*)".into(),
+            true,
+        );
+    }
+    ("its command differs in a way this build cannot name".into(), false)
 }
 
 /// The SHA-256 of this process's executable, read once ("" when it cannot be read).
@@ -290,12 +326,18 @@ pub fn load(out: &Path, key: &CommandKey) -> Result<Option<(Snapshot, i64)>> {
 fn checked(snap: Snapshot, path: &Path, key: &CommandKey) -> Result<(Snapshot, i64)> {
     if snap.provenance.resume_key != key.key {
         let by = &snap.provenance.command;
-        let by = if by.is_empty() { String::new() } else { format!(" (`{by}`)") };
-        let why = what_differs(&snap, key);
-        let how = if why.starts_with("its input") {
-            "remove it to start from the input".to_string()
-        } else {
-            format!("resume the command that wrote it{by} with --resume, or remove it to start from the input")
+        let (why, resumable) = what_differs(&snap, key);
+        let how = match (resumable, by.is_empty()) {
+            (false, _) => "remove it to start from the input".to_string(),
+            (true, true) => "resume the command that wrote it with --resume, or remove it to start from the input".to_string(),
+            (true, false) => {
+                let again = if by.split_whitespace().any(|a| a == "--resume") {
+                    ""
+                } else {
+                    " with --resume"
+                };
+                format!("run the command that wrote it (`{by}`) again{again}, or remove it to start from the input")
+            }
         };
         return Err(anyhow!(
             "{}: this checkpoint belongs to another command: {why}; {how}",

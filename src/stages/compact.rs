@@ -198,7 +198,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let continuing = inp.parent_stage == "compact";
     let s = inp.snap.scene.clone();
     super::regime::check("compact", &s, &inp.snap.sys, c)?;
-    let key = checkpoint::command_key("compact", &inp.snap.provenance.parent_sha256, "", &s);
+    let key = checkpoint::command_key("compact", &inp.snap.provenance, "", &s);
     let mut start_step = inp.snap.sys.step;
     // loop state: steps are counted from start_step; `calm` checks in a row; breaks before
     let mut calm = if continuing { inp.snap.sys.compact_calm } else { 0 };

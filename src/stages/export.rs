@@ -37,7 +37,7 @@ pub fn xdmf(input: &Path, c: &Common) -> Result<()> {
         );
     }
     // XDMF names a dataset FILE:/PATH, split at the first colon
-    if input.file_name().is_some_and(|n| n.to_string_lossy().contains(':')) {
+    if input.exists() && input.file_name().is_some_and(|n| n.to_string_lossy().contains(':')) {
         bail!(
             "{}: export xdmf cannot name this file in its references (FILE:/dataset, split at the first ':'); expected a snapshot name without ':' (copy or link it under another name)",
             input.display()

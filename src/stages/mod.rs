@@ -234,11 +234,14 @@ pub fn check_stepping_output(
     let ckpt = checkpoint::path_for(out);
     let ckpt_lock_file = crate::io::atomic::OutputLock::lock_path(&ckpt);
     let lock = check_output(out, Some(input), c).map_err(|e| {
-        // a writer that held the output held its checkpoint too: both locks are named at once
-        if ckpt_lock_file.exists() {
-            anyhow::anyhow!("{e:#}; its checkpoint's lock {} is there too", ckpt_lock_file.display())
-        } else {
-            e
+        // a writer of another machine that held the output held its checkpoint too: both
+        // locks, which only the user can remove, are named at once
+        let elsewhere = |e: &str| e.contains(" on host ");
+        match crate::io::atomic::OutputLock::check(&ckpt) {
+            Err(held) if elsewhere(&format!("{e:#}")) && elsewhere(&held.to_string()) => {
+                anyhow::anyhow!("{e:#}; its checkpoint's lock {} is there too", ckpt_lock_file.display())
+            }
+            _ => e,
         }
     })?;
     let ckpt_lock = crate::io::atomic::OutputLock::acquire(&ckpt).map_err(|e| {

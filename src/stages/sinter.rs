@@ -132,7 +132,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     require_stage(input, &inp, "sinter", inputs_of("sinter").unwrap_or_default())?;
     let s = inp.snap.scene.clone();
     super::regime::check("sinter", &s, &inp.snap.sys, c)?;
-    let key = checkpoint::command_key("sinter", &inp.snap.provenance.parent_sha256, "", &s);
+    let key = checkpoint::command_key("sinter", &inp.snap.provenance, "", &s);
     let (_, top) = inp.snap.sys.z_extent();
     let mut planes = Planes {
         lo: 0.0,
