@@ -144,18 +144,22 @@ fn plain_expected(e: &str) -> String {
     }
 }
 
-/// Reads a JSON document from a file, with an error that names the file.
-pub fn read_doc(path: &Path) -> Result<Value> {
+/// The text of the JSON document at `path` (`what`: "scene" or "pipeline"), with an error that
+/// names the file: a snapshot given where a JSON document is expected is named as such.
+pub fn read_json_text(path: &Path, what: &str) -> Result<String> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    // the first eight bytes of an HDF5 file (a snapshot given where a scene is expected)
     if bytes.starts_with(crate::io::HDF5_SIGNATURE) {
         bail!(
-            "{}: an HDF5 file (a snapshot?), not a scene; expected a JSON scene document (a stage reads a snapshot as its input, IN.h5)",
+            "{}: an HDF5 file (a snapshot?), not a {what}; expected a JSON {what} document",
             path.display()
         );
     }
-    let text = String::from_utf8(bytes)
-        .map_err(|e| anyhow::anyhow!("{}: not UTF-8 text ({e}); expected a JSON scene document", path.display()))?;
+    String::from_utf8(bytes).map_err(|e| anyhow::anyhow!("{}: not UTF-8 text ({e}); expected a JSON {what} document", path.display()))
+}
+
+/// Reads a JSON document from a file, with an error that names the file.
+pub fn read_doc(path: &Path) -> Result<Value> {
+    let text = read_json_text(path, "scene")?;
     // a byte-order mark, which some editors write, is no part of the JSON
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let v: Value = super::json::parse(text).map_err(|e| anyhow::anyhow!("{}: malformed JSON: {e}", path.display()))?;

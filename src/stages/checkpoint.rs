@@ -85,14 +85,7 @@ fn what_differs(snap: &Snapshot, key: &CommandKey) -> (String, bool) {
         );
     }
     let old = snap.scene.to_value();
-    let sections: Vec<String> = match &old {
-        serde_json::Value::Object(m) => m
-            .iter()
-            .map(|(k, v)| if v.is_object() { format!("{k}.") } else { k.clone() })
-            .collect(),
-        _ => Vec::new(),
-    };
-    let changed = super::used_up::keep_used_up(&old, &mut key.scene.clone(), &sections);
+    let changed = super::used_up::keep_used_up(&old, &mut key.scene.clone(), &super::used_up::sections(&old));
     if !changed.is_empty() {
         let each: Vec<String> = changed.iter().map(|(k, was, now)| format!("{k} {was} then, {now} now")).collect();
         return (format!("its scene differs: {}", each.join(", ")), true);

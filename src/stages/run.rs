@@ -156,15 +156,7 @@ fn up_to_date(out: &Path, key: &str, json: Option<&Path>) -> bool {
 
 /// `ssdem run PIPELINE.json [--workdir DIR] [--seed K ...] [--jobs J]`.
 pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
-    let bytes = std::fs::read(pipeline).with_context(|| format!("{}: cannot read", pipeline.display()))?;
-    if bytes.starts_with(crate::io::HDF5_SIGNATURE) {
-        bail!(
-            "{}: an HDF5 file (a snapshot?), not a pipeline; expected a JSON pipeline document",
-            pipeline.display()
-        );
-    }
-    let text =
-        String::from_utf8(bytes).map_err(|e| anyhow!("{}: not UTF-8 text ({e}); expected a JSON pipeline document", pipeline.display()))?;
+    let text = crate::scene::merge::read_json_text(pipeline, "pipeline")?;
     // a repeated key is refused before the pipeline's types are read (serde would keep the last)
     let doc = crate::scene::json::parse(&text).map_err(|e| anyhow!("{}: malformed JSON: {e}", pipeline.display()))?;
     if doc.is_object() && doc.get("stages").is_none() {

@@ -50,9 +50,17 @@ pub fn used_up_before(stage: &str, parent: &str) -> Vec<&'static str> {
 /// `--set` changes (`stages::load`).
 pub fn refused_in(stage: &str, scene: &Value) -> Vec<String> {
     match (stage, scene) {
-        ("analyze", Value::Object(sections)) => sections
+        ("analyze", _) => sections(scene).into_iter().filter(|k| k != "analyze.").collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Every top-level key of the scene document `scene`, as [`keep_used_up`] takes them: a
+/// section ending in `.`, a plain key (`seed`) as it is.
+pub fn sections(scene: &Value) -> Vec<String> {
+    match scene {
+        Value::Object(m) => m
             .iter()
-            .filter(|(k, _)| k.as_str() != "analyze")
             .map(|(k, v)| if v.is_object() { format!("{k}.") } else { k.clone() })
             .collect(),
         _ => Vec::new(),
