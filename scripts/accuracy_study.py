@@ -44,7 +44,7 @@ SCENE = {
     "abrade": {"pressure": 7e-6, "velocity": 1e-2},
     # and sintered with the unloading checked every 50 steps (sinter.unload_check_every)
     "sinter": {"drag": 0.1, "unload_check_every": 50},
-    "compact": {"max_steps": 150000},
+    "compact": {"max_steps": 400000},
     "output": {"frame_every": 0},
 }
 

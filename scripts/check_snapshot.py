@@ -506,6 +506,10 @@ def check_box(ctx):
     edges = ctx.get(BOX + "/edges/value")
     if edges is None or len(edges) == 0:
         return
+    bad = ~(np.isfinite(edges) & (edges > 0)).all(axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        ctx.add(f"{BOX}/edges/value: frame {k} is {list(map(float, edges[k]))}, expected lx, ly and the z extent finite and > 0 (FORMAT.md)")
     lx, ly = float(edges[-1][0]), float(edges[-1][1])
     if lx > 0 and ly > 0:
         ctx.lx, ctx.ly = lx, ly

@@ -218,6 +218,10 @@ enum Cmd {
         /// Stop only when every --until-* condition holds (otherwise: at the first one met)
         #[arg(long)]
         until_all: bool,
+        /// Abrade a compact output that did not come to rest (refused otherwise: the abrasion
+        /// would begin with the body falling onto the grains)
+        #[arg(long)]
+        unrested: bool,
         #[command(flatten)]
         c: CommonArgs,
         #[command(flatten)]
@@ -392,6 +396,8 @@ fn common(c: CommonArgs) -> Common {
         quiet: c.quiet,
         force: c.force,
         unstable: c.force,
+        // abrade's own flag, set by its arguments
+        unrested: false,
         command: shell_words::join(std::env::args()),
         pipeline_key: String::new(),
         resume: c.ck.resume,
@@ -449,6 +455,7 @@ fn main() {
             until_detached,
             until_abraded,
             until_all,
+            unrested,
             c,
             st,
         } => stages::abrade::run(
@@ -461,7 +468,10 @@ fn main() {
                 until_abraded,
                 all: until_all,
             },
-            &stepping(c, st),
+            &Common {
+                unrested,
+                ..stepping(c, st)
+            },
         ),
         Cmd::Analyze {
             input,

@@ -178,6 +178,12 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
     // NaN in the state
     let n = one_cell(d, &c, "nan.h5", "ssdem/state/velocity", [3, 1], f64::NAN);
     refuse(&n, "non-finite value at particle 3");
+    // a box without height (FORMAT.md: the edges hold lx, ly and the z extent)
+    let flat = one_cell(d, &c, "flat.h5", "particles/all/box/edges/value", [0, 2], -5.0);
+    refuse(
+        &flat,
+        "dataset /particles/all/box/edges/value: expected lx, ly and the z extent finite and > 0 in every frame, found [",
+    );
     // codes and values out of range, each named with its dataset and row
     let orientation = one_cell(d, &c, "orientation.h5", "ssdem/state/orientation", [2, 0], 2.0);
     refuse(
@@ -245,16 +251,22 @@ fn damaged_snapshots_are_refused_with_the_dataset_named() {
     });
     refuse(&twice, "dataset /ssdem/joints/pairs: rows 0 and 3 both join particles");
     // a box that is not the scene's (every wrap divides by it)
-    let edges = damaged(d, &c, "edges.h5", |f| {
-        let ds = f.dataset("particles/all/box/edges/value").unwrap();
-        let mut v = ds.read_2d::<f64>().unwrap();
-        let last = v.nrows() - 1;
-        v[[last, 0]] = 0.0;
-        ds.write(&v).unwrap();
-    });
+    let edge = |name: &str, lx: f64| {
+        damaged(d, &c, name, |f| {
+            let ds = f.dataset("particles/all/box/edges/value").unwrap();
+            let mut v = ds.read_2d::<f64>().unwrap();
+            let last = v.nrows() - 1;
+            v[[last, 0]] = lx;
+            ds.write(&v).unwrap();
+        })
+    };
     refuse(
-        &edges,
-        "dataset /particles/all/box/edges/value: expected the last frame's box to be /ssdem/config's domain.lx × domain.ly = 12 × 12, found 0 × 12",
+        &edge("edges.h5", 13.0),
+        "dataset /particles/all/box/edges/value: expected the last frame's box to be /ssdem/config's domain.lx × domain.ly = 12 × 12, found 13 × 12",
+    );
+    refuse(
+        &edge("edges0.h5", 0.0),
+        "dataset /particles/all/box/edges/value: expected lx, ly and the z extent finite and > 0 in every frame, found [0.0, 12.0, ",
     );
     // unknown format version
     let v = damaged(d, &c, "version.h5", |f| {
@@ -293,13 +305,53 @@ fn stage_order_violations_are_refused() {
         e.contains("compact needs the output of sinter or compact") && e.contains("this file is the output of generate"),
         "{e}"
     );
-    let e = ssdem_fails(&["sinter", &at(d, "s.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);
+    // FORMAT.md's continuation of a sinter output: a sintering runs to its own end, so no
+    // step is taken and the output holds the input's state, with a warning
+    let e = ssdem(&["sinter", &at(d, "s.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);
     assert!(
-        e.contains("sinter needs the output of generate") && e.contains("bonded already") && e.contains("--resume"),
+        e.contains("bonded already") && e.contains("no step was taken") && e.contains("--resume"),
         "{e}"
     );
+    assert_same_state(&d.join("s.h5"), &d.join("ss.h5"));
+    let ss = ssdem::io::read(&d.join("ss.h5")).expect("read ss.h5");
+    assert_eq!(ss.provenance.stage, "sinter");
+    assert_eq!(ss.provenance.parent, at(d, "s.h5"), "its parent");
+    let e = ssdem_fails(&["sinter", &c.display().to_string(), "-o", &at(d, "sc.h5"), "--quiet"]);
+    assert!(e.contains("sinter needs the output of generate or sinter"), "{e}");
     let e = ssdem_fails(&["abrade", &at(d, "g.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
     assert!(e.contains("abrade needs the output of compact or abrade"), "{e}");
+    // a compaction cut short, its wall still moving onto the grains: the abrasion would
+    // begin with the body falling, so abrade refuses it unless --unrested (--force, which
+    // `run` gives every stage, only overwrites)
+    let m = ssdem(&[
+        "compact",
+        &at(d, "s.h5"),
+        "-o",
+        &at(d, "c100.h5"),
+        "--set",
+        "compact.max_steps=100",
+        "--quiet",
+    ]);
+    assert!(m.contains("NOT at rest"), "{m}");
+    let e = ssdem_fails(&["abrade", &at(d, "c100.h5"), "-o", &at(d, "a100.h5"), "--steps", "10", "--quiet"]);
+    assert!(
+        e.contains("c100.h5: a compact output NOT at rest (0 of 3 quiet rest checks")
+            && e.contains("falling onto the grains")
+            && e.contains("--unrested")
+            && e.lines().count() == 1,
+        "{e}"
+    );
+    assert!(!d.join("a100.h5").exists());
+    let a100 = ["abrade", &at(d, "c100.h5"), "-o", &at(d, "a100.h5"), "--steps", "10", "--quiet"];
+    let e = ssdem_fails(&[&a100[..], &["--force"]].concat());
+    assert!(e.contains("NOT at rest"), "{e}");
+    let m = ssdem(&[&a100[..], &["--unrested"]].concat());
+    assert!(m.contains("abrade: "), "{m}");
+    // continued to rest, it abrades
+    let more = "compact.max_steps=400000";
+    let m = ssdem(&["compact", &at(d, "c100.h5"), "-o", &at(d, "c100r.h5"), "--set", more, "--quiet"]);
+    assert!(m.contains(", at rest"), "{m}");
+    ssdem(&["abrade", &at(d, "c100r.h5"), "-o", &at(d, "a100r.h5"), "--steps", "10", "--quiet"]);
     // a target the input had reached already: no step, and said so
     ssdem(&[
         "abrade",
@@ -331,8 +383,10 @@ fn stage_order_violations_are_refused() {
         e.contains("abrade needs the output of compact or abrade (this file is an analyze output that holds the state of a sinter output)"),
         "{e}"
     );
-    let e = ssdem_fails(&["sinter", &at(d, "s_an.h5"), "-o", &at(d, "ss.h5"), "--quiet"]);
-    assert!(e.contains("bonded already"), "{e}");
+    // as the sinter output it holds: no step, that state
+    let e = ssdem(&["sinter", &at(d, "s_an.h5"), "-o", &at(d, "ss_an.h5"), "--quiet"]);
+    assert!(e.contains("bonded already") && e.contains("no step was taken"), "{e}");
+    assert_same_state(&d.join("s.h5"), &d.join("ss_an.h5"));
     ssdem(&["compact", &at(d, "s_an.h5"), "-o", &at(d, "c_an.h5"), "--quiet"]);
     assert_same_state(&d.join("c_an.h5"), &c);
     let info = ssdem(&["inspect", &at(d, "s_an.h5")]);

@@ -222,8 +222,13 @@ fn lammps_data_round_trip() {
     assert!(ssdem(&["import", "lammps", &gd, "-o", &gi]).contains("a generate snapshot"));
     let e = ssdem_fails(&["compact", &gi, "-o", &at(d, "gic.h5"), "--quiet"]);
     assert!(e.contains("generate"), "{e}");
-    // the imported sample abrades and benches
-    ssdem(&["abrade", &i, "-o", &at(d, "ia.h5"), "--steps", "200", "--quiet"]);
+    // the imported sample abrades and benches: its joints hold no stress (the data file keeps
+    // none), so under P̄ it is not at rest until compacted on
+    let e = ssdem_fails(&["abrade", &i, "-o", &at(d, "ia.h5"), "--steps", "200", "--quiet"]);
+    assert!(e.contains("a compact output NOT at rest"), "{e}");
+    let ic = at(d, "ic.h5");
+    assert!(ssdem(&["compact", &i, "-o", &ic, "--quiet"]).contains(", at rest"));
+    ssdem(&["abrade", &ic, "-o", &at(d, "ia.h5"), "--steps", "200", "--quiet"]);
     let out = ssdem(&["bench", "--scene", &i, "--steps", "50", "--threads", "1"]);
     assert!(out.contains("particle-steps/s"), "{out}");
 }

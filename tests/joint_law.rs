@@ -313,3 +313,96 @@ fn the_midpoint_law_for_grains_is_the_silica_law_and_pumps_a_plate() {
     }
     assert!(pumped(most), "the midpoint law kept the plate's energy: {e0} → at most {most}");
 }
+
+/// Two spheres of radii 0.8 and 1.2 joined at contact along x, i turned by `theta` about z
+/// and j moved by `dx` along x after the joint was made; forces evaluated once with
+/// K = 1.5, K_n = 0.5, K_s = 0.4 (each stiffness its own value) and the given F̄_y.
+fn unequal_pair(theta: f64, dx: f64, fy: f64) -> Engine {
+    let mut sys = system(50.0);
+    let a = sphere(&mut sys, [25.0, 25.0, 25.0], 0.8);
+    let b = sphere(&mut sys, [27.0, 25.0, 25.0], 1.2);
+    bond(&mut sys, a, b, joints::SILICA);
+    sys.particles.quat[a] = q_store(&UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta));
+    sys.particles.pos[b][0] += dx;
+    let mut l = laws(0.0);
+    (l.k, l.kn, l.ks, l.fy) = (1.5, 0.5, 0.4, fy);
+    engine(sys, l, 0.1)
+}
+
+/// MODEL.md's three stiffnesses act where each belongs: traction K_n·δ (eq. 6), compression
+/// by the contact law alone, K·δ, and shear K_s·δ_s between action points a radius R_i and
+/// R_j from the centres, with the torques about the midpoint. Equal stiffnesses and radii
+/// (the other tests) could not tell them apart.
+#[test]
+fn traction_compression_and_shear_each_take_their_own_stiffness() {
+    let d = 1e-3;
+    let close = |got: f64, want: f64, what: &str| assert!((got - want).abs() <= 1e-9 * want.abs(), "{what}: {got}, expected {want}");
+    // traction: i pulled towards j by K_n·δ, no contact
+    let e = unequal_pair(0.0, d, 1.0);
+    close(e.sys.particles.force[0][0], 0.5 * d, "traction on i");
+    close(e.sys.particles.force[1][0], -0.5 * d, "traction on j");
+    // compression: pushed apart by the contact's K·δ, the joint adds nothing
+    let e = unequal_pair(0.0, -d, 1.0);
+    close(e.sys.particles.force[0][0], -1.5 * d, "compression on i");
+    // shear: a_i = x_i + R_i(cosθ, sinθ, 0), a_j = x_j − R_j x̂, so δ_s = (0, −R_i sinθ, 0)
+    let theta = 2e-3;
+    let e = unequal_pair(theta, 0.0, 1.0);
+    let fi = Vector3::new(0.0, -0.4 * 0.8 * theta.sin(), 0.0);
+    let c = Vector3::new(0.8 * (theta.cos() + 1.0), 0.8 * theta.sin(), 0.0) * 0.5; // from x_i
+    let (ti, tj) = (c.cross(&fi), (c - Vector3::new(2.0, 0.0, 0.0)).cross(&(-fi)));
+    let p = &e.sys.particles;
+    for k in 0..3 {
+        assert!(
+            (p.force[0][k] - fi[k]).abs() < 1e-15,
+            "shear force on i: {:?} against {fi:?}",
+            p.force[0]
+        );
+        assert!((p.force[1][k] + fi[k]).abs() < 1e-15, "shear force on j");
+        assert!(
+            (p.torque[0][k] - ti[k]).abs() < 1e-15,
+            "torque on i: {:?} against {ti:?}",
+            p.torque[0]
+        );
+        assert!(
+            (p.torque[1][k] - tj[k]).abs() < 1e-15,
+            "torque on j: {:?} against {tj:?}",
+            p.torque[1]
+        );
+    }
+}
+
+/// A silica joint breaks in traction only (§2.3.3): a shear force five times F̄_y, alone or
+/// with a traction just under F̄_y, leaves it intact; a traction at F̄_y breaks it, and the
+/// event records that traction and the shear K_s·|δ_s| at the break.
+#[test]
+fn a_joint_breaks_on_traction_only() {
+    let fy = 1.38e-3;
+    // K_s·R_i·sinθ = 5 F̄_y
+    let theta = (5.0 * fy / (0.4 * 0.8f64)).asin();
+    let e = unequal_pair(theta, 0.0, fy);
+    assert_eq!((e.sys.joints.broken[0], e.n_broken), (0, 0), "shear alone");
+    assert!(e.sys.events.is_empty());
+    let under = 0.99 * fy / 0.5;
+    let e = unequal_pair(theta, under, fy);
+    assert_eq!(e.sys.joints.broken[0], 0, "traction under F̄_y with shear");
+    assert!((e.sys.particles.force[0][0] - 0.5 * under).abs() < 1e-12, "the traction acts");
+    let over = 1.01 * fy / 0.5;
+    let e = unequal_pair(theta, over, fy);
+    assert_eq!((e.sys.joints.broken[0], e.n_broken), (1, 1), "traction over F̄_y");
+    let ev = &e.sys.events;
+    assert_eq!(ev.len(), 1);
+    assert!(
+        (ev.normal_force[0] - 0.5 * over).abs() < 1e-12,
+        "traction at the break {}",
+        ev.normal_force[0]
+    );
+    // δ_s with j moved along n: s = a_j − a_i has no n-free part beyond −R_i sinθ ŷ
+    assert!(
+        (ev.shear_force[0] - 0.4 * 0.8 * theta.sin()).abs() < 1e-12,
+        "shear at the break {} against {}",
+        ev.shear_force[0],
+        0.4 * 0.8 * theta.sin()
+    );
+    // it adds no force in that evaluation: nothing but the contact, which is apart
+    assert_eq!(e.sys.particles.force[0], [0.0; 3]);
+}

@@ -119,7 +119,10 @@ fn snapshot_round_trip_is_exact() {
     let (dir, c) = tiny_chain();
     let a = ssdem::io::read(&c).unwrap();
     let copy = dir.path().join("copy.h5");
-    ssdem::io::write(&copy, &a).unwrap();
+    {
+        let _no_spawn = files();
+        ssdem::io::write(&copy, &a).unwrap();
+    }
     let b = ssdem::io::read(&copy).unwrap();
     assert_same_state(&c, &copy);
     assert_eq!(a.sys.joints.anchor_i, b.sys.joints.anchor_i);
@@ -412,7 +415,10 @@ fn run_refuses_an_unstable_time_step_unless_forced() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("exceeds the stability limit 0.136; running anyway"), "{err}");
-    assert!(err.contains("numerical blow-up") || out.status.success(), "{err}");
+    // at 6.6 times the limit it blows up, on any thread count (the same bits), and leaves
+    // the diagnostic snapshot
+    assert!(!out.status.success() && err.contains("numerical blow-up"), "{err}");
+    assert!(d.join("w/sinter.blowup.h5").exists(), "{err}");
 }
 
 /// A sintering stopped by `sinter.max_steps` while the ceiling still comes down ends on a

@@ -84,7 +84,7 @@ fn sigkill_at_random_moments_then_resume_gives_the_same_bits() {
     // the last run resumes from the checkpoint the kills left, past the input's step
     let (from, at_step) = (ssdem::io::read(Path::new(&c)).unwrap().sys.step, ckpt_step());
     assert!(at_step > from, "the checkpoint at step {at_step} is past the input's {from}");
-    let last = abrade_cmd(&c, &out).output().unwrap();
+    let last = run(&mut abrade_cmd(&c, &out));
     assert!(last.status.success());
     let said = String::from_utf8_lossy(&last.stderr);
     assert!(
@@ -129,7 +129,7 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume() {
         ssdem::io::read(Path::new(&ckpt)).unwrap().sys.step,
     );
     assert!(at_step > from, "the checkpoint at step {at_step} is past the input's {from}");
-    let resumed = abrade_cmd(&c, &out).output().unwrap();
+    let resumed = run(&mut abrade_cmd(&c, &out));
     assert!(resumed.status.success());
     // it went on from the checkpoint, not from the input
     let again = String::from_utf8_lossy(&resumed.stderr);
@@ -232,7 +232,7 @@ fn a_checkpoint_of_another_command_is_refused() {
     );
     // the interrupted command again (abrade_cmd), with `extra`: refused
     let resume = |extra: &[&str]| {
-        let res = abrade_cmd(&c, &out).args(extra).output().unwrap();
+        let res = run(abrade_cmd(&c, &out).args(extra));
         assert!(!res.status.success());
         String::from_utf8_lossy(&res.stderr).to_string()
     };
@@ -244,8 +244,11 @@ fn a_checkpoint_of_another_command_is_refused() {
     let other = at(d, "other.h5");
     let mut snap = ssdem::io::read(Path::new(&c)).unwrap();
     snap.provenance.command.push_str(" (other)");
-    ssdem::io::write(Path::new(&other), &snap).unwrap();
-    let res = abrade_cmd(&other, &out).output().unwrap();
+    {
+        let _no_spawn = files();
+        ssdem::io::write(Path::new(&other), &snap).unwrap();
+    }
+    let res = run(&mut abrade_cmd(&other, &out));
     let e = String::from_utf8_lossy(&res.stderr);
     assert!(
         e.contains(&format!("it continues another input, {c} (this command's is {other})")) && e.contains("run the command that wrote it"),
@@ -258,14 +261,20 @@ fn a_checkpoint_of_another_command_is_refused() {
     snap.provenance.stage = "compact".into();
     snap.provenance.state_stage = "compact".into();
     snap.provenance.resume_key = "0".repeat(64);
-    ssdem::io::write(&ckpt, &snap).unwrap();
+    {
+        let _no_spawn = files();
+        ssdem::io::write(&ckpt, &snap).unwrap();
+    }
     let e = resume(&[]);
     assert!(e.contains("it is the checkpoint of a compact command, this is abrade"), "{e}");
     std::fs::write(&ckpt, kept).unwrap();
     // the input's bytes changed since: resuming the same command cannot help
     let mut snap = ssdem::io::read(Path::new(&c)).unwrap();
     snap.provenance.command.push_str(" (edited)");
-    ssdem::io::write(Path::new(&c), &snap).unwrap();
+    {
+        let _no_spawn = files();
+        ssdem::io::write(Path::new(&c), &snap).unwrap();
+    }
     let e = resume(&[]);
     assert!(
         e.contains("its input has changed since (SHA-256")
@@ -320,7 +329,7 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_checkpoint() {
         "ulimit -f 16; exec {} abrade {c} -o {out} --steps {STEPS} --checkpoint-every 300 --resume --quiet",
         env!("CARGO_BIN_EXE_ssdem")
     );
-    let res = Command::new("bash").args(["-c", &script]).output().unwrap();
+    let res = run(Command::new("bash").args(["-c", &script]));
     let err = String::from_utf8_lossy(&res.stderr);
     assert!(!res.status.success(), "writes beyond the limit must fail");
     assert!(err.contains("cannot write") && err.contains("f.ckpt.h5"), "{err}");
@@ -380,7 +389,7 @@ fn kill_and_resume(stage: &str, input: &str, dir: &Path, kills: usize, seed: u64
     if !Path::new(&out).exists() {
         // the last run goes on from the checkpoint the kills left, when there is one
         let at_step = ckpt_step();
-        let last = cmd().output().unwrap();
+        let last = run(&mut cmd());
         assert!(last.status.success());
         let said = String::from_utf8_lossy(&last.stderr);
         if at_step >= 0 {
@@ -439,7 +448,7 @@ fn compact_interrupted_at_a_rest_check_resumes_to_the_same_bits() {
         if let Some(k) = at_step {
             cmd.env(ssdem::stages::checkpoint::INTERRUPT_AT_STEP, k.to_string());
         }
-        cmd.output().unwrap()
+        common::cli::run(&mut cmd)
     };
     let out = at(d, "ci.h5");
     let res = run(&out, Some(end - 500));
@@ -561,7 +570,7 @@ fn the_locks_of_a_writer_on_another_machine_are_named_together() {
     for lock in ["q.h5.lock", "q.ckpt.h5.lock"] {
         std::fs::write(d.join(lock), "999999999@host-a").unwrap();
     }
-    let res = Command::new(env!("CARGO_BIN_EXE_ssdem"))
+    let res = run(Command::new(env!("CARGO_BIN_EXE_ssdem"))
         .args([
             "abrade",
             &c.display().to_string(),
@@ -571,9 +580,7 @@ fn the_locks_of_a_writer_on_another_machine_are_named_together() {
             "10",
             "--quiet",
         ])
-        .env("SSDEM_HOST", "host-b")
-        .output()
-        .unwrap();
+        .env("SSDEM_HOST", "host-b"));
     let e = String::from_utf8_lossy(&res.stderr);
     assert!(!res.status.success() && e.lines().count() == 1, "{e}");
     assert!(

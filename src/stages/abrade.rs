@@ -13,7 +13,9 @@ use super::{check_stepping_output, engine_for, inputs_of, load, require_stage, s
 use crate::engine::Drive;
 use crate::error::{bail, Result};
 use crate::model::milestones::{Now, Wanted};
+use crate::model::{Status, System};
 use crate::progress::Progress;
+use crate::scene::Scene;
 use std::path::Path;
 
 /// When `abrade` stops.
@@ -78,6 +80,38 @@ impl Stop {
     }
 }
 
+/// Refuses a compact output that did not come to rest (MODEL.md's compaction ends at rest
+/// under P̄): with its wall still moving and its grains not carrying P̄·A, the abrasion would
+/// begin with the body falling onto the grains, and the damage of that landing would be
+/// counted as the abrasion's. The input is at rest if compact's rest test held
+/// (`compact_calm` = 3), or else, for a file that does not record it, if its upper wall is
+/// still (|v| < `compact.rest_speed`) and its layer carries P̄·A (within `compact.rest_force`).
+fn require_rest(input: &Path, s: &Scene, sys: &System) -> Result<()> {
+    if sys.compact_calm >= 3 {
+        return Ok(());
+    }
+    let load = s.compact_pressure() * sys.lx * sys.ly;
+    let p = &sys.particles;
+    let layer: f64 = (0..p.len())
+        .filter(|&i| p.status[i] == Status::Layer as u8)
+        .map(|i| p.force[i][2])
+        .sum();
+    let v = sys.walls.upper_vz;
+    let imbalance = if load > 0.0 { (layer - load).abs() / load } else { 0.0 };
+    if v.abs() < s.compact.rest_speed && imbalance < s.compact.rest_force {
+        return Ok(());
+    }
+    bail!(
+        "{}: a compact output NOT at rest ({} of 3 quiet rest checks in a row; its upper wall moves at {v:.1e} (rest: |v| < {:.0e}) and its layer carries {:.1}% of P̄·A (rest: within {:.0}%)): the abrasion would begin with the body falling onto the grains; continue the compaction first (ssdem compact {} -o OUT.h5 goes on from where it stopped; --set compact.max_steps=N gives it more steps), or pass --unrested to abrade it as it is",
+        input.display(),
+        sys.compact_calm,
+        s.compact.rest_speed,
+        100.0 * layer / load.max(f64::MIN_POSITIVE),
+        100.0 * s.compact.rest_force,
+        input.display()
+    )
+}
+
 /// `ssdem abrade IN.h5 -o OUT.h5 [--steps N] [--until-time T] [--until-detached N]
 /// [--until-abraded N] [--until-all]`.
 pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
@@ -86,6 +120,9 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     let inp = load(input, "abrade", c)?;
     require_stage(input, &inp, "abrade", inputs_of("abrade").unwrap_or_default())?;
     let s = inp.snap.scene.clone();
+    if inp.parent_stage == "compact" && !c.unrested {
+        require_rest(input, &s, &inp.snap.sys)?;
+    }
     super::regime::check("abrade", &s, &inp.snap.sys, c)?;
     c.say(format!(
         "abrade: P̄ = {:e}, V̄ = {:e}, F̄_y = {:e}",

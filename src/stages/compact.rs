@@ -49,7 +49,11 @@ fn random_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
     ))
 }
 
-/// Adds the tool lattice (centres at z = its radius).
+/// Adds the tool lattice (centres at z = its radius): MODEL.md's adjacent spheres, as many
+/// per side as fit the periodic box to the nearest whole number, spaced evenly, so that the
+/// lattice is periodic; where lx or ly is not a multiple of the diameter the spacing is
+/// lx/nx (ly/ny), up to half a diameter per side from it (a 25-wide box of diameter 2: 13
+/// spheres at 1.92, overlapping by 0.08).
 pub fn add_tool(sys: &mut System, diameter: f64) {
     let r = 0.5 * diameter;
     let nx = (sys.lx / diameter).round().max(1.0) as usize;
@@ -187,6 +191,24 @@ pub fn insert(sys: &mut System, s: &Scene) -> Result<()> {
     Ok(())
 }
 
+/// The upper wall's drag rate while compacting: `compact.wall_drag`, lowered where it would
+/// hold the approach below `compact.approach_speed`. Under P̄·A alone the drag −c·M_w·v gives
+/// the wall the terminal speed P̄·A/(c·M_w); a heavy body (M_w grows with the thickness and
+/// the box) would creep towards the grains far below the cap and end `compact.max_steps` still
+/// falling, unloaded, so that the abrasion would start with a free fall onto the grains. The
+/// rate is therefore c = min(`compact.wall_drag`, P̄·A/(M_w·`compact.approach_speed`)): the
+/// approach runs at the cap, and the drag damps the wall's bounce on the grains once they
+/// carry it.
+pub fn approach_drag(s: &Scene, sys: &System, pressure: f64) -> f64 {
+    let c = s.compact.wall_drag;
+    let (cap, mass) = (s.compact.approach_speed, sys.walls.upper_mass);
+    if cap > 0.0 && mass > 0.0 && pressure > 0.0 {
+        c.min(pressure * sys.lx * sys.ly / (mass * cap))
+    } else {
+        c
+    }
+}
+
 /// `ssdem compact IN.h5 -o OUT.h5`: compacts a sinter output, or continues a compact one.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_stepping_output(out, input, c)?;
@@ -221,7 +243,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let drive = Drive {
         pressure,
         max_wall_speed: s.compact.approach_speed,
-        wall_drag: s.compact.wall_drag,
+        wall_drag: approach_drag(&s, &inp.snap.sys, pressure),
         ..Default::default()
     };
     let mut ck = Checkpointer::new(out, c.checkpoint_every, &key, start_step)?;
@@ -320,4 +342,41 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
         );
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The drag leaves the approach at the cap: a heavy body's rate is lowered so that its
+    /// terminal speed under P̄·A, P̄·A/(c·M_w), is `compact.approach_speed`; a light one keeps
+    /// `compact.wall_drag`, and without a cap or a pressure the drag is the scene's.
+    #[test]
+    fn the_drag_leaves_the_approach_at_the_cap() {
+        let s = Scene::default();
+        let mut sys = System {
+            lx: 48.0,
+            ly: 48.0,
+            ..Default::default()
+        };
+        let (p, cap) = (s.abrade.pressure, s.compact.approach_speed);
+        let load = p * 48.0 * 48.0;
+        sys.walls.upper_mass = 1e4;
+        let c = approach_drag(&s, &sys, p);
+        assert!(c < s.compact.wall_drag, "{c}");
+        let terminal = load / (c * sys.walls.upper_mass);
+        assert!(
+            (terminal - cap).abs() <= 1e-12 * cap,
+            "terminal speed {terminal} against the cap {cap}"
+        );
+        // the scene's rate alone held a 48 × 48 body of about 1e4 (30 thick) at a third of the cap
+        assert!(load / (s.compact.wall_drag * 1e4) < 0.35 * cap);
+        sys.walls.upper_mass = 1.0;
+        assert_eq!(approach_drag(&s, &sys, p), s.compact.wall_drag);
+        assert_eq!(approach_drag(&s, &sys, 0.0), s.compact.wall_drag);
+        let mut uncapped = s.clone();
+        uncapped.compact.approach_speed = 0.0;
+        sys.walls.upper_mass = 1e4;
+        assert_eq!(approach_drag(&uncapped, &sys, p), s.compact.wall_drag);
+    }
 }

@@ -43,6 +43,9 @@ pub struct Common {
     /// Step even with a time step beyond the stability limit (see [`regime::check`]);
     /// `--force` on a stage's command line, `ssdem run --force` for a pipeline.
     pub unstable: bool,
+    /// abrade: take a compact output that did not come to rest (`--unrested`; see
+    /// `abrade::require_rest`). Never set by `run`: a pipeline compacts to rest.
+    pub unrested: bool,
     /// The command line, for provenance.
     pub command: String,
     /// Pipeline key stored in the output (set by `run`).
@@ -384,7 +387,7 @@ pub fn save(out: &Path, e: &Engine, scene: &Scene, provenance: Provenance) -> Re
 /// own check and `run`'s checks.
 pub fn inputs_of(stage: &str) -> Option<&'static [&'static str]> {
     match stage {
-        "sinter" => Some(&["generate"]),
+        "sinter" => Some(&["generate", "sinter"]),
         "compact" => Some(&["sinter", "compact"]),
         "abrade" => Some(&["compact", "abrade"]),
         "analyze" => Some(&["sinter", "compact", "abrade"]),

@@ -201,13 +201,7 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
     check_stages(pipeline, &pl)?;
     check_seeds(pipeline, &pl)?;
     check_scenes(pipeline, &pl)?;
-    if !pl.check.is_empty() && !Path::new(&pl.check).is_file() {
-        bail!(
-            "{}: key \"check\": {} not found from the current directory (paths in a pipeline are relative to it, as \"workdir\" is); run ssdem from the folder they are relative to (the repository root for pipelines/), or set \"check\": \"\"",
-            pipeline.display(),
-            pl.check
-        );
-    }
+    let checker = checks::checker(pipeline, &pl.check)?;
     let started = std::time::Instant::now();
     // (work directory, scene) of each sample
     // no "scene": the defaults, with the stages' sets
@@ -311,21 +305,18 @@ pub fn run(pipeline: &Path, opts: &RunOptions, base: &Common) -> Result<()> {
         // one line (FORMAT.md): each failure was also printed as it happened
         bail!("{}: {}", pipeline.display(), errors.join("; "));
     }
-    if !pl.check.is_empty() {
-        let python = std::env::var("SSDEM_PYTHON").unwrap_or_else(|_| {
-            if Path::new(".venv/bin/python").exists() {
-                ".venv/bin/python".into()
-            } else {
-                "python3".into()
-            }
-        });
-        let status = std::process::Command::new(&python)
-            .arg(&pl.check)
+    if let Some((python, script)) = &checker {
+        let status = std::process::Command::new(python)
+            .arg(script)
             .args(&outputs)
             .status()
-            .with_context(|| format!("cannot start the checker {python} {}", pl.check))?;
+            .with_context(|| format!("cannot start the checker {} {}", python.display(), script.display()))?;
         if !status.success() {
-            bail!("the snapshot checker {} failed on the outputs in {}", pl.check, root.display());
+            bail!(
+                "the snapshot checker {} failed on the outputs in {}",
+                script.display(),
+                root.display()
+            );
         }
     }
     crate::say!("run: done in {:.1} s", started.elapsed().as_secs_f64());

@@ -24,7 +24,7 @@
 use super::checkpoint::{self, Checkpointer};
 use super::{check_stepping_output, engine_for, inputs_of, load, require_stage, save, Common};
 use crate::engine::{Drive, External, Planes};
-use crate::error::{bail, Result};
+use crate::error::Result;
 use crate::math::separation;
 use crate::model::{joints, Species, System};
 use crate::neighbors::{Exclusions, VerletList};
@@ -114,22 +114,33 @@ fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
     e.sys.frames.refresh_last(e.sys.step, &e.sys.particles.pos);
 }
 
+/// FORMAT.md's continuation of a sinter output. A sintering runs to its own end (jammed or
+/// packed, unloaded, settled, bonded), so it has nothing left to go on with, and sintering a
+/// bonded body again would bond it twice: no step is taken, and the output holds the input's
+/// state, with a warning, as compact does for a sample already at rest.
+fn sintered_already(input: &Path, out: &Path, inp: super::Input, c: &Common) -> Result<()> {
+    c.in_pool(|| {
+        let (e, s, prov) = engine_for(inp.snap, Drive::default());
+        crate::say!(
+            "warning: sinter: {} is bonded already (a sintering runs to its own end, so there is nothing to continue; an interrupted one goes on from its checkpoint with --resume): no step was taken, and {} holds its state",
+            input.display(),
+            out.display()
+        );
+        save(out, &e, &s, prov)?;
+        crate::say!("sinter: 0 steps (bonded already); {} joints -> {}", e.sys.joints.len(), out.display());
+        Ok(())
+    })
+}
+
 /// `ssdem sinter IN.h5 -o OUT.h5`.
 pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let _lock = check_stepping_output(out, input, c)?;
     let _mcap_lock = super::live::check(input, out, c)?;
     let mut inp = load(input, "sinter", c)?;
-    if inp.parent_stage == "sinter" {
-        // FORMAT.md's continuation, for the one stage without a step count: a sintering runs
-        // to its own end (jammed, unloaded, bonded), so its output has nothing left to go on
-        // with, and sintering a bonded body again would bond it twice
-        bail!(
-            "{}: sinter needs the output of generate (this file {}: its body is bonded already, and sintering runs to its own end, so there is nothing to continue; an interrupted sintering goes on from its checkpoint with --resume)",
-            input.display(),
-            super::parent_described(&inp)
-        );
-    }
     require_stage(input, &inp, "sinter", inputs_of("sinter").unwrap_or_default())?;
+    if inp.parent_stage == "sinter" {
+        return sintered_already(input, out, inp, c);
+    }
     let s = inp.snap.scene.clone();
     super::regime::check("sinter", &s, &inp.snap.sys, c)?;
     let key = checkpoint::command_key("sinter", &inp.snap.provenance, "", &s);

@@ -551,6 +551,12 @@ fn read_frames(r: &Reader, n: usize) -> Result<(Frames, [f64; 3])> {
     let last = *edges
         .last()
         .ok_or_else(|| anyhow!("{fp}: dataset /particles/all/box/edges/value: expected at least one frame"))?;
+    if let Some(k) = edges.iter().position(|e| !e.iter().all(|x| x.is_finite() && *x > 0.0)) {
+        bail!(
+            "{fp}: dataset /particles/all/box/edges/value: expected lx, ly and the z extent finite and > 0 in every frame, found {:?} in frame {k}",
+            edges[k]
+        );
+    }
     let pg = "/particles/all/position";
     let step: Vec<i64> = r.vec(&format!("{pg}/step"), Some(t))?;
     let time: Vec<f64> = r.vec(&format!("{pg}/time"), Some(t))?;

@@ -4,7 +4,7 @@
 
 use super::Pipeline;
 use crate::error::{bail, Result};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Refuses a seed listed twice: its samples would share one work directory, and the second
 /// would only find the first's outputs up to date.
@@ -234,4 +234,30 @@ fn state_made(pl: &Pipeline, k: usize) -> Option<&str> {
         _ if STAGES.contains(&stage) => Some(stage),
         _ => None,
     }
+}
+
+/// The pipeline's snapshot checker (`"check"`, a path relative to the current directory, as
+/// `"workdir"` is), found before any stage runs, and the Python that runs it; `None` when the
+/// pipeline names none. The Python is `$SSDEM_PYTHON`, or else the first `.venv/bin/python` in
+/// the checker's directory or one above it (the one `scripts/setup.sh` makes), or else
+/// `python3`.
+pub(super) fn checker(pipeline: &Path, check: &str) -> Result<Option<(PathBuf, PathBuf)>> {
+    if check.is_empty() {
+        return Ok(None);
+    }
+    let script = PathBuf::from(check);
+    if !script.is_file() {
+        bail!(
+            "{}: key \"check\": {check} not found from the current directory (paths in a pipeline are relative to it, as \"workdir\" is); run ssdem from the folder they are relative to (the repository root for pipelines/), or set \"check\": \"\"",
+            pipeline.display()
+        );
+    }
+    let python = match std::env::var_os("SSDEM_PYTHON") {
+        Some(p) => PathBuf::from(p),
+        None => std::fs::canonicalize(&script)
+            .ok()
+            .and_then(|s| s.ancestors().skip(1).map(|d| d.join(".venv/bin/python")).find(|p| p.is_file()))
+            .unwrap_or_else(|| PathBuf::from("python3")),
+    };
+    Ok(Some((python, script)))
 }
