@@ -68,19 +68,32 @@ def sample(name, scene):
     d = os.path.join(WORK, name)
     os.makedirs(d, exist_ok=True)
     c = os.path.join(d, "compact.h5")
-    if os.path.exists(c):
+    # a sample is kept only once its compaction came to rest under this scene (one made
+    # before docs/accuracy.md §6j ended still falling): otherwise it is made again
+    if os.path.exists(c) and at_rest(c) and json.load(open(os.path.join(d, "scene.json"))) == scene:
         return c, 0.0
     cfg = os.path.join(d, "scene.json")
     json.dump(scene, open(cfg, "w"), indent=1)
     s = must("generate", "--config", cfg, "-o", os.path.join(d, "generate.h5"), "--force")
     s += must("sinter", os.path.join(d, "generate.h5"), "-o", os.path.join(d, "sinter.h5"), "--quiet", "--force")
     s += must("compact", os.path.join(d, "sinter.h5"), "-o", c, "--quiet", "--force")
+    if not at_rest(c):
+        sys.exit(f"{c}: the compaction did not come to rest (raise compact.max_steps in SCENE)")
     return c, s
+
+
+def at_rest(compact):
+    """Whether a compact output's rest test held (`/ssdem/state` attribute compact_calm)."""
+    with h5py.File(compact, "r") as h:
+        return int(h["ssdem/state"].attrs.get("compact_calm", 0)) >= 3
 
 
 def abrade_and_analyze(inp, out, *extra):
     """abrade then analyze; returns (summary dict or None, abrade seconds, stderr)."""
     ok, s, err = ssdem("abrade", inp, "-o", out, "--quiet", "--force", *extra)
+    if not ok and "NOT at rest" in err:
+        # a refused start is no instability of the method under study
+        sys.exit(f"ssdem abrade {inp} was refused:\n{err}")
     if not ok:
         return None, s, err
     summ = out.replace(".h5", ".json")

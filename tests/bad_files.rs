@@ -316,6 +316,18 @@ fn stage_order_violations_are_refused() {
     let ss = ssdem::io::read(&d.join("ss.h5")).expect("read ss.h5");
     assert_eq!(ss.provenance.stage, "sinter");
     assert_eq!(ss.provenance.parent, at(d, "s.h5"), "its parent");
+    // its joints are made: a --set of a sintering key would describe a sintering that never ran
+    let e = ssdem_fails(&[
+        "sinter",
+        &at(d, "s.h5"),
+        "-o",
+        &at(d, "sd.h5"),
+        "--set",
+        "sinter.drag=0.9",
+        "--quiet",
+    ]);
+    assert!(e.contains("sinter.drag") && e.lines().count() == 1, "{e}");
+    assert!(!d.join("sd.h5").exists());
     let e = ssdem_fails(&["sinter", &c.display().to_string(), "-o", &at(d, "sc.h5"), "--quiet"]);
     assert!(e.contains("sinter needs the output of generate or sinter"), "{e}");
     let e = ssdem_fails(&["abrade", &at(d, "g.h5"), "-o", &at(d, "a.h5"), "--quiet"]);
@@ -347,6 +359,32 @@ fn stage_order_violations_are_refused() {
     assert!(e.contains("NOT at rest"), "{e}");
     let m = ssdem(&[&a100[..], &["--unrested"]].concat());
     assert!(m.contains("abrade: "), "{m}");
+    // a file that does not record compact's rest test is judged by its state: the one at
+    // rest abrades, the one cut short is refused
+    let unrecorded = |src: &Path, name: &str| {
+        damaged(d, src, name, |f| {
+            f.group("ssdem/state").unwrap().delete_attr("compact_calm").unwrap();
+        })
+    };
+    let e = ssdem_fails(&[
+        "abrade",
+        &unrecorded(&d.join("c100.h5"), "c100u.h5"),
+        "-o",
+        &at(d, "a100u.h5"),
+        "--steps",
+        "10",
+        "--quiet",
+    ]);
+    assert!(e.contains("NOT at rest (no rest test recorded; ke/N"), "{e}");
+    ssdem(&[
+        "abrade",
+        &unrecorded(&c, "cu.h5"),
+        "-o",
+        &at(d, "au.h5"),
+        "--steps",
+        "10",
+        "--quiet",
+    ]);
     // continued to rest, it abrades
     let more = "compact.max_steps=400000";
     let m = ssdem(&["compact", &at(d, "c100.h5"), "-o", &at(d, "c100r.h5"), "--set", more, "--quiet"]);

@@ -222,3 +222,23 @@ fn the_first_body_is_lowered_onto_the_grains_and_its_top_layer_given_to_the_wall
     insert(&mut other, &s).unwrap();
     assert_ne!(other.particles.pos[n_silica..], sys.particles.pos[n_silica..]);
 }
+
+/// A heavy upper wall (M_w = 1e4 on the tiny 12 × 12 body: the drag's rate falls from 0.05
+/// to P̄·A/(M_w·v_cap) = 1.44e-3 per T) comes to rest on the grains within the default step
+/// cap: the lowered drag still damps its bounce. (Before `approach_drag` such a wall would
+/// creep at most at P̄·A/(0.05·M_w) ≈ 2.9e-6 R/T.)
+#[test]
+fn a_heavy_wall_comes_to_rest_on_the_grains() {
+    use common::cli::{at, ssdem};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tiny = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/tiny.json");
+    ssdem(&["generate", "--config", tiny, "-o", &at(d, "g.h5")]);
+    ssdem(&["sinter", &at(d, "g.h5"), "-o", &at(d, "s.h5"), "--quiet"]);
+    let heavy = ["--set", "upper.mass=10000", "--quiet"];
+    let m = ssdem(&[&["compact", &at(d, "s.h5"), "-o", &at(d, "c.h5")], &heavy[..]].concat());
+    assert!(m.contains(", at rest: ") && m.contains("its drag 1.44e-3 per T"), "{m}");
+    let c = ssdem::io::read(&d.join("c.h5")).unwrap();
+    assert_eq!(c.sys.compact_calm, Some(3));
+    assert!(c.sys.walls.upper_vz.abs() < c.scene.compact.rest_speed);
+}

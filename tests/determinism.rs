@@ -247,7 +247,7 @@ fn a_compaction_continued_from_its_output_ends_as_one_run() {
     let max = format!("compact.max_steps={}", total - every);
     let msg = ssdem(&["compact", &at(d, "s.h5"), "-o", &first, "--set", &max, "--quiet"]);
     assert!(msg.contains("NOT at rest") && msg.contains("the last check had"), "{msg}");
-    assert_eq!(ssdem::io::read(std::path::Path::new(&first)).unwrap().sys.compact_calm, 2);
+    assert_eq!(ssdem::io::read(std::path::Path::new(&first)).unwrap().sys.compact_calm, Some(2));
     // interrupted after its last check and resumed, it reports that check as well
     let resumed = at(d, "c_resumed.h5");
     let stop_at = (s.sys.step + (total - every) as i64 - 10).to_string();
@@ -278,7 +278,7 @@ fn a_compaction_continued_from_its_output_ends_as_one_run() {
         "{msg}"
     );
     assert_same_state(&c, std::path::Path::new(&rested));
-    assert_eq!(ssdem::io::read(std::path::Path::new(&rested)).unwrap().sys.compact_calm, 3);
+    assert_eq!(ssdem::io::read(std::path::Path::new(&rested)).unwrap().sys.compact_calm, Some(3));
     // its grains stay as they were: a --set of the seed that placed them is refused, and
     // the same from a --config document is kept with a warning
     let e = ssdem_fails(&["compact", &first, "-o", &at(d, "c_seed.h5"), "--set", "seed=99", "--quiet"]);

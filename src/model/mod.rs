@@ -30,8 +30,9 @@ pub struct System {
     pub abrade_start_detached: i64,
     /// Rest checks in a row that the compaction found quiet when it stopped (0 before, and
     /// after any other stage's step): a continued compaction goes on from this count, so that
-    /// N then M steps stop where N + M in one run would.
-    pub compact_calm: u32,
+    /// N then M steps stop where N + M in one run would. `None` for a file that does not
+    /// record it (one with FORMAT.md's names only, or written before the attribute).
+    pub compact_calm: Option<u32>,
     /// Box lengths (x, y periodic).
     pub lx: f64,
     /// Box length along y.
@@ -59,7 +60,7 @@ impl Default for System {
             time: 0.0,
             abrade_start: (-1, 0.0),
             abrade_start_detached: -1,
-            compact_calm: 0,
+            compact_calm: Some(0),
             lx: 0.0,
             ly: 0.0,
             particles: Default::default(),

@@ -230,7 +230,9 @@ pub struct Compact {
     /// Cap on the upper wall's speed while compacting (0: none).
     pub approach_speed: f64,
     /// Viscous drag rate on the upper wall while compacting, so that the heavy wall comes to
-    /// rest instead of bouncing on the grains (0: none). Abrasion has no such term.
+    /// rest instead of bouncing on the grains (0: none), lowered for a body so heavy that it
+    /// would hold the approach below `approach_speed` (`stages::compact::approach_drag`).
+    /// Abrasion has no such term.
     pub wall_drag: f64,
 }
 

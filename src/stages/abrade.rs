@@ -84,12 +84,11 @@ impl Stop {
 /// under P̄): with its wall still moving and its grains not carrying P̄·A, the abrasion would
 /// begin with the body falling onto the grains, and the damage of that landing would be
 /// counted as the abrasion's. The input is at rest if compact's rest test held
-/// (`compact_calm` = 3), or else, for a file that does not record it, if its upper wall is
-/// still (|v| < `compact.rest_speed`) and its layer carries P̄·A (within `compact.rest_force`).
-fn require_rest(input: &Path, s: &Scene, sys: &System) -> Result<()> {
-    if sys.compact_calm >= 3 {
-        return Ok(());
-    }
+/// (`compact_calm` = 3). A file that does not record the test (FORMAT.md's names only) is at
+/// rest if its upper wall is still (|v| < `compact.rest_speed`), its spheres are quiet
+/// (kinetic energy per free sphere < `compact.rest_kinetic`) and its layer carries P̄·A
+/// (within `compact.rest_force`) by the forces it stores.
+fn require_rest(input: &Path, s: &Scene, sys: &System, in_pipeline: bool) -> Result<()> {
     let load = s.compact_pressure() * sys.lx * sys.ly;
     let p = &sys.particles;
     let layer: f64 = (0..p.len())
@@ -97,18 +96,33 @@ fn require_rest(input: &Path, s: &Scene, sys: &System) -> Result<()> {
         .map(|i| p.force[i][2])
         .sum();
     let v = sys.walls.upper_vz;
-    let imbalance = if load > 0.0 { (layer - load).abs() / load } else { 0.0 };
-    if v.abs() < s.compact.rest_speed && imbalance < s.compact.rest_force {
-        return Ok(());
-    }
+    let calm = match sys.compact_calm {
+        Some(calm) if calm >= 3 => return Ok(()),
+        Some(calm) => format!("{calm} of 3 quiet rest checks in a row"),
+        None => {
+            let imbalance = if load > 0.0 { (layer - load).abs() / load } else { 0.0 };
+            let free = (0..p.len()).filter(|&i| p.is_free(i)).count().max(1);
+            let ke = crate::integrate::kinetic_energy(p) / free as f64;
+            if v.abs() < s.compact.rest_speed && imbalance < s.compact.rest_force && ke < s.compact.rest_kinetic {
+                return Ok(());
+            }
+            format!("no rest test recorded; ke/N {ke:.1e} (rest: < {:.0e})", s.compact.rest_kinetic)
+        }
+    };
+    let what_to_do = if in_pipeline {
+        "give the compact stage more steps (\"compact.max_steps\" in the pipeline's scene or the stage's \"set\") and run again".to_string()
+    } else {
+        format!(
+            "continue the compaction first (ssdem compact {} -o OUT.h5 goes on from where it stopped; --set compact.max_steps=N gives it more steps), or pass --unrested to abrade it as it is (and again to resume that abrasion)",
+            input.display()
+        )
+    };
     bail!(
-        "{}: a compact output NOT at rest ({} of 3 quiet rest checks in a row; its upper wall moves at {v:.1e} (rest: |v| < {:.0e}) and its layer carries {:.1}% of P̄·A (rest: within {:.0}%)): the abrasion would begin with the body falling onto the grains; continue the compaction first (ssdem compact {} -o OUT.h5 goes on from where it stopped; --set compact.max_steps=N gives it more steps), or pass --unrested to abrade it as it is",
+        "{}: a compact output NOT at rest ({calm}; its upper wall moves at {v:.1e} (rest: |v| < {:.0e}) and its layer carries {:.1}% of P̄·A (rest: within {:.0}%)): the abrasion would begin with the body falling onto the grains; {what_to_do}",
         input.display(),
-        sys.compact_calm,
         s.compact.rest_speed,
         100.0 * layer / load.max(f64::MIN_POSITIVE),
         100.0 * s.compact.rest_force,
-        input.display()
     )
 }
 
@@ -121,7 +135,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
     require_stage(input, &inp, "abrade", inputs_of("abrade").unwrap_or_default())?;
     let s = inp.snap.scene.clone();
     if inp.parent_stage == "compact" && !c.unrested {
-        require_rest(input, &s, &inp.snap.sys)?;
+        require_rest(input, &s, &inp.snap.sys, !c.pipeline_key.is_empty())?;
     }
     super::regime::check("abrade", &s, &inp.snap.sys, c)?;
     c.say(format!(
@@ -280,7 +294,7 @@ pub fn run(input: &Path, out: &Path, stop: Stop, c: &Common) -> Result<()> {
             );
         }
         // saved first: the report is the last thing a stage does, after its output exists
-        e.sys.compact_calm = 0;
+        e.sys.compact_calm = Some(0);
         save(out, &e, &s, prov)?;
         live.finish(&e.sys)?;
         ck.remove();

@@ -223,7 +223,7 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
     let key = checkpoint::command_key("compact", &inp.snap.provenance, "", &s);
     let mut start_step = inp.snap.sys.step;
     // loop state: steps are counted from start_step; `calm` checks in a row; breaks before
-    let mut calm = if continuing { inp.snap.sys.compact_calm } else { 0 };
+    let mut calm = if continuing { inp.snap.sys.compact_calm.unwrap_or(0) } else { 0 };
     let mut broken0: Option<usize> = None;
     // the last rest check's (ke/N, |v_wall|, imbalance), for a report that did not rest
     let mut last_check: Option<(f64, f64, f64)> = None;
@@ -324,18 +324,19 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             (false, None) => "NOT at rest (compact.max_steps reached before any rest check; the rest test's thresholds)".to_string(),
         };
         // saved first: the report is the last thing a stage does, after its output exists
-        e.sys.compact_calm = calm;
+        e.sys.compact_calm = Some(calm);
         save(out, &e, &s, prov)?;
         live.finish(&e.sys)?;
         ck.remove();
         crate::say!(
-            "compact: {steps} steps, {status}: ke/N < {:.0e}, |v_wall| < {:.0e}, |F_wall − P̄·A| < {:.0}% of P̄·A = {:.3e}, at 3 checks {} steps apart; upper wall at z = {:.3}; {} joints broke; {} -> {}",
+            "compact: {steps} steps, {status}: ke/N < {:.0e}, |v_wall| < {:.0e}, |F_wall − P̄·A| < {:.0}% of P̄·A = {:.3e}, at 3 checks {} steps apart; upper wall at z = {:.3}, its drag {:.2e} per T; {} joints broke; {} -> {}",
             s.compact.rest_kinetic,
             s.compact.rest_speed,
             100.0 * s.compact.rest_force,
             load,
             s.compact.check_every,
             e.sys.walls.upper_z,
+            e.drive.wall_drag,
             e.n_broken - broken0,
             super::run_rate(((e.sys.step - run_from) * n as i64) as f64, wall, e.sys.step - run_from, resumed),
             out.display()

@@ -121,12 +121,14 @@ fn squeeze(e: &mut crate::engine::Engine, dz: f64) {
 fn sintered_already(input: &Path, out: &Path, inp: super::Input, c: &Common) -> Result<()> {
     c.in_pool(|| {
         let (e, s, prov) = engine_for(inp.snap, Drive::default());
+        let live = super::live::Live::start(c, &e.sys)?;
         crate::say!(
             "warning: sinter: {} is bonded already (a sintering runs to its own end, so there is nothing to continue; an interrupted one goes on from its checkpoint with --resume): no step was taken, and {} holds its state",
             input.display(),
             out.display()
         );
         save(out, &e, &s, prov)?;
+        live.finish(&e.sys)?;
         crate::say!("sinter: 0 steps (bonded already); {} joints -> {}", e.sys.joints.len(), out.display());
         Ok(())
     })

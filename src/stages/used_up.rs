@@ -27,6 +27,9 @@ const COMPACT: &[&str] = &["seed", "abrasive.", "tool.", "upper.", "compact.", "
 /// and its wall already, and only its own loop (`compact.*`) may change.
 pub fn used_up_before(stage: &str, parent: &str) -> Vec<&'static str> {
     match (stage, parent) {
+        // a sinter output continued takes no step (its joints are made): its sintering keys
+        // stay those it was made with
+        ("sinter", "sinter") => [GENERATE, SINTER].concat(),
         ("sinter", _) => GENERATE.to_vec(),
         ("compact", "compact") => [GENERATE, SINTER, COMPACT]
             .concat()

@@ -481,8 +481,8 @@ fn read_abrade_start(
     Ok((abrade_start, abrade_start_detached))
 }
 
-/// `/ssdem/state`'s count of quiet rest checks in a row (0 in files written before it).
-fn read_compact_calm(r: &Reader) -> Result<u32> {
+/// `/ssdem/state`'s count of quiet rest checks in a row (`None` in files without it).
+fn read_compact_calm(r: &Reader) -> Result<Option<u32>> {
     let fp = &r.path;
     // snapshots written before the attribute: no quiet check in a row
     let compact_calm = if r.has_attr("/ssdem/state", "compact_calm") {
@@ -490,9 +490,9 @@ fn read_compact_calm(r: &Reader) -> Result<u32> {
         if !(0..=3).contains(&n) {
             bail!("{fp}: /ssdem/state: attribute compact_calm: expected a count of quiet rest checks in 0 to 3, found {n}");
         }
-        n as u32
+        Some(n as u32)
     } else {
-        0
+        None
     };
     Ok(compact_calm)
 }

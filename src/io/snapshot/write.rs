@@ -86,7 +86,7 @@ fn write_h5(path: &Path, snap: &Snapshot) -> hdf5::Result<()> {
     attr(&st, "abrade_start_step", sys.abrade_start.0)?;
     attr(&st, "abrade_start_time", sys.abrade_start.1)?;
     attr(&st, "abrade_start_detached", sys.abrade_start_detached)?;
-    attr(&st, "compact_calm", sys.compact_calm as i64)?;
+    attr(&st, "compact_calm", i64::from(sys.compact_calm.unwrap_or(0)))?;
     ds2(&st, "position", &p.pos, Some("R"))?;
     ds2(&st, "velocity", &p.vel, Some("R/T"))?;
     ds2(&st, "orientation", &p.quat, None)?;
