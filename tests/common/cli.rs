@@ -95,8 +95,39 @@ pub fn assert_same_state(a: &Path, b: &Path) {
     assert_eq!(x.sys.joints.broken, y.sys.joints.broken, "broken joints");
     assert_eq!(x.sys.joints.broken_step, y.sys.joints.broken_step, "break steps");
     assert_eq!(x.sys.events, y.sys.events, "events");
-    assert_eq!(x.sys.walls.upper_z.to_bits(), y.sys.walls.upper_z.to_bits(), "upper wall");
-    assert_eq!(x.sys.walls.upper_vz.to_bits(), y.sys.walls.upper_vz.to_bits(), "upper wall speed");
+    let walls = |s: &ssdem::io::Snapshot| {
+        let w = &s.sys.walls;
+        [w.upper_z, w.upper_vz, w.upper_mass, w.tool_x, w.tool_vx].map(f64::to_bits)
+    };
+    assert_eq!(walls(&x), walls(&y), "walls (upper z, speed, mass; tool x, speed)");
+    assert_eq!(
+        (
+            x.sys.abrade_start.0,
+            x.sys.abrade_start.1.to_bits(),
+            x.sys.abrade_start_detached,
+            x.sys.compact_calm
+        ),
+        (
+            y.sys.abrade_start.0,
+            y.sys.abrade_start.1.to_bits(),
+            y.sys.abrade_start_detached,
+            y.sys.compact_calm
+        ),
+        "abrasion start and compaction rest count"
+    );
+    let (ja, jb) = (&x.sys.joints, &y.sys.joints);
+    assert_eq!(ja.kind, jb.kind, "joint kinds");
+    assert!(
+        bits3(&ja.anchor_i) == bits3(&jb.anchor_i) && bits3(&ja.anchor_j) == bits3(&jb.anchor_j),
+        "anchors"
+    );
+    let rest = |v: &Vec<f64>| v.iter().map(|r| r.to_bits()).collect::<Vec<_>>();
+    assert!(rest(&ja.rest_length) == rest(&jb.rest_length), "rest lengths");
+    assert_eq!((&p.grain, &p.species), (&q.grain, &q.species), "grains and species");
+    assert!(
+        rest(&p.radius) == rest(&q.radius) && rest(&p.mass) == rest(&q.mass),
+        "radii and masses"
+    );
     let (f, g) = (&x.sys.frames, &y.sys.frames);
     assert_eq!(
         (&f.step, f.interval, &f.status),
@@ -118,6 +149,8 @@ pub fn assert_same_state(a: &Path, b: &Path) {
             (v.mark, v.step, v.n_detached, v.n_broken),
             "milestone"
         );
+        let at = |m: &ssdem::model::Milestone| [m.time, m.upper_z, m.tool_x].map(f64::to_bits);
+        assert_eq!(at(u), at(v), "milestone time, upper wall and tool");
         assert!(bits3(&u.position) == bits3(&v.position), "milestone positions");
         assert_eq!(u.status, v.status, "milestone statuses");
     }
