@@ -89,6 +89,9 @@ impl Stop {
 /// (kinetic energy per free sphere < `compact.rest_kinetic`) and its layer carries P̄·A
 /// (within `compact.rest_force`) by the forces it stores.
 fn require_rest(input: &Path, s: &Scene, sys: &System, in_pipeline: bool) -> Result<()> {
+    if sys.compact_calm.is_some_and(|calm| calm >= 3) {
+        return Ok(());
+    }
     let load = s.compact_pressure() * sys.lx * sys.ly;
     let p = &sys.particles;
     let layer: f64 = (0..p.len())
@@ -97,13 +100,11 @@ fn require_rest(input: &Path, s: &Scene, sys: &System, in_pipeline: bool) -> Res
         .sum();
     let v = sys.walls.upper_vz;
     let calm = match sys.compact_calm {
-        Some(calm) if calm >= 3 => return Ok(()),
         Some(calm) => format!("{calm} of 3 quiet rest checks in a row"),
         None => {
-            let imbalance = if load > 0.0 { (layer - load).abs() / load } else { 0.0 };
             let free = (0..p.len()).filter(|&i| p.is_free(i)).count().max(1);
             let ke = crate::integrate::kinetic_energy(p) / free as f64;
-            if v.abs() < s.compact.rest_speed && imbalance < s.compact.rest_force && ke < s.compact.rest_kinetic {
+            if super::compact::quiet(s, ke, v.abs(), super::compact::imbalance(layer, load)) {
                 return Ok(());
             }
             format!("no rest test recorded; ke/N {ke:.1e} (rest: < {:.0e})", s.compact.rest_kinetic)

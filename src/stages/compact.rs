@@ -191,6 +191,22 @@ pub fn insert(sys: &mut System, s: &Scene) -> Result<()> {
     Ok(())
 }
 
+/// |F_layer − P̄·A| / P̄·A, the wall's force imbalance of the rest test (0 without a load).
+pub fn imbalance(layer_force_z: f64, load: f64) -> f64 {
+    if load > 0.0 {
+        (layer_force_z - load).abs() / load
+    } else {
+        0.0
+    }
+}
+
+/// One check of the rest test: kinetic energy per free sphere, the wall's speed and its force
+/// imbalance all under the scene's thresholds (`compact.rest_kinetic`, `rest_speed`,
+/// `rest_force`). Three in a row are rest.
+pub fn quiet(s: &Scene, ke: f64, speed: f64, imbalance: f64) -> bool {
+    ke < s.compact.rest_kinetic && speed < s.compact.rest_speed && imbalance < s.compact.rest_force
+}
+
 /// The upper wall's drag rate while compacting: `compact.wall_drag`, lowered where it would
 /// hold the approach below `compact.approach_speed`. Under P̄·A alone the drag −c·M_w·v gives
 /// the wall the terminal speed P̄·A/(c·M_w); a heavy body (M_w grows with the thickness and
@@ -288,8 +304,8 @@ pub fn run(input: &Path, out: &Path, c: &Common) -> Result<()> {
             if steps.is_multiple_of(s.compact.check_every) {
                 let ke = e.kinetic() / n_mobile as f64;
                 let vz = e.sys.walls.upper_vz.abs();
-                let imbalance = if load > 0.0 { (e.layer_force_z - load).abs() / load } else { 0.0 };
-                let quiet = ke < s.compact.rest_kinetic && vz < s.compact.rest_speed && imbalance < s.compact.rest_force;
+                let imbalance = imbalance(e.layer_force_z, load);
+                let quiet = quiet(&s, ke, vz, imbalance);
                 calm = if quiet { calm + 1 } else { 0 };
                 last = Some((ke, vz, imbalance));
                 bar.update(steps, format!("ke/N {ke:.1e}  |v_wall| {vz:.1e}  imbalance {imbalance:.2}"));
